@@ -1,0 +1,40 @@
+"""Shared test fixtures: quiet Warp, reference-asset location, GPU marker."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("WARP_LOG_LEVEL", "warning")
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("DEXPLORE_SHARED", REPO.parent / "shared"))
+REFERENCE_ASSETS = SHARED / "reference-assets"
+
+
+def _cuda_available() -> bool:
+    try:
+        import warp as wp
+
+        return wp.is_cuda_available()
+    except Exception:
+        return False
+
+
+def pytest_collection_modifyitems(config, items):
+    if _cuda_available():
+        return
+    skip = pytest.mark.skip(reason="needs a CUDA device")
+    for item in items:
+        if "gpu" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def reference_assets() -> Path:
+    """The official robot-hand files in ../shared/reference-assets (skip when absent)."""
+    if not REFERENCE_ASSETS.is_dir():
+        pytest.skip(f"reference assets not found at {REFERENCE_ASSETS}")
+    return REFERENCE_ASSETS
