@@ -1,0 +1,126 @@
+"""Execute a sweep's runs as ``dexplore-train`` subprocesses and collect their results.
+
+Runs go several at once (``jobs``), each pinned to one device from ``devices``
+round-robin. A run whose folder already holds its evaluation summary is not run again,
+so an interrupted sweep continues where it stopped. Each run's output goes to
+``<run>/stdout.log``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .spec import SweepRun, SweepSpec
+
+__all__ = ["RunOutcome", "run_sweep", "collect_results", "results_markdown"]
+
+SUMMARY = Path("eval") / "summary.json"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    run: SweepRun
+    run_dir: Path
+    returncode: int
+    seconds: float
+    skipped: bool
+
+
+def _command(run: SweepRun, run_dir: Path, device: str | None) -> list[str]:
+    cmd = [sys.executable, "-m", "dexplore.cli.train", *run.args, "--run-dir", str(run_dir)]
+    if device:
+        cmd += ["--device", device]
+    return cmd
+
+
+def run_sweep(
+    spec: SweepSpec, out_dir: Path, *, jobs: int = 1, devices: list[str] | None = None, dry_run: bool = False
+) -> list[RunOutcome]:
+    """Run every run of ``spec`` under ``out_dir/<run name>``; returns their outcomes."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = spec.runs()
+    devices = devices or [None]
+    pending = list(enumerate(runs))
+    active: list[tuple[subprocess.Popen, SweepRun, Path, float, object]] = []
+    outcomes: list[RunOutcome] = []
+    while pending or active:
+        while pending and len(active) < max(1, jobs):
+            i, run = pending.pop(0)
+            run_dir = out_dir / run.name
+            cmd = _command(run, run_dir, devices[i % len(devices)])
+            if dry_run:
+                print(" ".join(cmd))
+                continue
+            if (run_dir / SUMMARY).is_file():
+                outcomes.append(RunOutcome(run, run_dir, 0, 0.0, skipped=True))
+                continue
+            run_dir.mkdir(parents=True, exist_ok=True)
+            log = open(run_dir / "stdout.log", "ab")
+            env = dict(os.environ, PYTHONUNBUFFERED="1")
+            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+            active.append((proc, run, run_dir, time.time(), log))
+        still = []
+        for proc, run, run_dir, t0, log in active:
+            if proc.poll() is None:
+                still.append((proc, run, run_dir, t0, log))
+                continue
+            log.close()
+            outcomes.append(RunOutcome(run, run_dir, proc.returncode, time.time() - t0, skipped=False))
+            status = "ok" if proc.returncode == 0 else f"FAILED (exit {proc.returncode}, see {run_dir / 'stdout.log'})"
+            print(f"[sweep] {run.name}: {status}", flush=True)
+        active = still
+        if active:
+            time.sleep(0.5)
+    return outcomes
+
+
+def collect_results(spec: SweepSpec, out_dir: Path) -> list[dict]:
+    """One row per run: its grid values, seed and evaluation summary (missing runs marked)."""
+    rows = []
+    for run in spec.runs():
+        row = {"run": run.name, **{k: v for k, v in run.overrides.items()}, "seed": run.seed}
+        path = Path(out_dir) / run.name / SUMMARY
+        if path.is_file():
+            summary = json.loads(path.read_text())
+            for split, metrics in summary.get("splits", {}).items():
+                for k, v in metrics.items():
+                    row[f"{split}/{k}"] = v
+            row["status"] = "done"
+        else:
+            row["status"] = "missing"
+        rows.append(row)
+    return rows
+
+
+def results_markdown(rows: list[dict]) -> str:
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+
+    def fmt(v):
+        return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(fmt(r.get(k, "")) for k in keys) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def write_results(rows: list[dict], out_dir: Path) -> None:
+    out_dir = Path(out_dir)
+    (out_dir / "results.json").write_text(json.dumps(rows, indent=2))
+    (out_dir / "results.md").write_text(results_markdown(rows) + "\n")
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with open(out_dir / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
