@@ -1,0 +1,135 @@
+"""Configs of the PPO learner and its training loop (frozen dataclasses; tyro reads the
+field docstrings as --help)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+from dexplore.learn.errors import LearnConfigError
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyper-parameters (defaults: rsl_rl's, network: the paper's teacher size)."""
+
+    num_steps_per_env: int = 24
+    """Rollout length T: control steps collected per env between two updates."""
+    num_learning_epochs: int = 5
+    """Passes over the rollout per update."""
+    num_mini_batches: int = 4
+    """Mini-batches per epoch; must divide num_steps_per_env * num_envs."""
+    clip_param: float = 0.2
+    """PPO ratio clip epsilon (also the value clip range when value clipping is on)."""
+    gamma: float = 0.99
+    """Discount factor per control step."""
+    lam: float = 0.95
+    """GAE lambda."""
+    value_loss_coef: float = 1.0
+    """Weight of the value loss in the total loss."""
+    entropy_coef: float = 0.005
+    """Weight of the entropy bonus (subtracted from the loss)."""
+    learning_rate: float = 1e-3
+    """Adam learning rate (the start value under the adaptive schedule)."""
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    """'adaptive': scale the rate by 1.5 to keep the policy KL near desired_kl; 'fixed': constant."""
+    desired_kl: float = 0.01
+    """Target KL(old || new) per mini-batch for the adaptive schedule."""
+    min_learning_rate: float = 1e-5
+    """Lower bound of the adaptive learning rate."""
+    max_learning_rate: float = 1e-2
+    """Upper bound of the adaptive learning rate."""
+    max_grad_norm: float = 1.0
+    """Global gradient-norm clip."""
+    init_noise_std: float = 1.0
+    """Initial action standard deviation (state-independent, learned as log-std)."""
+    actor_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
+    """Hidden layer widths of the policy MLP."""
+    critic_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
+    """Hidden layer widths of the value MLP."""
+    activation: Literal["elu", "relu", "tanh"] = "elu"
+    """Hidden activation of both MLPs."""
+    normalize_observations: bool = True
+    """Normalize observations with running mean/var (updated during rollouts only)."""
+    use_clipped_value_loss: bool = True
+    """Clip the value update to +-clip_param around the rollout's value (PPO2 style)."""
+
+    def validate(self) -> "PPOConfig":
+        """Raise LearnConfigError naming the first broken rule; return self."""
+        positive = ("num_steps_per_env", "num_learning_epochs", "num_mini_batches", "clip_param",
+                    "learning_rate", "desired_kl", "min_learning_rate", "max_learning_rate",
+                    "max_grad_norm", "init_noise_std")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise LearnConfigError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("gamma", "lam"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise LearnConfigError(f"PPOConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
+        for name in ("value_loss_coef", "entropy_coef"):
+            if getattr(self, name) < 0:
+                raise LearnConfigError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.schedule not in ("adaptive", "fixed"):
+            raise LearnConfigError(f"PPOConfig.schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
+        if self.activation not in ("elu", "relu", "tanh"):
+            raise LearnConfigError(f"PPOConfig.activation must be elu|relu|tanh, got {self.activation!r}")
+        if not self.min_learning_rate <= self.learning_rate <= self.max_learning_rate:
+            raise LearnConfigError("PPOConfig needs min_learning_rate <= learning_rate <= max_learning_rate, got "
+                                   f"{self.min_learning_rate} / {self.learning_rate} / {self.max_learning_rate}")
+        for name in ("actor_hidden_dims", "critic_hidden_dims"):
+            dims = getattr(self, name)
+            if len(dims) == 0 or any(int(d) <= 0 for d in dims):
+                raise LearnConfigError(f"PPOConfig.{name} must be a non-empty tuple of positive ints, got {dims!r}")
+        return self
+
+
+@dataclass(frozen=True)
+class RunnerConfig:
+    """The training loop around PPO: seeding, checkpoints, logging."""
+
+    seed: int = 0
+    """Base seed; rank r of a distributed run seeds its RNGs with seed + r."""
+    max_iterations: int = 1500
+    """Total iterations learn() trains to when it gets no num_iterations."""
+    save_interval: int = 50
+    """Write a checkpoint every this many iterations (and always at the end of learn())."""
+    keep_checkpoints: int = 3
+    """Keep the newest this many model_<iteration>.pt files (0: keep all)."""
+    progress_bar: bool = True
+    """Show a tqdm bar (rank 0 only)."""
+    tensorboard: bool = True
+    """Write TensorBoard events next to metrics.jsonl (rank 0 only)."""
+    reset_env_on_resume: bool = False
+    """False: resume continues from the observation stored in the checkpoint, exact when the
+    env's load_state_dict restores its full state. True: call env.reset() after loading."""
+
+    def validate(self) -> "RunnerConfig":
+        """Raise LearnConfigError naming the first broken rule; return self."""
+        if self.max_iterations < 0:
+            raise LearnConfigError(f"RunnerConfig.max_iterations must be >= 0, got {self.max_iterations}")
+        if self.save_interval <= 0:
+            raise LearnConfigError(f"RunnerConfig.save_interval must be > 0, got {self.save_interval}")
+        if self.keep_checkpoints < 0:
+            raise LearnConfigError(f"RunnerConfig.keep_checkpoints must be >= 0, got {self.keep_checkpoints}")
+        return self
+
+
+def config_to_dict(cfg) -> dict:
+    """A dataclass config as a plain dict of primitives (tuples become lists), safe for
+    JSON and for torch.load(weights_only=True)."""
+    def plain(v):
+        if isinstance(v, (tuple, list)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v
+    return {k: plain(v) for k, v in dataclasses.asdict(cfg).items()}
+
+
+def config_from_dict(cls, data: dict):
+    """Inverse of config_to_dict for PPOConfig / RunnerConfig (lists become tuples)."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise LearnConfigError(f"{cls.__name__}: unknown keys {sorted(unknown)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}).validate()

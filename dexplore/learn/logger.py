@@ -1,0 +1,98 @@
+"""Run logging on rank 0: metrics.jsonl (one JSON object per iteration), TensorBoard, a
+tqdm progress bar."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+from dexplore.learn.errors import CheckpointError
+
+METRICS_FILE = "metrics.jsonl"
+
+
+def _json_value(v):
+    # JSON has no NaN/inf: write null so every line stays parseable by strict readers.
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def count_lines(path: Path) -> int:
+    if not path.is_file():
+        return 0
+    with open(path, "rb") as f:
+        return sum(1 for _ in f)
+
+
+def truncate_lines(path: Path, num_lines: int) -> None:
+    """Keep the first num_lines lines of path (drops what a killed run wrote after its
+    last checkpoint, including a torn last line)."""
+    if not path.is_file():
+        if num_lines:
+            raise CheckpointError(f"{path}: missing, but the checkpoint recorded {num_lines} metric lines")
+        return
+    with open(path, "rb") as f:
+        lines = f.readlines()
+    if len(lines) < num_lines:
+        raise CheckpointError(f"{path}: has {len(lines)} lines, the checkpoint recorded {num_lines}")
+    with open(path, "wb") as f:
+        f.writelines(lines[:num_lines])
+        f.flush()
+        os.fsync(f.fileno())
+
+
+class RunLogger:
+    """Appends metrics to run_dir/metrics.jsonl and TensorBoard; shows a progress bar."""
+
+    def __init__(self, run_dir: str | Path, total_iterations: int | None, start_iteration: int,
+                 tensorboard: bool = True, progress_bar: bool = True, purge_step: int | None = None):
+        self.path = Path(run_dir) / METRICS_FILE
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.lines = count_lines(self.path)
+        """Lines in metrics.jsonl (the checkpoint records it, so resume can truncate)."""
+        self._file = open(self.path, "a", encoding="utf-8")
+        self._writer = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            # purge_step drops events a killed run logged after its last checkpoint.
+            self._writer = SummaryWriter(str(Path(run_dir) / "tensorboard"), purge_step=purge_step)
+        self._bar = None
+        if progress_bar:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total_iterations, initial=start_iteration, unit="it", dynamic_ncols=True)
+
+    def log(self, metrics: dict) -> None:
+        """metrics: 'iteration' (int) plus scalar floats; keys with '/' group in TensorBoard."""
+        self._file.write(json.dumps({k: _json_value(v) for k, v in metrics.items()}) + "\n")
+        self._file.flush()
+        self.lines += 1
+        step = int(metrics["iteration"])
+        if self._writer is not None:
+            for k, v in metrics.items():
+                if k != "iteration" and isinstance(v, (int, float)) and math.isfinite(v):
+                    self._writer.add_scalar(k if "/" in k else f"train/{k}", v, step)
+        if self._bar is not None:
+            post = {"reward": f"{metrics.get('mean_episode_return', float('nan')):.3g}",
+                    "steps/s": f"{metrics.get('env_steps_per_s', 0.0):.3g}"}
+            if "success_rate" in metrics:
+                post = {"success": f"{metrics['success_rate']:.3f}", **post}
+            self._bar.set_postfix(post, refresh=False)
+            self._bar.update(1)
+
+    def sync(self) -> None:
+        """Make everything logged so far durable (called before a checkpoint records lines)."""
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        if self._writer is not None:
+            self._writer.flush()
+
+    def close(self) -> None:
+        self.sync()
+        self._file.close()
+        if self._writer is not None:
+            self._writer.close()
+        if self._bar is not None:
+            self._bar.close()

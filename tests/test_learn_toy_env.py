@@ -1,0 +1,99 @@
+"""A 1-D point-reaching VecEnv for the learner tests (not the thing under test), plus a
+check of its own contract. Imported by the other test_learn* / test_ppo* files."""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+EPISODE_LENGTH = 20
+
+
+class PointEnv:
+    """N points on a line. obs (N, 2) = (pos, target - pos); action (N, 1) in [-1, 1] moves
+    the point by 0.2 * action; reward 1 - |target - pos| per step; terminate (done, not a
+    time-out) when |pos| > 1.5; time-out after EPISODE_LENGTH steps; auto-reset. Like the
+    real env, obs and reward are buffers overwritten in place every step. Its own RNG and
+    state go through state_dict, so a resumed run continues exactly. scope_counters():
+    per-step-index termination increments, as the RSE env will hand them over."""
+
+    num_obs, num_actions, device = 2, 1, "cpu"
+
+    def __init__(self, num_envs: int = 16, seed: int = 0, step_sleep_s: float = 0.0):
+        self.num_envs, self.step_sleep_s = num_envs, step_sleep_s
+        self.gen = torch.Generator().manual_seed(seed)
+        self.pos, self.target = torch.zeros(num_envs), torch.zeros(num_envs)
+        self.t = torch.zeros(num_envs, dtype=torch.long)
+        self._obs, self._reward = torch.zeros(num_envs, 2), torch.zeros(num_envs)
+        self.pending_fails = torch.zeros(EPISODE_LENGTH)
+        self.fails = torch.zeros(EPISODE_LENGTH)  # merged over ranks
+        self.local_fails = torch.zeros(EPISODE_LENGTH)  # this rank only, for the distributed test
+
+    def _reset_ids(self, ids: torch.Tensor) -> None:
+        k = int(ids.numel())
+        self.target[ids] = torch.rand(k, generator=self.gen) * 2.0 - 1.0
+        self.pos[ids] = torch.rand(k, generator=self.gen) - 0.5
+        self.t[ids] = 0
+
+    def _write_obs(self) -> torch.Tensor:
+        self._obs[:, 0] = self.pos
+        self._obs[:, 1] = self.target - self.pos
+        return self._obs
+
+    def reset(self) -> torch.Tensor:
+        self._reset_ids(torch.arange(self.num_envs))
+        return self._write_obs()
+
+    def step(self, actions: torch.Tensor):
+        if self.step_sleep_s:
+            time.sleep(self.step_sleep_s)
+        assert actions.shape == (self.num_envs, 1) and float(actions.abs().max()) <= 1.0
+        self.pos += 0.2 * actions[:, 0]
+        self.t += 1
+        dist = (self.target - self.pos).abs()
+        self._reward[:] = 1.0 - dist
+        failed = self.pos.abs() > 1.5
+        time_outs = (self.t >= EPISODE_LENGTH) & ~failed
+        done = failed | time_outs
+        self.pending_fails.index_add_(0, (self.t - 1).clamp(max=EPISODE_LENGTH - 1)[failed],
+                                      torch.ones(int(failed.sum())))
+        log = {"distance": dist.mean(), "success": ((dist < 0.1) & time_outs).float().sum()
+               / time_outs.float().sum().clamp(min=1.0), "fail_rate": failed.float().mean()}
+        self._reset_ids(done.nonzero()[:, 0])
+        return self._write_obs(), self._reward, done, {"time_outs": time_outs, "log": log}
+
+    def scope_counters(self) -> list[torch.Tensor]:
+        self.local_fails += self.pending_fails
+        return [self.pending_fails]
+
+    def on_scope_counters_synced(self) -> None:
+        self.fails += self.pending_fails
+        self.pending_fails.zero_()
+
+    def state_dict(self) -> dict:
+        return {"pos": self.pos.clone(), "target": self.target.clone(), "t": self.t.clone(),
+                "gen": self.gen.get_state(), "fails": self.fails.clone(), "local_fails": self.local_fails.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.pos.copy_(state["pos"])
+        self.target.copy_(state["target"])
+        self.t.copy_(state["t"])
+        self.gen.set_state(state["gen"])
+        self.fails.copy_(state["fails"])
+        self.local_fails.copy_(state["local_fails"])
+        self._write_obs()
+
+
+def test_point_env_contract():
+    env = PointEnv(num_envs=4)
+    obs = env.reset()
+    assert obs.shape == (4, 2)
+    # Moving right for 20 steps from |pos| <= 0.5 reaches pos > 1.5 (fail) after at most
+    # 10 steps from the farthest start, 5 from the nearest: every env fails before the time-out.
+    failed_any = torch.zeros(4, dtype=torch.bool)
+    for _ in range(EPISODE_LENGTH):
+        obs2, rew, done, extras = env.step(torch.ones(4, 1))
+        assert obs2 is obs  # the env reuses its buffers, as the real one does
+        failed_any |= done & ~extras["time_outs"]
+    assert bool(failed_any.all()) and float(env.pending_fails.sum()) >= 4
