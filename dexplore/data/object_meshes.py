@@ -1,0 +1,56 @@
+"""Resolve a reference's ``object_id`` to a mesh: a library name or a mesh file path."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import trimesh
+
+from dexplore.data.reference import Reference, ReferenceError
+
+__all__ = ["resolve_object_mesh", "reference_object_mesh", "library_object_names"]
+
+
+def library_object_names() -> list[str]:
+    """Names of the bundled object library (``dexplore.assets.objects``)."""
+    from dexplore.assets.objects import object_names
+
+    return list(object_names())
+
+
+@lru_cache(maxsize=64)
+def _library_mesh(name: str) -> trimesh.Trimesh:
+    from dexplore.assets.objects import object_mesh
+
+    return object_mesh(name)
+
+
+@lru_cache(maxsize=64)
+def _file_mesh(path: str) -> trimesh.Trimesh:
+    mesh = trimesh.load(path, force="mesh", process=True)
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ReferenceError(f"{path}: not a triangle mesh")
+    return mesh
+
+
+def resolve_object_mesh(object_id: str, base_dir: str | Path | None = None) -> trimesh.Trimesh:
+    """The mesh (metres, object frame) for ``object_id``.
+
+    A library name gives the library mesh; otherwise ``object_id`` is a mesh file path,
+    relative to ``base_dir`` when not absolute. The returned mesh is shared (cached): copy it
+    before modifying it."""
+    if object_id in library_object_names():
+        return _library_mesh(object_id)
+    p = Path(object_id)
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    if not p.is_file():
+        raise ReferenceError(f"unknown object {object_id!r}: not a library object and no file {p}")
+    return _file_mesh(str(p.resolve()))
+
+
+def reference_object_mesh(ref: Reference) -> trimesh.Trimesh:
+    """The mesh of ``ref.object_id`` (relative paths resolved against ``ref.source``)."""
+    base = Path(ref.source).parent if ref.source else None
+    return resolve_object_mesh(ref.object_id, base)

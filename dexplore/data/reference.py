@@ -1,0 +1,284 @@
+"""The human-reference format: one MANO hand + one rigid object, per frame.
+
+A :class:`Reference` is what every loader produces and what the environment consumes. It
+is saved as an ``.npz`` archive readable with ``np.load(path, allow_pickle=False)``; the
+keys and conventions are described in ``dexplore/data/FORMAT.md``.
+
+Arrays (float32, world frame, metres, quaternions ``(x, y, z, w)``), ``T`` = frame count:
+
+- ``keypoints`` (T, 21, 3): MANO 21 keypoints (0 wrist, 1-4 thumb CMC/MCP/IP/tip, 5-8 index,
+  9-12 middle, 13-16 ring, 17-20 pinky).
+- ``joint_rotations`` (T, 16, 4): MANO joint rotations in native order (0 wrist, 1-3 index,
+  4-6 middle, 7-9 pinky, 10-12 ring, 13-15 thumb); joint 0 is the global wrist orientation,
+  the others are local to their parent joint, in MANO's rest-aligned joint frames.
+- ``object_pos`` (T, 3), ``object_quat`` (T, 4): pose of the object frame (= the frame of
+  the object mesh) in the world.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterable
+import zipfile
+
+import numpy as np
+
+__all__ = [
+    "FORMAT_VERSION",
+    "SUPPORTED_VERSIONS",
+    "QUAT_TOLERANCE",
+    "ReferenceError",
+    "Reference",
+    "save_reference",
+    "load_reference",
+    "check_object_id",
+]
+
+FORMAT_VERSION = 1
+"""Version written by :func:`save_reference`."""
+
+SUPPORTED_VERSIONS = (1,)
+"""Versions :func:`load_reference` reads."""
+
+QUAT_TOLERANCE = 1e-3
+"""Largest accepted | 1 - |q| | of a stored quaternion; accepted ones are renormalised."""
+
+SIDES = ("right", "left")
+_ARRAY_KEYS = ("keypoints", "joint_rotations", "object_pos", "object_quat")
+_REQUIRED_KEYS = ("version", "name", "side", "fps", "object_id") + _ARRAY_KEYS
+
+
+class ReferenceError(ValueError):
+    """A reference (file or in-memory) breaks the format; the message names the file and
+    the problem."""
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """One hand-object MoCap sequence at a fixed frame rate (see module docstring for arrays).
+
+    Construction checks shapes, finiteness, quaternion norms, fps and side, and stores the
+    arrays as float32 with renormalised quaternions; it raises :class:`ReferenceError`.
+    """
+
+    name: str
+    """Sequence name (unique within a corpus)."""
+    keypoints: np.ndarray
+    """MANO 21 keypoints [m], (T, 21, 3) float32, world frame."""
+    joint_rotations: np.ndarray
+    """MANO 16 joint rotations, unit quaternions xyzw, (T, 16, 4) float32."""
+    object_pos: np.ndarray
+    """Object frame origin [m], (T, 3) float32, world frame."""
+    object_quat: np.ndarray
+    """Object frame orientation, unit quaternions xyzw, (T, 4) float32."""
+    object_id: str
+    """Object mesh: a library name (``dexplore.assets.objects.object_names()``) or a mesh file
+    path (relative paths are relative to the reference file's folder)."""
+    fps: float
+    """Frame rate [Hz], > 0."""
+    side: str = "right"
+    """Which hand: ``"right"`` or ``"left"``."""
+    meta: dict[str, Any] = field(default_factory=dict)
+    """Free JSON-serialisable information (source dataset, generator settings, split, ...)."""
+    version: int = FORMAT_VERSION
+    """Format version."""
+    source: str | None = None
+    """File it was loaded from (not saved; used to resolve relative object paths)."""
+
+    def __post_init__(self) -> None:
+        where = f"reference {self.name!r}" + (f" ({self.source})" if self.source else "")
+        arrays = {}
+        for key in _ARRAY_KEYS:
+            try:
+                arrays[key] = np.asarray(getattr(self, key), dtype=np.float32)
+            except (TypeError, ValueError) as exc:
+                raise ReferenceError(f"{where}: {key} is not a numeric array ({exc})") from None
+        _check(arrays, float(self.fps) if _is_number(self.fps) else None, self.side, where)
+        for key in ("joint_rotations", "object_quat"):
+            q = arrays[key]
+            arrays[key] = (q / np.linalg.norm(q, axis=-1, keepdims=True)).astype(np.float32)
+        for key, value in arrays.items():
+            value.setflags(write=False)
+            object.__setattr__(self, key, value)
+        object.__setattr__(self, "fps", float(self.fps))
+        if not isinstance(self.name, str) or not self.name:
+            raise ReferenceError(f"{where}: name must be a non-empty string")
+        if not isinstance(self.object_id, str) or not self.object_id:
+            raise ReferenceError(f"{where}: object_id must be a non-empty string")
+        try:
+            json.dumps(self.meta)
+        except (TypeError, ValueError) as exc:
+            raise ReferenceError(f"{where}: meta is not JSON-serialisable ({exc})") from None
+
+    @property
+    def num_frames(self) -> int:
+        """Frame count T."""
+        return int(self.keypoints.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last frame [s] = (T - 1) / fps."""
+        return (self.num_frames - 1) / self.fps
+
+    @property
+    def times(self) -> np.ndarray:
+        """Frame times [s], (T,) float64, starting at 0."""
+        return np.arange(self.num_frames) / self.fps
+
+    @property
+    def wrist_pos(self) -> np.ndarray:
+        """Wrist keypoint [m], (T, 3) float32."""
+        return self.keypoints[:, 0]
+
+    def replace(self, **changes: Any) -> "Reference":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+def _is_number(x: Any) -> bool:
+    try:
+        float(x)
+    except (TypeError, ValueError):
+        return False
+    return not isinstance(x, (bool, np.bool_))
+
+
+def _check(arrays: dict[str, np.ndarray], fps: float | None, side: str, where: str) -> None:
+    if fps is None or not np.isfinite(fps) or fps <= 0:
+        raise ReferenceError(f"{where}: fps must be a finite number > 0, got {fps!r}")
+    if side not in SIDES:
+        raise ReferenceError(f"{where}: side must be one of {SIDES}, got {side!r}")
+    expected = {
+        "keypoints": (21, 3),
+        "joint_rotations": (16, 4),
+        "object_pos": (3,),
+        "object_quat": (4,),
+    }
+    for key, tail in expected.items():
+        a = arrays[key]
+        if a.ndim != 1 + len(tail) or a.shape[1:] != tail:
+            raise ReferenceError(
+                f"{where}: {key} must have shape (T, {', '.join(map(str, tail))}), got {a.shape}"
+            )
+    counts = {key: arrays[key].shape[0] for key in expected}
+    if len(set(counts.values())) != 1:
+        raise ReferenceError(f"{where}: frame counts differ between arrays: {counts}")
+    if counts["keypoints"] == 0:
+        raise ReferenceError(f"{where}: empty sequence (0 frames)")
+    for key, a in arrays.items():
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ReferenceError(f"{where}: {key} holds NaN/Inf (first at index {tuple(bad)})")
+    for key in ("joint_rotations", "object_quat"):
+        err = np.abs(1.0 - np.linalg.norm(arrays[key].astype(np.float64), axis=-1))
+        if err.max() > QUAT_TOLERANCE:
+            bad = np.unravel_index(int(np.argmax(err)), err.shape)
+            raise ReferenceError(
+                f"{where}: {key} holds a non-unit quaternion at index {tuple(int(i) for i in bad)}"
+                f" (| 1 - |q| | = {err.max():.3g} > {QUAT_TOLERANCE})"
+            )
+
+
+def save_reference(ref: Reference, path: str | Path) -> Path:
+    """Write ``ref`` to ``path`` (``.npz`` appended if missing), compressed, no pickles.
+
+    Returns the path written."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(
+        path,
+        version=np.int64(ref.version),
+        name=np.str_(ref.name),
+        side=np.str_(ref.side),
+        fps=np.float64(ref.fps),
+        object_id=np.str_(ref.object_id),
+        meta=np.str_(json.dumps(ref.meta, sort_keys=True)),
+        **{key: getattr(ref, key) for key in _ARRAY_KEYS},
+    )
+    return path
+
+
+def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterable[str] | None) -> None:
+    """Raise :class:`ReferenceError` unless ``object_id`` is a known library name or an
+    existing mesh file (absolute, or relative to ``base_dir``).
+
+    ``known_objects=None`` uses the bundled library (``dexplore.assets.objects``)."""
+    if known_objects is None:
+        from dexplore.assets.objects import object_names
+
+        known_objects = object_names()
+    if object_id in set(known_objects):
+        return
+    p = Path(object_id)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    if p.is_file():
+        return
+    raise ReferenceError(
+        f"unknown object {object_id!r}: not a library object ({', '.join(sorted(known_objects))})"
+        f" and not an existing mesh file ({p})"
+    )
+
+
+def load_reference(path: str | Path, *, known_objects: Iterable[str] | None = None) -> Reference:
+    """Read and validate a reference file written by :func:`save_reference`.
+
+    Args:
+        path: the ``.npz`` file.
+        known_objects: library object names accepted as ``object_id``; ``None`` = the bundled
+            library. A non-library id must be an existing mesh path (relative ones are taken
+            relative to the file's folder).
+    Raises:
+        ReferenceError: naming the file and the problem (missing/corrupt file, missing key,
+            unsupported version, bad shapes, NaN/Inf, non-unit quaternions, bad fps, unknown
+            object, empty sequence, mismatched frame counts).
+    """
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise ReferenceError(f"{where}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in _REQUIRED_KEYS if k not in data.files]
+            if missing:
+                raise ReferenceError(f"{where}: missing keys {missing} (is this a dexplore reference?)")
+            raw = {k: data[k] for k in data.files}
+    except ReferenceError:
+        raise
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise ReferenceError(f"{where}: cannot read the file (truncated or corrupt?): {exc}") from None
+    version = int(raw["version"]) if raw["version"].size == 1 else None
+    if version not in SUPPORTED_VERSIONS:
+        raise ReferenceError(
+            f"{where}: unsupported format version {raw['version']!r} (this code reads {SUPPORTED_VERSIONS})"
+        )
+    fps = raw["fps"]
+    fps = float(fps) if fps.size == 1 and np.issubdtype(fps.dtype, np.number) else None
+    if fps is None or not fps > 0:
+        raise ReferenceError(f"{where}: fps must be a number > 0, got {raw['fps']!r}")
+    try:
+        meta = json.loads(str(raw["meta"])) if "meta" in raw else {}
+    except json.JSONDecodeError as exc:
+        raise ReferenceError(f"{where}: meta is not valid JSON ({exc})") from None
+    try:
+        ref = Reference(
+            name=str(raw["name"]),
+            side=str(raw["side"]),
+            fps=fps,
+            object_id=str(raw["object_id"]),
+            meta=meta,
+            version=version,
+            source=str(path),
+            **{k: raw[k] for k in _ARRAY_KEYS},
+        )
+    except ReferenceError as exc:
+        raise ReferenceError(f"{where}: {exc}") from None
+    try:
+        check_object_id(ref.object_id, path.parent, known_objects)
+    except ReferenceError as exc:
+        raise ReferenceError(f"{where}: {exc}") from None
+    return ref
