@@ -24,12 +24,12 @@ __all__ = ["surface_vectors", "surface_vectors_frames"]
 
 
 @wp.func
-def _nearest(mesh: wp.uint64, p_world: wp.vec3, pose: wp.transform, scale: float, max_dist: float, signed: int):
+def _nearest(mesh: wp.uint64, p_world: wp.vec3, pose: wp.transform, scale: float, max_dist: float, use_sign: int):
     p_mesh = wp.transform_point(wp.transform_inverse(pose), p_world) / scale
     r = max_dist / scale
     vec = wp.vec3(0.0)
     dist = max_dist
-    if signed != 0:
+    if use_sign != 0:
         q = wp.mesh_query_point_sign_normal(mesh, p_mesh, r)
         if q.result:
             v_obj = (wp.mesh_eval_position(mesh, q.face, q.u, q.v) - p_mesh) * scale
@@ -54,7 +54,7 @@ def surface_vectors_kernel(
     obj_pose: wp.array(dtype=wp.transform),
     obj_scale: wp.array(dtype=float),
     max_dist: float,
-    signed: int,
+    use_sign: int,
     # outputs
     vec: wp.array(dtype=wp.vec3, ndim=2),
     dist: wp.array(dtype=float, ndim=2),
@@ -63,7 +63,7 @@ def surface_vectors_kernel(
     ``mesh_ids[obj_index[w]]``, ``obj_pose[w]``, ``obj_scale[w]``; writes ``vec[w, k]`` [m, world]
     and ``dist[w, k]`` [m]."""
     w, k = wp.tid()
-    v, d = _nearest(mesh_ids[obj_index[w]], points[w, k], obj_pose[w], obj_scale[w], max_dist, signed)
+    v, d = _nearest(mesh_ids[obj_index[w]], points[w, k], obj_pose[w], obj_scale[w], max_dist, use_sign)
     vec[w, k] = v
     dist[w, k] = d
 
@@ -75,7 +75,7 @@ def surface_vectors_frames_kernel(
     obj_pose: wp.array(dtype=wp.transform),
     scale: float,
     max_dist: float,
-    signed: int,
+    use_sign: int,
     # outputs
     vec: wp.array(dtype=wp.vec3, ndim=2),
     dist: wp.array(dtype=float, ndim=2),
@@ -83,7 +83,7 @@ def surface_vectors_frames_kernel(
     """One thread = (reference frame f, keypoint k) of one sequence and one mesh: reads
     ``points[f, k]`` [m, world] and ``obj_pose[f]``; writes ``vec[f, k]`` [m, world], ``dist[f, k]`` [m]."""
     f, k = wp.tid()
-    v, d = _nearest(mesh_id, points[f, k], obj_pose[f], scale, max_dist, signed)
+    v, d = _nearest(mesh_id, points[f, k], obj_pose[f], scale, max_dist, use_sign)
     vec[f, k] = v
     dist[f, k] = d
 
