@@ -1,0 +1,145 @@
+"""Simulation configuration: one frozen dataclass, validated before anything is built."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class SimConfigError(ValueError):
+    """A `SimConfig` field is out of range or inconsistent."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that shapes the Newton hand-object world.
+
+    Timing: one `HandObjectWorld.step()` is one control step of `control_dt` seconds, made of
+    `substeps` MuJoCo steps of `control_dt / substeps` seconds each. The paper (Isaac Gym table)
+    uses sim dt 1/60 s with 8 PhysX substeps and control at 1/30 s, i.e. a physics dt of
+    1/480 s (16 solver steps per control step). PhysX TGS substeps are not MuJoCo steps; with
+    MuJoCo's implicit integrator 8 steps per control step (dt = 1/240 s) is our default and
+    `substeps=16` reproduces the paper's physics dt exactly.
+    """
+
+    world_count: int
+    """Number of parallel worlds N."""
+    device: str = "cpu"
+    """Warp device: "cpu" or "cuda:N"."""
+    seed: int = 0
+    """Seed of the domain-randomization generator (numpy `default_rng(seed)`)."""
+
+    # --- timing -------------------------------------------------------------------------
+    control_dt: float = 1.0 / 30.0
+    """Control period [s]: one `step()`."""
+    substeps: int = 8
+    """MuJoCo steps per control step; physics dt = control_dt / substeps."""
+
+    # --- solver (SolverMuJoCo / MuJoCo Warp) ---------------------------------------------
+    solver: str = "newton"
+    """MuJoCo constraint solver: "newton" or "cg"."""
+    integrator: str = "implicitfast"
+    """MuJoCo integrator: "implicitfast", "euler", "implicit"."""
+    iterations: int = 20
+    """Constraint-solver iterations per physics step."""
+    ls_iterations: int = 10
+    """Line-search iterations per solver iteration."""
+    cone: str = "elliptic"
+    """Friction cone: "elliptic" (less slip in grasps) or "pyramidal"."""
+    impratio: float = 10.0
+    """Frictional-to-normal impedance ratio (>1 reduces slip; only meaningful with elliptic)."""
+    njmax: int = 400
+    """Constraint rows per world (contacts x cone rows + joint limits)."""
+    nconmax: int = 96
+    """Contacts per world (MuJoCo Warp's pool is nconmax * world_count)."""
+    contact_gap: float = 0.005
+    """Newton `rigid_gap` [m]: contacts are generated within this distance. Newton's default
+    (0.1 m) overflows nconmax with 20 hulls (cookbook section 2)."""
+
+    # --- object material (paper table) ----------------------------------------------------
+    friction: float = 0.9
+    """Object sliding friction. The object's geoms get MuJoCo priority 1, so every contact
+    with the object uses this value (x the per-world scale) instead of max(hand, object)."""
+    restitution: float = 0.7
+    """Object coefficient of restitution. MuJoCo contacts are soft springs with no
+    restitution coefficient; we map e to the damping ratio of the contact spring,
+    zeta = -ln(e) / sqrt(pi^2 + ln(e)^2) (the ratio whose free damped oscillation loses
+    velocity by the factor e per half period), floored at `min_damping_ratio`, on the object's
+    geoms, with time constant `contact_timeconst`. Set `restitution_to_damping=False` to keep
+    MuJoCo's critically damped default (zeta = 1, no bounce)."""
+    restitution_to_damping: bool = True
+    min_damping_ratio: float = 0.05
+    contact_timeconst: float = 0.02
+    """MuJoCo solref time constant [s] of object contacts (MuJoCo default 0.02; must stay
+    >= 2 physics dt)."""
+    density: float = 50.0
+    """Object density [kg/m^3]. Isaac Gym takes density in kg/m^3, so the paper's 50 means a
+    light object (a 6 cm cube: 10.8 g); mass = density x hull volume x density scale."""
+
+    # --- domain randomization (paper table) ----------------------------------------------
+    randomize: bool = True
+    """Sample per-world object material and size at build (off: every scale is 1)."""
+    friction_scale: tuple[float, float] = (0.7, 1.1)
+    restitution_scale: tuple[float, float] = (0.7, 1.1)
+    density_scale: tuple[float, float] = (0.5, 2.0)
+    shape_scale: tuple[float, float] = (0.8**3, 1.0)
+    """Uniform linear scale of the object's hulls, applied at build (shape scale is frozen
+    at finalize). We read the paper's U(0.8^3, 1) as a linear factor."""
+    shape_scale_bins: int = 8
+    """Sampled shape scales are snapped to this many bin centres over `shape_scale`. Each
+    distinct (object, scale) is one set of MuJoCo meshes, so unbinned scales at 16384 worlds
+    would compile 16384 x 20 meshes."""
+
+    # --- action scaling -------------------------------------------------------------------
+    wrist_pos_scale: float = 0.02
+    """Wrist position residual [m] per control step at |action| = 1."""
+    wrist_rot_scale: float = 0.1
+    """Wrist rotation residual [rad] (axis-angle norm per component) at |action| = 1."""
+
+    # --- divergence -----------------------------------------------------------------------
+    max_abs_q: float = 10.0
+    """A world whose |joint coordinate| exceeds this (m or rad, wrist hinges excepted) is flagged."""
+    max_abs_qd: float = 200.0
+    """A world whose |joint velocity| exceeds this (m/s or rad/s) is flagged."""
+
+    # --- table ----------------------------------------------------------------------------
+    table_half_extents: tuple[float, float, float] = (0.6, 0.6, 0.025)
+    """Static table box half sizes [m]; its top is the plane z = 0."""
+    contact_dist: float = 0.001
+    """A hand body counts as touching the object when a MuJoCo contact between them has
+    signed distance <= this [m]."""
+
+    def validate(self) -> "SimConfig":
+        def need(ok: bool, msg: str) -> None:
+            if not ok:
+                raise SimConfigError(f"SimConfig: {msg}")
+
+        need(self.world_count >= 1, f"world_count must be >= 1, got {self.world_count}")
+        need(self.device == "cpu" or self.device.startswith("cuda"), f"device {self.device!r} is not cpu/cuda:N")
+        need(self.control_dt > 0.0, "control_dt must be > 0")
+        need(self.substeps >= 1, "substeps must be >= 1")
+        need(self.solver in ("newton", "cg"), f"solver {self.solver!r} is not newton/cg")
+        need(self.integrator in ("implicitfast", "euler", "implicit"), f"integrator {self.integrator!r} unknown")
+        need(self.cone in ("elliptic", "pyramidal"), f"cone {self.cone!r} is not elliptic/pyramidal")
+        need(self.iterations >= 1 and self.ls_iterations >= 1, "iterations and ls_iterations must be >= 1")
+        need(self.impratio >= 1.0, "impratio must be >= 1")
+        need(self.njmax >= 1 and self.nconmax >= 1, "njmax and nconmax must be >= 1")
+        need(0.0 <= self.contact_gap < 0.05, "contact_gap must be in [0, 0.05) m")
+        need(self.friction > 0.0, "friction must be > 0")
+        need(0.0 < self.restitution < 1.0, "restitution must be in (0, 1)")
+        need(0.0 < self.min_damping_ratio <= 1.0, "min_damping_ratio must be in (0, 1]")
+        need(self.contact_timeconst >= 2.0 * self.control_dt / self.substeps,
+             "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
+        need(self.density > 0.0, "density must be > 0")
+        for name in ("friction_scale", "restitution_scale", "density_scale", "shape_scale"):
+            lo, hi = getattr(self, name)
+            need(0.0 < lo <= hi, f"{name} must satisfy 0 < lo <= hi, got {(lo, hi)}")
+        need(self.shape_scale_bins >= 1, "shape_scale_bins must be >= 1")
+        need(self.wrist_pos_scale > 0.0 and self.wrist_rot_scale > 0.0, "wrist scales must be > 0")
+        need(self.max_abs_q > 0.0 and self.max_abs_qd > 0.0, "divergence bounds must be > 0")
+        need(all(h > 0.0 for h in self.table_half_extents), "table_half_extents must be > 0")
+        return self
+
+    @property
+    def physics_dt(self) -> float:
+        """Seconds per MuJoCo step."""
+        return self.control_dt / self.substeps

@@ -1,0 +1,73 @@
+"""Per-world domain randomization of the object (paper table): sampling and material maps.
+
+All draws come from one `numpy.random.default_rng(cfg.seed)`, in a fixed order, so a seed
+reproduces every world's values. Shape scale is fixed at build (Newton freezes shape scale
+at finalize); friction, restitution and density can be re-drawn later for chosen worlds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import SimConfig
+
+
+@dataclass
+class Randomization:
+    """Sampled per-world factors, float64 arrays of shape (N,) (all 1 when randomize=False)."""
+
+    friction_scale: np.ndarray
+    restitution_scale: np.ndarray
+    density_scale: np.ndarray
+    shape_scale: np.ndarray
+    """Linear object scale, already snapped to `cfg.shape_scale_bins` bin centres."""
+    shape_bin: np.ndarray
+    """(N,) int: index of the shape-scale bin of each world."""
+
+
+def scale_bin_centres(cfg: SimConfig) -> np.ndarray:
+    """(bins,) float64: centres of `cfg.shape_scale_bins` equal bins over `cfg.shape_scale`."""
+    lo, hi = cfg.shape_scale
+    edges = np.linspace(lo, hi, cfg.shape_scale_bins + 1)
+    return 0.5 * (edges[:-1] + edges[1:])
+
+
+def sample_randomization(cfg: SimConfig, rng: np.random.Generator) -> Randomization:
+    """Draw every world's factors: friction, restitution, density (each (N,)), then shape."""
+    n = cfg.world_count
+    if not cfg.randomize:
+        ones = np.ones(n)
+        return Randomization(ones, ones.copy(), ones.copy(), ones.copy(), np.zeros(n, dtype=np.int64))
+    friction, restitution, density = sample_material(cfg, rng, n)
+    lo, hi = cfg.shape_scale
+    raw = rng.uniform(lo, hi, size=n)
+    bins = cfg.shape_scale_bins
+    shape_bin = np.minimum(((raw - lo) / max(hi - lo, 1e-12) * bins).astype(np.int64), bins - 1)
+    return Randomization(friction, restitution, density, scale_bin_centres(cfg)[shape_bin], shape_bin)
+
+
+def sample_material(cfg: SimConfig, rng: np.random.Generator, count: int):
+    """(friction, restitution, density) scales, each float64 (count,), from the config ranges."""
+    return (
+        rng.uniform(*cfg.friction_scale, size=count),
+        rng.uniform(*cfg.restitution_scale, size=count),
+        rng.uniform(*cfg.density_scale, size=count),
+    )
+
+
+def restitution_to_damping_ratio(e: np.ndarray, floor: float) -> np.ndarray:
+    """Damping ratio zeta of a linear spring-damper contact whose bounce keeps the fraction e
+    of the approach speed: e = exp(-pi zeta / sqrt(1 - zeta^2)), solved for zeta."""
+    e = np.clip(np.asarray(e, dtype=np.float64), 1e-6, 1.0 - 1e-6)
+    ln = np.log(e)
+    return np.maximum(-ln / np.sqrt(np.pi**2 + ln**2), floor)
+
+
+def solref_to_ke_kd(timeconst: float, dampratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Newton shape (ke, kd) that Newton's `convert_solref` turns into MuJoCo solref
+    (timeconst, dampratio): timeconst = 2 / kd, dampratio = kd / 2 * sqrt(1 / ke)."""
+    kd = np.full_like(np.asarray(dampratio, dtype=np.float64), 2.0 / timeconst)
+    ke = 1.0 / (timeconst**2 * np.asarray(dampratio, dtype=np.float64) ** 2)
+    return ke, kd

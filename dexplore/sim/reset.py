@@ -1,0 +1,69 @@
+"""Warp kernel that writes a new state into the masked worlds (the env's resets)."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .control import wrist_hinge_angles
+
+
+@wp.kernel(enable_backward=False)
+def write_reset_state(
+    mask: wp.array[wp.int32],  # (N,) 1 = reset
+    wrist_pose: wp.array2d[float],  # (N, 7) pos + quat xyzw (world)
+    finger_q: wp.array2d[float],  # (N, J) [rad]
+    finger_qd: wp.array2d[float],  # (N, J) [rad/s], read iff has_fqd
+    object_pose: wp.array2d[float],  # (N, 7)
+    object_vel: wp.array2d[float],  # (N, 6) COM linear + angular, world; read iff has_ov
+    has_fqd: int,
+    has_ov: int,
+    nq: int,
+    nqd: int,
+    wrist_q: int,
+    wrist_X_p: wp.transform,
+    finger_idx: wp.array[wp.int32],  # (J,) local coordinate (= DOF) of each finger joint
+    object_q: int,  # first local coordinate of the object's free joint
+    object_dof: int,
+    # outputs
+    joint_q: wp.array[float],  # state.joint_q
+    joint_qd: wp.array[float],  # state.joint_qd
+    joint_target_q: wp.array[float],  # control.joint_target_q
+    diverged: wp.array[wp.int32],  # (N,)
+):
+    """One thread = one world: if masked, write wrist coordinates (from the pose), finger and
+    object coordinates and velocities, set the hand's PD targets to the new coordinates and
+    clear the divergence flag. Unmasked worlds are not touched."""
+    w = wp.tid()
+    if mask[w] == 0:
+        return
+    q0 = w * nq
+    d0 = w * nqd
+    p = wp.vec3(wrist_pose[w, 0], wrist_pose[w, 1], wrist_pose[w, 2])
+    r = wp.normalize(wp.quat(wrist_pose[w, 3], wrist_pose[w, 4], wrist_pose[w, 5], wrist_pose[w, 6]))
+    lin = wp.transform_point(wp.transform_inverse(wrist_X_p), p)
+    ang = wrist_hinge_angles(wp.transform_get_rotation(wrist_X_p), r, wp.vec3(0.0))
+    for i in range(3):
+        joint_q[q0 + wrist_q + i] = lin[i]
+        joint_q[q0 + wrist_q + 3 + i] = ang[i]
+    for i in range(6):
+        joint_qd[d0 + wrist_q + i] = 0.0
+        joint_target_q[q0 + wrist_q + i] = joint_q[q0 + wrist_q + i]
+    for j in range(finger_idx.shape[0]):
+        k = finger_idx[j]
+        joint_q[q0 + k] = finger_q[w, j]
+        joint_target_q[q0 + k] = finger_q[w, j]
+        v = float(0.0)
+        if has_fqd != 0:
+            v = finger_qd[w, j]
+        joint_qd[d0 + k] = v
+    qo = wp.normalize(wp.quat(object_pose[w, 3], object_pose[w, 4], object_pose[w, 5], object_pose[w, 6]))
+    for i in range(3):
+        joint_q[q0 + object_q + i] = object_pose[w, i]
+    for i in range(4):
+        joint_q[q0 + object_q + 3 + i] = qo[i]
+    for i in range(6):
+        v = float(0.0)
+        if has_ov != 0:
+            v = object_vel[w, i]
+        joint_qd[d0 + object_dof + i] = v
+    diverged[w] = 0

@@ -1,0 +1,297 @@
+"""`HandObjectWorld`: N parallel Newton worlds (hand on a floating wrist, one object, a table)
+stepped by SolverMuJoCo at the control rate, with read-outs refreshed inside the step.
+
+On CUDA the whole control step (actions -> targets, `substeps` solver steps, read-outs) is
+captured once into a CUDA graph and replayed; nothing is allocated per step. On CPU the
+same calls run eagerly.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+import numpy as np
+import warp as wp
+
+import newton
+
+from . import control as ck
+from . import readout as rk
+from .builder import HandLayout, SimBuildError, apply_material, build_model
+from .config import SimConfig
+from .randomize import Randomization, sample_material, sample_randomization
+from .reset import write_reset_state
+
+
+class HandObjectWorld:
+    """The simulation every rollout runs in. Build with :meth:`build`.
+
+    Read-out arrays (Warp, float32 unless noted, world-major, refreshed by every `step()` and
+    `reset()`; `torch_views()` gives zero-copy torch views of all of them):
+
+    - `actions` (N, 6 + A): the policy writes here before `step()` (see `dexplore.sim.control`).
+    - `wrist_pose` (N, 7): root (palm) body frame, pos [m] + quat xyzw, world.
+    - `joint_q`, `joint_qd` (N, J): finger joints in model order (`finger_names`) [rad, rad/s].
+    - `keypoints` (N, K, 3): the spec's keypoints in the world [m] (`keypoint_names`).
+    - `body_pose` (N, B, 7): poses of the spec's contact bodies (`contact_body_names`).
+    - `object_pose` (N, 7), `object_vel` (N, 6): object frame (volume centroid) pose; COM linear
+      [m/s] and angular [rad/s] velocity, world frame.
+    - `contacts` (N, B) int32: 1 if contact body b touches the object (a MuJoCo contact with
+      signed distance <= cfg.contact_dist).
+    - `diverged` (N,) int32: 1 once a world's state became NaN/Inf or exceeded the bounds; the
+      world is parked at its defaults and stays flagged until `reset()` of that world.
+    - `targets` (N, 6 + J) view of the hand's PD targets (wrist coordinates, then fingers).
+    - `object_scale` (N,) float32: the object's linear scale in each world (query meshes
+      must be scaled by it).
+    """
+
+    def __init__(self):  # use HandObjectWorld.build
+        raise TypeError("use HandObjectWorld.build(hand, objects, object_index, cfg)")
+
+    @classmethod
+    def build(cls, hand, objects: Sequence, object_index: np.ndarray, cfg: SimConfig) -> "HandObjectWorld":
+        """Build, finalize and set up the solver.
+
+        Args:
+            hand: a `HandSpec` (dexplore.assets).
+            objects: `ObjectAsset`s; world w gets objects[object_index[w]].
+            object_index: (N,) int array.
+            cfg: the simulation config (validated here).
+        """
+        self = object.__new__(cls)
+        cfg.validate()
+        self.cfg, self.hand, self.objects = cfg, hand, list(objects)
+        self.object_index = np.asarray(object_index).copy()
+        self.rng = np.random.default_rng(cfg.seed)
+        self.randomization: Randomization = sample_randomization(cfg, self.rng)
+        t0 = time.perf_counter()
+        with wp.ScopedDevice(cfg.device):
+            model, layout, times = build_model(hand, self.objects, self.object_index, self.randomization, cfg)
+            self.model, self.layout = model, layout
+            n = cfg.world_count
+            obj_bodies = np.arange(n) * layout.bodies_per_world + layout.object_body
+            self._base_mass = model.body_mass.numpy()[obj_bodies].copy()
+            self._base_inertia = model.body_inertia.numpy()[obj_bodies].copy()
+            apply_material(model, layout, self.randomization, cfg, self._base_mass, self._base_inertia)
+            t1 = time.perf_counter()
+            self.solver = newton.solvers.SolverMuJoCo(
+                model, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone, impratio=cfg.impratio,
+                iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, njmax=cfg.njmax,
+                nconmax=cfg.nconmax, use_mujoco_contacts=True)
+            t2 = time.perf_counter()
+            self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
+            self._allocate()
+            newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
+            self._readouts()
+            self.graph = None
+            if wp.get_device(cfg.device).is_cuda:
+                with wp.ScopedCapture() as capture:
+                    self._simulate()
+                self.graph = capture.graph
+        self.build_times["total_s"] = time.perf_counter() - t0
+        return self
+
+    # ------------------------------------------------------------------ set-up
+    def _allocate(self) -> None:
+        m, L, n = self.model, self.layout, self.cfg.world_count
+        A, J = len(L.actuated_finger), len(L.finger_q)
+        K, B = len(L.keypoint_bodies), len(L.contact_bodies)
+        self.action_dim, self.finger_count = 6 + A, J
+        self.finger_names, self.keypoint_names = L.finger_names, L.keypoint_names
+        self.contact_body_names = L.contact_body_names
+        self.state, self._state_1, self.control = m.state(), m.state(), m.control()
+        i32 = lambda a: wp.array(np.asarray(a, np.int32), dtype=wp.int32)
+        f32 = lambda a: wp.array(np.asarray(a, np.float32), dtype=float)
+        self._finger_q, self._finger_lo, self._finger_hi = i32(L.finger_q), f32(L.finger_lower), f32(L.finger_upper)
+        self._actuated, self._driver = i32(L.actuated_finger), i32(L.mimic_driver)
+        self._mult, self._offset = f32(L.mimic_mult), f32(L.mimic_offset)
+        self._kp_body, self._cbodies = i32(L.keypoint_bodies), i32(L.contact_bodies)
+        self._kp_off = wp.array(L.keypoint_offsets.reshape(-1, 3), dtype=wp.vec3)
+        slot = np.full(L.bodies_per_world, -1, np.int32)
+        slot[L.contact_bodies] = np.arange(B)
+        self._body_slot = i32(slot)
+        self._wrist_X_p = wp.transform(*[float(v) for v in L.wrist_X_p])
+
+        self.actions = wp.zeros((n, 6 + A), dtype=float)
+        self.wrist_pose = wp.zeros((n, 7), dtype=float)
+        self.joint_q = wp.zeros((n, J), dtype=float)
+        self.joint_qd = wp.zeros((n, J), dtype=float)
+        self.keypoints = wp.zeros((n, K), dtype=wp.vec3)
+        self.body_pose = wp.zeros((n, B, 7), dtype=float)
+        self.object_pose = wp.zeros((n, 7), dtype=float)
+        self.object_vel = wp.zeros((n, 6), dtype=float)
+        self.contacts = wp.zeros((n, B), dtype=wp.int32)
+        self.diverged = wp.zeros(n, dtype=wp.int32)
+        self.object_scale = f32(self.randomization.shape_scale)
+        self._reset_flag = wp.zeros(n, dtype=wp.int32)
+        self._amask = wp.zeros(m.articulation_count, dtype=wp.bool)
+        self._smask = wp.zeros(n + 1, dtype=wp.bool)
+        self._wrist_in = wp.zeros((n, 7), dtype=float)
+        self._finger_in = wp.zeros((n, J), dtype=float)
+        self._fingerqd_in = wp.zeros((n, J), dtype=float)
+        self._object_in = wp.zeros((n, 7), dtype=float)
+        self._objvel_in = wp.zeros((n, 6), dtype=float)
+        # actions that hold the initial pose
+        wp.copy(self.control.joint_target_q, m.joint_q)
+        self._reset_flag.fill_(1)
+        self._launch_hold_actions()
+        self._reset_flag.zero_()
+        self._torch = None
+
+    # ------------------------------------------------------------------ stepping
+    def step(self) -> None:
+        """Advance every world by one control step (cfg.control_dt) using `actions`."""
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+        else:
+            self._simulate()
+
+    def _simulate(self) -> None:
+        m, L, cfg, n = self.model, self.layout, self.cfg, self.cfg.world_count
+        wp.launch(ck.actions_to_targets, dim=n, inputs=[
+            self.actions, self.state.joint_q, L.coords_per_world, L.wrist_q, self._wrist_X_p,
+            self._finger_q, self._finger_lo, self._finger_hi, self._actuated, self._driver, self._mult,
+            self._offset, cfg.wrist_pos_scale, cfg.wrist_rot_scale], outputs=[self.control.joint_target_q])
+        s0, s1 = self.state, self._state_1
+        for _ in range(cfg.substeps):
+            self.solver.step(s0, s1, self.control, None, cfg.physics_dt)
+            s0, s1 = s1, s0
+        if s0 is not self.state:  # odd substeps: bring the result back into self.state
+            for name in ("joint_q", "joint_qd", "body_q", "body_qd"):
+                wp.copy(getattr(self.state, name), getattr(s0, name))
+        self._check_divergence()
+        self._readouts()
+
+    def _check_divergence(self) -> None:
+        m, L, cfg, n = self.model, self.layout, self.cfg, self.cfg.world_count
+        wp.launch(rk.check_divergence, dim=n, inputs=[
+            self.state.joint_q, self.state.joint_qd, m.joint_q, L.coords_per_world, L.dofs_per_world, L.wrist_q,
+            cfg.max_abs_q, cfg.max_abs_qd], outputs=[self.diverged, self.solver.mjw_data.qacc_warmstart])
+        # refresh body_q of parked worlds so the read-outs below stay finite
+        wp.launch(rk.world_mask_to_articulations, dim=m.articulation_count,
+                  inputs=[self.diverged, m.articulation_world], outputs=[self._amask])
+        newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
+
+    def _readouts(self) -> None:
+        m, L, cfg, n = self.model, self.layout, self.cfg, self.cfg.world_count
+        nb = L.bodies_per_world
+        s = self.state
+        wp.launch(rk.read_world_state, dim=n, inputs=[
+            s.body_q, s.body_qd, s.joint_q, s.joint_qd, nb, L.coords_per_world, L.dofs_per_world, L.root_body,
+            L.object_body, self._finger_q], outputs=[
+            self.wrist_pose, self.object_pose, self.object_vel, self.joint_q, self.joint_qd])
+        if len(L.keypoint_bodies):
+            wp.launch(rk.read_keypoints, dim=(n, len(L.keypoint_bodies)), inputs=[s.body_q, nb, self._kp_body,
+                      self._kp_off], outputs=[self.keypoints])
+        if len(L.contact_bodies):
+            wp.launch(rk.read_body_poses, dim=(n, len(L.contact_bodies)), inputs=[s.body_q, nb, self._cbodies],
+                      outputs=[self.body_pose])
+            self.contacts.zero_()
+            d = self.solver.mjw_data
+            wp.launch(rk.read_contacts, dim=d.naconmax, inputs=[
+                d.nacon, d.contact.geom, d.contact.dist, d.contact.worldid, self.solver.mjc_geom_to_newton_shape,
+                m.shape_body, nb, L.object_body, self._body_slot, cfg.contact_dist], outputs=[self.contacts])
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None) -> None:
+        """Write the state of the masked worlds; other worlds are untouched.
+
+        Args (Warp arrays or torch tensors on the world's device, or numpy; only masked rows
+        are read):
+            mask: (N,) bool or int.
+            wrist_pose: (N, 7) palm pose, pos [m] + quat xyzw, world; converted to the 6 wrist
+                coordinates (hinge angles wrapped to (-pi, pi]).
+            finger_q: (N, J) finger joint positions [rad], model order (mimic joints included).
+            object_pose: (N, 7) object pose (frame at the volume centroid).
+            finger_qd: (N, J) [rad/s], default 0.  object_vel: (N, 6) COM linear [m/s] +
+                angular [rad/s], world, default 0.
+        The PD targets of those worlds are set to the new pose, their action rows to the
+        action that holds it (zero wrist residual), and their divergence flag is cleared.
+        """
+        n, J = self.cfg.world_count, self.finger_count
+        flag = self._as_wp(mask, (n,), "mask", wp.int32)
+        wp.copy(self._reset_flag, flag)
+        wp.copy(self._wrist_in, self._as_wp(wrist_pose, (n, 7), "wrist_pose"))
+        wp.copy(self._finger_in, self._as_wp(finger_q, (n, J), "finger_q"))
+        wp.copy(self._object_in, self._as_wp(object_pose, (n, 7), "object_pose"))
+        has_fqd, has_ov = finger_qd is not None, object_vel is not None
+        if has_fqd:
+            wp.copy(self._fingerqd_in, self._as_wp(finger_qd, (n, J), "finger_qd"))
+        if has_ov:
+            wp.copy(self._objvel_in, self._as_wp(object_vel, (n, 6), "object_vel"))
+        self._reset_flagged(int(has_fqd), int(has_ov))
+
+    def _reset_flagged(self, has_fqd: int, has_ov: int) -> None:
+        m, L, n = self.model, self.layout, self.cfg.world_count
+        wp.launch(write_reset_state, dim=n, inputs=[
+            self._reset_flag, self._wrist_in, self._finger_in, self._fingerqd_in, self._object_in, self._objvel_in,
+            has_fqd, has_ov, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
+            L.object_q, L.object_dof], outputs=[
+            self.state.joint_q, self.state.joint_qd, self.control.joint_target_q, self.diverged])
+        self._launch_hold_actions()
+        wp.launch(rk.world_mask_to_articulations, dim=m.articulation_count,
+                  inputs=[self._reset_flag, m.articulation_world], outputs=[self._amask])
+        newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
+        wp.launch(rk.world_mask_to_solver_mask, dim=n, inputs=[self._reset_flag], outputs=[self._smask])
+        self.solver.reset(self.state, world_mask=self._smask, flags=0)
+        self._readouts()
+
+    def _launch_hold_actions(self) -> None:
+        L = self.layout
+        wp.launch(ck.finger_q_to_actions, dim=self.cfg.world_count, inputs=[
+            self._reset_flag, self.state.joint_q, L.coords_per_world, self._finger_q, self._finger_lo,
+            self._finger_hi, self._actuated], outputs=[self.actions])
+
+    def _as_wp(self, x, shape, name, dtype=float):
+        if isinstance(x, wp.array):
+            arr = x
+        elif type(x).__module__.startswith("torch"):
+            arr = wp.from_torch(x.contiguous().to(x.device), dtype=dtype if x.dim() == 1 else None)
+        else:
+            arr = wp.array(np.asarray(x, dtype=np.int32 if dtype is wp.int32 else np.float32), dtype=dtype,
+                           device=self.cfg.device)
+        if tuple(arr.shape) != tuple(shape):
+            raise ValueError(f"HandObjectWorld.reset: {name} has shape {tuple(arr.shape)}, expected {shape}")
+        if arr.dtype == wp.bool and dtype is wp.int32:
+            out = wp.empty(shape, dtype=wp.int32, device=self.cfg.device)
+            wp.launch(_bool_to_int, dim=shape[0], inputs=[arr], outputs=[out], device=self.cfg.device)
+            return out
+        if arr.dtype != dtype:
+            raise ValueError(f"HandObjectWorld.reset: {name} has dtype {arr.dtype}, expected {dtype}")
+        return arr
+
+    # ------------------------------------------------------------------ randomization
+    def randomize_material(self, mask: np.ndarray) -> None:
+        """Re-draw friction, restitution and density scales of the masked worlds (host-side,
+        from the world's generator; shape scale stays) and push them into the solver."""
+        mask = np.asarray(mask, bool)
+        f, r, d = sample_material(self.cfg, self.rng, int(mask.sum()))
+        rnd = self.randomization
+        rnd.friction_scale[mask], rnd.restitution_scale[mask], rnd.density_scale[mask] = f, r, d
+        apply_material(self.model, self.layout, rnd, self.cfg, self._base_mass, self._base_inertia)
+        self.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
+
+    # ------------------------------------------------------------------ torch
+    def torch_views(self) -> dict:
+        """Zero-copy torch views (made once) of the read-outs, `actions` and `targets`."""
+        if self._torch is None:
+            import torch  # noqa: F401  (only the learner side needs torch)
+
+            n, L = self.cfg.world_count, self.layout
+            v = {name: wp.to_torch(getattr(self, name)) for name in (
+                "actions", "wrist_pose", "joint_q", "joint_qd", "keypoints", "body_pose", "object_pose",
+                "object_vel", "contacts", "diverged", "object_scale")}
+            tq = wp.to_torch(self.control.joint_target_q).view(n, L.coords_per_world)
+            hand_cols = [L.wrist_q + i for i in range(6)] + list(L.finger_q)
+            if hand_cols == list(range(hand_cols[0], hand_cols[0] + len(hand_cols))):
+                v["targets"] = tq[:, hand_cols[0]:hand_cols[0] + len(hand_cols)]
+            self._torch = v
+        return self._torch
+
+
+@wp.kernel(enable_backward=False)
+def _bool_to_int(x: wp.array[wp.bool], y: wp.array[wp.int32]):
+    """One thread = one world: bool -> int32."""
+    i = wp.tid()
+    y[i] = wp.where(x[i], 1, 0)
