@@ -10,10 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dexplore.assets.hand_fit import fit_palm_alignment
-from dexplore.assets.hand_mano import kabsch, mano_template_keypoints, mano_wrist_frame
-from dexplore.assets.hand_spec import HandSpecError
-from dexplore.assets.hands import hand_names, hand_summary, load_hand, spec_file_of
+from dexplore.assets.hands import hand_names, hand_summary, load_hand
 
 INSPIRE_URDF = "inspire_hand/dex-urdf/robots/hands/inspire_hand/inspire_hand_right.urdf"
 ALLEGRO_URDF = "allegro_hand/dex-urdf/robots/hands/allegro_hand/allegro_hand_right.urdf"
@@ -118,6 +115,9 @@ def test_mjcf_actuators_gravcomp_no_equality(name):
     for j in spec.finger_joints:
         assert m.actuator_gainprm[by_joint[j], 0] == kp and m.actuator_biasprm[by_joint[j], 2] == -kd
     assert np.all(m.body_gravcomp[1:] == 1.0)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 0  # no self-contact at the zero pose (palm-housing pairs excluded)
 
 
 def test_summary_masses():

@@ -105,6 +105,13 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <exclude body1="palm" body2="link_0.0"/>
+    <exclude body1="palm" body2="link_4.0"/>
+    <exclude body1="palm" body2="link_8.0"/>
+    <exclude body1="palm" body2="link_12.0"/>
+    <exclude body1="palm" body2="link_13.0"/>
+  </contact>
   <actuator>
     <position name="a_wrist_x" joint="wrist_x" kp="2000.0" kv="90.0"/>
     <position name="a_wrist_y" joint="wrist_y" kp="2000.0" kv="90.0"/>

@@ -89,6 +89,10 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <exclude body1="palm" body2="thumb_proximal_base"/>
+    <exclude body1="palm" body2="thumb_proximal"/>
+  </contact>
   <actuator>
     <position name="a_wrist_x" joint="wrist_x" kp="1000.0" kv="30.0"/>
     <position name="a_wrist_y" joint="wrist_y" kp="1000.0" kv="30.0"/>
