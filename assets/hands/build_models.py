@@ -198,8 +198,8 @@ def build_inspire() -> str:
     palm_i = r0 @ _urdf_inertia((0.00012281, 2.1711e-06, 1.7709e-06, 8.3832e-05, -1.6551e-06, 7.6663e-05)) @ r0.T
     lines.append("      " + inertial_xml(0.14143, palm_com, palm_i))
     perm = np.abs(np.round(r0))  # r0 is a signed permutation up to 3e-6 rad
-    for c, size in boxes:
-        lines.append(f'      <geom name="palm_box{len(lines)}" type="box" pos="{fmt(r0 @ np.array(c))}" size="{fmt(perm @ np.array(size) / 2)}"/>')
+    for k, (c, size) in enumerate(boxes):
+        lines.append(f'      <geom name="palm_box{k}" type="box" pos="{fmt(r0 @ np.array(c))}" size="{fmt(perm @ np.array(size) / 2)}"/>')
     children: dict[str, list] = {}
     for row in INSPIRE:
         children.setdefault(row[2], []).append(row)

@@ -14,14 +14,14 @@
       <joint name="wrist_ry" type="hinge" axis="0 1 0" limited="false" armature="0" damping="0"/>
       <joint name="wrist_rz" type="hinge" axis="0 0 1" limited="false" armature="0" damping="0"/>
       <inertial pos="0.0025263948 -0.00195938884 0.0660470124" mass="0.14143" fullinertia="0.000122810009 7.66629697e-05 8.38320209e-05 1.77079128e-06 2.1710844e-06 -1.6550604e-06"/>
-      <geom name="palm_box16" type="box" pos="2.2832657e-13 8.60444106e-08 0.0136" size="0.0248 0.0248 0.0139"/>
-      <geom name="palm_box17" type="box" pos="0.0032 2.31926719e-07 0.038" size="0.01955 0.0287 0.0101"/>
-      <geom name="palm_box18" type="box" pos="0.0032 4.22995925e-07 0.0682" size="0.01955 0.0407 0.02"/>
-      <geom name="palm_box19" type="box" pos="1.81486045e-12 6.83926528e-07 0.1081" size="0.0161 0.0407 0.02"/>
-      <geom name="palm_box20" type="box" pos="0.00159991801 -0.0308991565 0.134000195" size="0.00625 0.00445 0.00555"/>
-      <geom name="palm_box21" type="box" pos="0.00159996869 -0.0117991565 0.134000075" size="0.00625 0.00445 0.00555"/>
-      <geom name="palm_box22" type="box" pos="0.00160001858 0.00700084354 0.133999956" size="0.00625 0.00445 0.00555"/>
-      <geom name="palm_box23" type="box" pos="0.00160006953 0.0262008435 0.133999834" size="0.00625 0.00445 0.00555"/>
+      <geom name="palm_box0" type="box" pos="2.2832657e-13 8.60444106e-08 0.0136" size="0.0248 0.0248 0.0139"/>
+      <geom name="palm_box1" type="box" pos="0.0032 2.31926719e-07 0.038" size="0.01955 0.0287 0.0101"/>
+      <geom name="palm_box2" type="box" pos="0.0032 4.22995925e-07 0.0682" size="0.01955 0.0407 0.02"/>
+      <geom name="palm_box3" type="box" pos="1.81486045e-12 6.83926528e-07 0.1081" size="0.0161 0.0407 0.02"/>
+      <geom name="palm_box4" type="box" pos="0.00159991801 -0.0308991565 0.134000195" size="0.00625 0.00445 0.00555"/>
+      <geom name="palm_box5" type="box" pos="0.00159996869 -0.0117991565 0.134000075" size="0.00625 0.00445 0.00555"/>
+      <geom name="palm_box6" type="box" pos="0.00160001858 0.00700084354 0.133999956" size="0.00625 0.00445 0.00555"/>
+      <geom name="palm_box7" type="box" pos="0.00160006953 0.0262008435 0.133999834" size="0.00625 0.00445 0.00555"/>
       <body name="thumb_proximal_base" pos="0.0169600543 0.0204503922 0.0690998706" quat="0.707107142 -9.38192083e-07 -3.53552617e-06 -0.707106421" gravcomp="1">
         <joint name="thumb_proximal_yaw_joint" type="hinge" axis="0 0 -1" range="0.0 1.308"/>
         <inertial pos="-0.0048064 0.0009382 -0.00757" mass="0.0018869" fullinertia="5.816e-08 7.9161e-08 6.7433e-08 1.4539e-08 4.491e-09 -1.8727e-09"/>
