@@ -1,0 +1,105 @@
+"""RSE scope kernels (record, envelope update, start weights, sampling) against NumPy oracles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import warp as wp
+
+import dexplore_kernels as dk
+
+wp.config.log_level = wp.LOG_WARNING
+
+
+def test_record_and_update_with_guard_decay_and_freeze():
+    s, f = 2, 5
+    kinit = np.array([0.2, 0.1, 1.0, 0.05], np.float32)
+    kmin = np.array([0.02, 0.01, 0.1, 0.005], np.float32)
+    length = np.array([5, 3], np.int32)
+    visits, fails, env = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float), wp.zeros((s, f, 4), dtype=float)
+    dk.scope_reset(wp.array(kinit, dtype=float), visits, fails, env)
+    np.testing.assert_array_equal(env.numpy(), np.broadcast_to(kinit, (s, f, 4)))
+    rng = np.random.default_rng(0)
+    n = 4
+    v0, f0 = np.zeros((s, f)), np.zeros((s, f, 5))
+    for _ in range(30):
+        seq = rng.integers(0, s, n).astype(np.int32)
+        frame = rng.integers(0, 3, n).astype(np.int32)
+        crit = (rng.uniform(size=(n, 7)) < 0.3).astype(np.int32)
+        dk.scope_record(wp.array(seq, dtype=wp.int32), wp.array(frame, dtype=wp.int32),
+                        wp.array(crit, dtype=wp.int32), visits, fails)
+        for w in range(n):
+            v0[seq[w], frame[w]] += 1
+            f0[seq[w], frame[w]] += crit[w, :5]
+    np.testing.assert_allclose(visits.numpy(), v0)
+    np.testing.assert_allclose(fails.numpy(), f0)
+
+    min_visits, decay = 6.0, 0.9
+    env_before = env.numpy().copy()
+    dk.scope_update(wp.array(kinit, dtype=float), wp.array(kmin, dtype=float), wp.array(length, dtype=wp.int32),
+                    visits, fails, env, min_visits=min_visits, decay=decay, freeze=True)
+    np.testing.assert_array_equal(env.numpy(), env_before)        # frozen: envelopes unchanged
+    np.testing.assert_allclose(visits.numpy(), v0 * decay, rtol=1e-6)  # counts still decay
+    v0, f0 = v0 * decay, f0 * decay
+
+    dk.scope_update(wp.array(kinit, dtype=float), wp.array(kmin, dtype=float), wp.array(length, dtype=wp.int32),
+                    visits, fails, env, min_visits=min_visits, decay=decay)
+    want = np.empty((s, f, 4))
+    for i in range(s):
+        for j in range(f):
+            if j < length[i] and v0[i, j] >= min_visits:
+                want[i, j] = np.clip(kinit * f0[i, j, :4] / v0[i, j], kmin, kinit)
+            else:
+                want[i, j] = kinit                                  # visit guard / past the end
+    np.testing.assert_allclose(env.numpy(), want, rtol=1e-5)
+    assert (v0 < min_visits).any() and (v0 >= min_visits).any()    # both branches exercised
+    np.testing.assert_allclose(fails.numpy(), f0 * decay, rtol=1e-5)
+
+
+def test_start_weights_and_sampling():
+    s, f = 2, 6
+    rng = np.random.default_rng(1)
+    visits = rng.uniform(0, 10, (s, f)).astype(np.float32)
+    visits[0, 2] = 0.0
+    fails = rng.uniform(0, 3, (s, f, 5)).astype(np.float32)
+    length = np.array([6, 1], np.int32)   # sequence 1: a single frame, the only start is 0
+    eps, mix = 1.0, 0.2
+    wts, cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
+    dk.start_weights(wp.array(visits, dtype=float), wp.array(fails, dtype=float), wp.array(length, dtype=wp.int32),
+                     wts, cdf, eps=eps, uniform_mix=mix)
+    want = np.zeros((s, f))
+    for i in range(s):
+        nv = max(length[i] - 1, 1)
+        p = (fails[i, :nv].sum(-1) + eps) / (visits[i, :nv] + eps)
+        want[i, :nv] = (1 - mix) * p / p.sum() + mix / nv
+    np.testing.assert_allclose(wts.numpy(), want, rtol=1e-5, atol=1e-7)
+    c = cdf.numpy()
+    np.testing.assert_allclose(c[0, :4], np.cumsum(want[0])[:4], rtol=1e-5)
+    np.testing.assert_array_equal(c[0, 4:], 1.0)
+    np.testing.assert_array_equal(c[1], 1.0)
+
+    n = 8
+    u = np.linspace(0.0, 0.999, n).astype(np.float32)
+    seq = np.array([0] * 6 + [1] * 2, np.int32)
+    mask = np.array([1, 1, 1, 1, 1, 0, 1, 1], np.int32)
+    frame = wp.full(n, 42, dtype=wp.int32)
+    dk.sample_start_frames(wp.array(seq, dtype=wp.int32), wp.array(u, dtype=float), wp.array(mask, dtype=wp.int32),
+                           cdf, wp.array(length, dtype=wp.int32), frame)
+    got = frame.numpy()
+    for w in range(n):
+        if not mask[w]:
+            assert got[w] == 42
+        elif seq[w] == 1:
+            assert got[w] == 0
+        else:
+            assert got[w] == int(np.searchsorted(c[0, :5], u[w], side="right"))
+
+
+def test_draw_uniforms_advances():
+    counter = wp.zeros(1, dtype=wp.int32)
+    a, b = wp.zeros(16, dtype=float), wp.zeros(16, dtype=float)
+    dk.draw_uniforms(counter, a, seed=3)
+    dk.draw_uniforms(counter, b, seed=3)
+    assert counter.numpy()[0] == 2
+    assert np.all((a.numpy() >= 0) & (a.numpy() < 1)) and not np.allclose(a.numpy(), b.numpy())
+    assert len(np.unique(a.numpy())) == 16
