@@ -96,7 +96,8 @@ def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool = False) -
             trimesh.repair.fix_winding(mesh)
         if not mesh.is_winding_consistent:
             raise MeshError(f"{source}: the mesh's triangle winding is inconsistent")
-    volume = mesh.volume
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by a zero volume
+        volume = mesh.volume
     if not np.isfinite(volume) or abs(volume) < 1e-12:
         raise MeshError(f"{source}: the mesh encloses zero volume")
     if volume < 0:  # closed but inside out
