@@ -85,7 +85,7 @@ def test_library_loads_from_the_shipped_cache_without_coacd(tmp_path, monkeypatc
     monkeypatch.setenv("DEXPLORE_CACHE", str(tmp_path))  # an empty user cache
     calls = convex.COACD_CALLS
     assets = object_library()
-    assert convex.COACD_CALLS == calls, "the shipped hull cache is stale: run python -m dexplore.assets.objects"
+    assert convex.COACD_CALLS == calls, "the shipped hull cache is stale: run build_library_hulls()"
     assert [a.name for a in assets] == NAMES
     assert not any(tmp_path.rglob("*.npz"))
     for asset in assets:

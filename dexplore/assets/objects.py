@@ -4,8 +4,10 @@ hulls (CoACD, cached) and its resting height.
 Object frame (every object, library or user file): metres, origin at the volume centroid
 (centre of mass at uniform density), z up, identity rotation = natural resting pose.
 
-Regenerate the shipped hull cache and print the summary table with
-``python -m dexplore.assets.objects``.
+After changing a shape, regenerate the shipped hull cache (delete the old
+``assets/objects/hulls/*.npz`` first) and print the summary table with
+``python -c "from dexplore.assets.objects import build_library_hulls; build_library_hulls()"``
+(``python -m dexplore.assets.objects`` does the same, with a harmless runpy warning).
 """
 
 from __future__ import annotations
@@ -119,7 +121,7 @@ def object_summary(asset: ObjectAsset) -> dict:
     }
 
 
-def _main() -> None:
+def build_library_hulls() -> None:
     """Build the shipped hull cache for the whole library and print the summary table."""
     import time
 
@@ -139,4 +141,4 @@ def _main() -> None:
 
 
 if __name__ == "__main__":
-    _main()
+    build_library_hulls()
