@@ -7,6 +7,10 @@ import time
 
 import torch
 
+# The CI box has 2 cores shared with other jobs; torch's intra-op threads then contend
+# and small-MLP training runs 20x slower.
+torch.set_num_threads(1)
+
 EPISODE_LENGTH = 20
 
 

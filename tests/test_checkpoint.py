@@ -1,0 +1,75 @@
+"""Checkpoint files: atomic replace, weights_only loading, RNG round trip, `latest`."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from dexplore.learn.checkpoint import (capture_rng_state, latest_checkpoint, load_checkpoint, restore_rng_state,
+                                       save_checkpoint, write_latest)
+from dexplore.learn.errors import CheckpointError
+
+
+def test_crash_mid_write_keeps_previous(tmp_path: Path, monkeypatch):
+    path = tmp_path / "model.pt"
+    save_checkpoint(path, {"iteration": 1, "w": torch.arange(4.0)})
+    real_save = torch.save
+
+    def torn_save(obj, f):  # the temp file exists and gets half a checkpoint, then the "crash"
+        real_save(obj, f)
+        f.seek(0)
+        f.truncate(17)
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", torn_save)
+    with pytest.raises(OSError, match="disk full"):
+        save_checkpoint(path, {"iteration": 2, "w": torch.zeros(4)})
+    monkeypatch.setattr(torch, "save", real_save)
+    ck = load_checkpoint(path)
+    assert ck["iteration"] == 1 and torch.equal(ck["w"], torch.arange(4.0))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.pt"]  # no temp file left behind
+
+
+class Evil:
+    """A class instance in a checkpoint: a weights_only load must refuse to build it."""
+
+
+def test_weights_only_refuses_arbitrary_objects(tmp_path: Path):
+    bad = tmp_path / "bad.pt"
+    torch.save({"obj": Evil()}, bad)
+    with pytest.raises(CheckpointError, match="bad.pt"):
+        load_checkpoint(bad)
+    torn = tmp_path / "torn.pt"
+    torn.write_bytes(b"PK\x03\x04 not a zip")
+    with pytest.raises(CheckpointError, match="torn.pt"):
+        load_checkpoint(torn)
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_rng_state_round_trip_through_weights_only_file(tmp_path: Path):
+    torch.manual_seed(3)
+    np.random.seed(4)
+    random.seed(5)
+    np.random.normal()  # leaves a cached gaussian half in numpy's legacy state
+    save_checkpoint(tmp_path / "rng.pt", {"rng": capture_rng_state()})
+    expect = (torch.rand(3), np.random.rand(3), np.random.normal(), [random.random() for _ in range(3)])
+    restore_rng_state(load_checkpoint(tmp_path / "rng.pt")["rng"])
+    got = (torch.rand(3), np.random.rand(3), np.random.normal(), [random.random() for _ in range(3)])
+    assert torch.equal(expect[0], got[0]) and np.array_equal(expect[1], got[1])
+    assert expect[2] == got[2] and expect[3] == got[3]
+
+
+def test_latest_pointer(tmp_path: Path):
+    assert latest_checkpoint(tmp_path) is None
+    for i in (1, 2):
+        save_checkpoint(tmp_path / f"model_{i}.pt", {"iteration": i})
+        write_latest(tmp_path, f"model_{i}.pt")
+    assert latest_checkpoint(tmp_path) == tmp_path / "model_2.pt"
+    (tmp_path / "model_2.pt").unlink()
+    with pytest.raises(CheckpointError, match="model_2.pt"):
+        latest_checkpoint(tmp_path)
