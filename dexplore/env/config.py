@@ -1,0 +1,117 @@
+"""Configuration of the tracking task (frozen dataclass; tyro reads field docstrings as --help)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dexplore_kernels import REWARD_TERMS
+
+__all__ = ["EnvConfig", "EnvConfigError"]
+
+
+class EnvConfigError(ValueError):
+    """An `EnvConfig` field is out of range or inconsistent."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The vectorized reference-tracking task (Dexplore Sec. 3.1).
+
+    Reward term order (``reward_weights`` / ``reward_lambdas``): hand_keypoints,
+    hand_rotation, object_position, object_rotation, surface_vectors, contacts, action_rate,
+    joint_velocity, joint_acceleration (``dexplore_kernels.REWARD_TERMS``). Each term is
+    ``exp(-s * lambda * x)`` with x the squared error (see ``dexplore_kernels.rewards``).
+
+    Envelope order (``kappa_*``): allowed errors of criteria I-IV: mapped-keypoint RMS [m],
+    object position [m], object rotation [rad], surface-vector RMS [m].
+    """
+
+    hand: str = "inspire"
+    """Robot hand: "inspire", "allegro", or a path to a hand spec file (TOML/YAML)."""
+    world_count: int = 4096
+    """Number of parallel worlds."""
+    device: str = "auto"
+    """"auto" (cuda:0 when CUDA is present, else cpu), "cpu" or "cuda:N"."""
+    seed: int = 0
+    """Seed of world assignment, start sampling and domain randomization."""
+    rse: bool = True
+    """Reference-scoped exploration: adaptive envelopes, distance-scaled kinematic weights and
+    prioritized starts. --no-rse is the paper's ablation: fixed envelopes (kappa_fixed),
+    uniform kinematic weights and uniform start frames."""
+
+    horizons: tuple[int, ...] = (1, 2, 4, 8)
+    """Goal horizon K: reference frames ahead shown to the policy."""
+    reward_weights: tuple[float, ...] = (0.2, 0.1, 0.2, 0.1, 0.1, 0.1, 0.07, 0.07, 0.06)
+    """Weight of each reward term (0 switches a term off); they sum to 1."""
+    reward_lambdas: tuple[float, ...] = (400.0, 4.0, 400.0, 4.0, 100.0, 2.0, 2.0, 0.05, 5e-4)
+    """lambda of each reward term; e.g. 400 gives exp(-1) at a 5 cm keypoint error."""
+    dist_scale: float = 0.20
+    """D at which the kinematic weight w(D) = min(1, D / dist_scale) reaches 1 [m] (paper: 0.20)."""
+    energy_floor: float = 0.1
+    """Energy-term scale far from the object (1 near it): inversely proportional to w(D)."""
+
+    kappa_init: tuple[float, float, float, float] = (0.25, 0.30, 3.2, 0.20)
+    """Initial (widest) envelopes of criteria I-IV."""
+    kappa_min: tuple[float, float, float, float] = (0.03, 0.03, 0.3, 0.02)
+    """Floor of the adaptive envelopes."""
+    kappa_fixed: tuple[float, float, float, float] = (0.08, 0.08, 0.8, 0.06)
+    """Envelopes of the w/o-RSE ablation (fixed for the whole run)."""
+    scope_decay: float = 0.99
+    """Decay of the failure/visit counts at every scope update (old statistics fade)."""
+    scope_min_visits: float = 20.0
+    """Frames with fewer (decayed) visits keep kappa_init."""
+    scope_update_interval: int = 24
+    """Control steps between envelope updates (once per PPO rollout by default)."""
+    contact_patience: int = 10
+    """Criterion V fires after this many consecutive control steps of contact mismatch."""
+    contact_tolerance: float = 1.0
+    """Mismatched (robot body, reference keypoint) contact pairs tolerated before a step counts
+    as disagreeing (robot and human contact patterns never agree exactly)."""
+    ref_contact_dist: float = 0.015
+    """A reference keypoint is in contact (C_hat) within this distance of the surface [m]."""
+    contact_force_threshold: float = 0.0
+    """Unused by the MuJoCo-contact read-out (contacts come from signed distances); kept 0."""
+    surface_max_dist: float = 0.5
+    """Search radius of the nearest-surface queries [m]; farther points report this distance."""
+
+    start_cache: bool = True
+    """Cache good rollout states per reference frame and reuse them as episode starts."""
+    cache_probability: float = 0.8
+    """Probability that a reset at a frame with a cached state starts from it."""
+    cache_error_fraction: float = 0.5
+    """A state is cached when every error is below this fraction of its envelope."""
+    prioritized: bool = True
+    """Sample start frames toward frames that fail often (RSE counters)."""
+    priority_uniform_mix: float = 0.1
+    """Share of the uniform distribution mixed into the prioritized start distribution."""
+    heading_only: bool = False
+    """Canonicalize observations by the root heading only (default: full root rotation)."""
+
+    def validate(self) -> "EnvConfig":
+        def need(ok: bool, msg: str) -> None:
+            if not ok:
+                raise EnvConfigError(f"EnvConfig: {msg}")
+
+        t = len(REWARD_TERMS)
+        need(self.world_count >= 1, f"world_count must be >= 1, got {self.world_count}")
+        need(self.device in ("auto", "cpu") or self.device.startswith("cuda"),
+             f"device must be auto, cpu or cuda:N, got {self.device!r}")
+        need(len(self.horizons) >= 1 and all(int(k) >= 1 for k in self.horizons), "horizons must be >= 1")
+        need(len(self.reward_weights) == t and len(self.reward_lambdas) == t,
+             f"reward_weights and reward_lambdas need {t} values ({', '.join(REWARD_TERMS)})")
+        need(all(w >= 0 for w in self.reward_weights) and sum(self.reward_weights) > 0,
+             "reward_weights must be >= 0 and not all 0")
+        need(all(x >= 0 for x in self.reward_lambdas), "reward_lambdas must be >= 0")
+        for name in ("kappa_init", "kappa_min", "kappa_fixed"):
+            need(len(getattr(self, name)) == 4 and all(k > 0 for k in getattr(self, name)),
+                 f"{name} needs 4 positive values")
+        need(all(lo <= hi for lo, hi in zip(self.kappa_min, self.kappa_init)), "kappa_min must be <= kappa_init")
+        need(0 < self.scope_decay <= 1, "scope_decay must be in (0, 1]")
+        need(self.scope_update_interval >= 1, "scope_update_interval must be >= 1")
+        need(self.contact_patience >= 1, "contact_patience must be >= 1")
+        need(self.dist_scale > 0 and 0 < self.energy_floor <= 1, "dist_scale > 0 and energy_floor in (0, 1]")
+        need(0 <= self.cache_probability <= 1 and 0 < self.cache_error_fraction <= 1,
+             "cache_probability in [0, 1] and cache_error_fraction in (0, 1]")
+        need(0 <= self.priority_uniform_mix <= 1, "priority_uniform_mix must be in [0, 1]")
+        need(self.surface_max_dist > 0 and self.ref_contact_dist > 0, "distances must be > 0")
+        return self

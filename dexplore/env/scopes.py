@@ -1,0 +1,83 @@
+"""The env's reference scopes (RSE state): counts, envelopes and start-frame weights.
+
+Counts arrive as per-step increments (``visits_delta``, ``fails_delta``, written by
+``dexplore_kernels.scope_record`` inside the step) so that a distributed run can sum the
+increments of every rank before they are folded in: all ranks then share one set of scopes.
+``fold_and_update`` (once per PPO iteration) adds the increments, recomputes the envelopes
+(``dexplore_kernels.scope_update``; frozen at ``kappa_fixed`` without RSE) and the prioritized
+start distribution (uniform without RSE or prioritization).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import warp as wp
+
+import dexplore_kernels as dk
+
+from . import step_kernels as sk
+from .config import EnvConfig
+
+__all__ = ["ReferenceScopes", "SCOPE_CRITERIA"]
+
+SCOPE_CRITERIA = ("keypoints", "object_position", "object_rotation", "surface_vectors")
+"""Envelope columns: criteria I-IV."""
+
+
+class ReferenceScopes:
+    def __init__(self, bank, cfg: EnvConfig, device):
+        self.cfg, self.bank = cfg, bank
+        s, f = len(bank.names), bank.frames_max
+        kappa0 = cfg.kappa_init if cfg.rse else cfg.kappa_fixed
+        with wp.ScopedDevice(device):
+            self.kappa_init = wp.array(np.asarray(kappa0, np.float32), dtype=float)
+            self.kappa_min = wp.array(np.asarray(cfg.kappa_min if cfg.rse else cfg.kappa_fixed, np.float32), dtype=float)
+            self.visits, self.fails = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
+            self.visits_delta, self.fails_delta = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
+            self.envelope = wp.zeros((s, f, 4), dtype=float)
+            self.weights, self.cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
+            dk.scope_reset(self.kappa_init, self.visits, self.fails, self.envelope)
+            self._update_weights()
+        self.updates = 0
+
+    @property
+    def frozen(self) -> bool:
+        return not self.cfg.rse
+
+    def record(self, seq, frame, criterion) -> None:
+        dk.scope_record(seq, frame, criterion, self.visits_delta, self.fails_delta)
+
+    def delta_tensors(self) -> list[torch.Tensor]:
+        return [wp.to_torch(self.visits_delta), wp.to_torch(self.fails_delta)]
+
+    def fold_and_update(self) -> None:
+        wp.launch(sk.add_inplace_2d, dim=self.visits.shape, inputs=[self.visits_delta], outputs=[self.visits])
+        wp.launch(sk.add_inplace_3d, dim=self.fails.shape, inputs=[self.fails_delta], outputs=[self.fails])
+        self.visits_delta.zero_()
+        self.fails_delta.zero_()
+        dk.scope_update(self.kappa_init, self.kappa_min, self.bank.arrays.length, self.visits, self.fails,
+                        self.envelope, min_visits=self.cfg.scope_min_visits, decay=self.cfg.scope_decay,
+                        freeze=self.frozen)
+        self._update_weights()
+        self.updates += 1
+
+    def _update_weights(self) -> None:
+        mix = self.cfg.priority_uniform_mix if (self.cfg.rse and self.cfg.prioritized) else 1.0
+        dk.start_weights(self.visits, self.fails, self.bank.arrays.length, self.weights, self.cdf, uniform_mix=mix)
+
+    def state_dict(self) -> dict:
+        t = lambda a: wp.to_torch(a).detach().cpu().clone()
+        return {"kappa": t(self.envelope), "visits": t(self.visits), "fails": t(self.fails),
+                "visits_delta": t(self.visits_delta), "fails_delta": t(self.fails_delta),
+                "lengths": torch.as_tensor(self.bank.lengths), "sequence_names": list(self.bank.names),
+                "criteria": list(SCOPE_CRITERIA), "updates": int(self.updates), "rse": bool(self.cfg.rse)}
+
+    def load_state_dict(self, state: dict) -> None:
+        if list(state["sequence_names"]) != list(self.bank.names):
+            raise ValueError("checkpoint scopes belong to another corpus: sequence names differ")
+        for key, arr in (("kappa", self.envelope), ("visits", self.visits), ("fails", self.fails),
+                         ("visits_delta", self.visits_delta), ("fails_delta", self.fails_delta)):
+            wp.to_torch(arr).copy_(state[key].to(wp.to_torch(arr).device))
+        self.updates = int(state["updates"])
+        self._update_weights()

@@ -1,0 +1,167 @@
+"""Warp kernels of the env's own step glue: frame bookkeeping, the start-state cache and
+reset-state assembly. Everything per world and graph-capturable (no host reads)."""
+
+from __future__ import annotations
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def advance_frame(seq: wp.array(dtype=wp.int32), length: wp.array(dtype=wp.int32),
+                  # outputs
+                  frame: wp.array(dtype=wp.int32), episode_len: wp.array(dtype=wp.int32)):
+    """One thread = one world: its reference frame moves one control step forward (clamped
+    to the sequence's last frame) and its episode length grows by one."""
+    w = wp.tid()
+    frame[w] = wp.min(frame[w] + 1, length[seq[w]] - 1)
+    episode_len[w] = episode_len[w] + 1
+
+
+@wp.kernel
+def int_to_float_2d(src: wp.array(dtype=wp.int32, ndim=2),
+                    # outputs
+                    dst: wp.array(dtype=float, ndim=2)):
+    """One thread = (world, body): contact flag int32 -> float32."""
+    w, b = wp.tid()
+    dst[w, b] = float(src[w, b])
+
+
+@wp.kernel
+def cache_good_states(
+    done: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), frame: wp.array(dtype=wp.int32),
+    errors: wp.array(dtype=float, ndim=2), envelope: wp.array(dtype=float, ndim=3), fraction: float,
+    wrist: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
+    finger_qd: wp.array(dtype=float, ndim=2), obj: wp.array(dtype=float, ndim=2),
+    obj_vel: wp.array(dtype=float, ndim=2),
+    # outputs
+    claim: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
+    c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
+    c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
+):
+    """One thread = one world: if the world is alive and every error is below ``fraction`` of its
+    envelope at its (sequence, frame), its state becomes that frame's cached start state. The
+    first world to claim a slot in this step writes it (``claim`` is zeroed every step), so a
+    slot never mixes two worlds' states."""
+    w = wp.tid()
+    if done[w] != 0:
+        return
+    s = seq[w]
+    f = frame[w]
+    for c in range(4):
+        if not (errors[w, c] < fraction * envelope[s, f, c]):
+            return
+    if wp.atomic_add(claim, s, f, 1) != 0:
+        return
+    for i in range(7):
+        c_wrist[s, f, i] = wrist[w, i]
+        c_obj[s, f, i] = obj[w, i]
+    for i in range(6):
+        c_objv[s, f, i] = obj_vel[w, i]
+    for j in range(finger_q.shape[1]):
+        c_fq[s, f, j] = finger_q[w, j]
+        c_fqd[s, f, j] = finger_qd[w, j]
+    valid[s, f] = 1
+
+
+@wp.kernel
+def pick_sequences(mask: wp.array(dtype=wp.int32), uniforms: wp.array(dtype=float),
+                   world_group: wp.array(dtype=wp.int32), group_start: wp.array(dtype=wp.int32),
+                   group_count: wp.array(dtype=wp.int32), group_seqs: wp.array(dtype=wp.int32),
+                   # outputs
+                   seq: wp.array(dtype=wp.int32)):
+    """One thread = one world: a masked world draws a new sequence among those of its object
+    (a world's object is fixed when the model is built)."""
+    w = wp.tid()
+    if mask[w] == 0:
+        return
+    g = world_group[w]
+    n = group_count[g]
+    i = wp.min(int(uniforms[w] * float(n)), n - 1)
+    seq[w] = group_seqs[group_start[g] + i]
+
+
+@wp.kernel
+def resolve_start_states(
+    mask: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), uniforms: wp.array(dtype=float),
+    cache_probability: float, use_cache: int,
+    startable: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
+    ref_root: wp.array(dtype=float, ndim=3), ref_obj: wp.array(dtype=float, ndim=3),
+    default_fq: wp.array(dtype=float),
+    c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
+    c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
+    # outputs
+    frame: wp.array(dtype=wp.int32), episode_len: wp.array(dtype=wp.int32),
+    r_wrist: wp.array(dtype=float, ndim=2), r_fq: wp.array(dtype=float, ndim=2),
+    r_fqd: wp.array(dtype=float, ndim=2), r_obj: wp.array(dtype=float, ndim=2), r_objv: wp.array(dtype=float, ndim=2),
+):
+    """One thread = one world: turn a masked world's sampled start frame into a start state.
+
+    The frame moves back to the nearest frame that has a cached state or is an approach frame
+    (frame 0 always is). A cached state is used with probability ``cache_probability`` (always
+    when the frame is not an approach frame); otherwise the palm initialization: root at the
+    reference palm pose, fingers at ``default_fq``, the object at its reference pose, at rest.
+    """
+    w = wp.tid()
+    if mask[w] == 0:
+        return
+    s = seq[w]
+    f = frame[w]
+    while f > 0 and startable[s, f] == 0 and (use_cache == 0 or valid[s, f] == 0):
+        f = f - 1
+    cached = use_cache != 0 and valid[s, f] != 0 and (startable[s, f] == 0 or uniforms[w] < cache_probability)
+    frame[w] = f
+    episode_len[w] = 0
+    if cached:
+        for i in range(7):
+            r_wrist[w, i] = c_wrist[s, f, i]
+            r_obj[w, i] = c_obj[s, f, i]
+        for i in range(6):
+            r_objv[w, i] = c_objv[s, f, i]
+        for j in range(r_fq.shape[1]):
+            r_fq[w, j] = c_fq[s, f, j]
+            r_fqd[w, j] = c_fqd[s, f, j]
+    else:
+        for i in range(7):
+            r_wrist[w, i] = ref_root[s, f, i]
+            r_obj[w, i] = ref_obj[s, f, i]
+        for i in range(6):
+            r_objv[w, i] = 0.0
+        for j in range(r_fq.shape[1]):
+            r_fq[w, j] = default_fq[j]
+            r_fqd[w, j] = 0.0
+
+
+@wp.kernel
+def after_reset(mask: wp.array(dtype=wp.int32), actions: wp.array(dtype=float, ndim=2),
+                joint_qd: wp.array(dtype=float, ndim=2),
+                # outputs
+                prev_action: wp.array(dtype=float, ndim=2), prev_qd: wp.array(dtype=float, ndim=2)):
+    """One thread = one world: a reset world's previous action is the action that holds its new
+    pose and its previous joint velocity the new one (no energy penalty for the jump)."""
+    w = wp.tid()
+    if mask[w] == 0:
+        return
+    for a in range(actions.shape[1]):
+        prev_action[w, a] = actions[w, a]
+    for j in range(joint_qd.shape[1]):
+        prev_qd[w, j] = joint_qd[w, j]
+
+
+@wp.kernel
+def add_inplace_2d(src: wp.array(dtype=float, ndim=2),
+                   # outputs
+                   dst: wp.array(dtype=float, ndim=2)):
+    """One thread = one element: dst += src."""
+    i, j = wp.tid()
+    dst[i, j] = dst[i, j] + src[i, j]
+
+
+@wp.kernel
+def add_inplace_3d(src: wp.array(dtype=float, ndim=3),
+                   # outputs
+                   dst: wp.array(dtype=float, ndim=3)):
+    """One thread = one element: dst += src."""
+    i, j, k = wp.tid()
+    dst[i, j, k] = dst[i, j, k] + src[i, j, k]

@@ -1,0 +1,304 @@
+"""`DexploreEnv`: the vectorized reference-tracking task with reference-scoped exploration.
+
+Each of ``world_count`` Newton worlds tracks one reference sequence of the corpus (worlds
+are dealt round-robin over the sequences; a world's object is fixed when the model is
+built, and at every reset it draws a new sequence among those of its object). It follows
+rsl_rl's ``VecEnv`` contract: ``step(actions) -> (obs, reward, done, extras)`` with
+``extras["time_outs"]`` and ``extras["log"]`` (per-term rewards ``Episode_Reward/<term>``,
+per-criterion termination rates ``Episode_Termination/<criterion>``, ``success_rate``,
+``diverged_worlds``).
+
+One step, all on the device and (on CUDA) one captured graph: the world's control step
+(actions -> PD targets, substeps, read-outs), the frame advance, D and C, the fused reward,
+terminations I-V, the RSE counters, the start-state cache, then the reset of every done
+world (sequence, prioritized start frame, cached or palm-initialized start state) and the
+observation assembly. Every buffer is allocated once; ``obs``/``reward``/``done`` are torch
+views of Warp arrays (zero-copy), overwritten by the next step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import torch
+import warp as wp
+
+import dexplore_kernels as dk
+from dexplore.sim.config import SimConfig
+from dexplore.sim.world import HandObjectWorld
+
+from . import step_kernels as sk
+from .config import EnvConfig
+from .reference_bank import build_reference_bank
+from .scopes import ReferenceScopes
+
+__all__ = ["DexploreEnv", "resolve_device"]
+
+
+def resolve_device(device: str) -> str:
+    """"auto" -> "cuda:0" when Warp sees a CUDA device, else "cpu"."""
+    if device == "auto":
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    return device
+
+
+def _view(a: wp.array, dtype, shape) -> wp.array:
+    """The same memory seen with another Warp dtype (e.g. (N, 7) float32 as (N,) transform)."""
+    return wp.array(ptr=a.ptr, dtype=dtype, shape=shape, device=a.device, copy=False)
+
+
+class DexploreEnv:
+    """See the module docstring. Build with ``DexploreEnv(hand, corpus, cfg, sim_cfg)``."""
+
+    def __init__(self, hand, corpus, cfg: EnvConfig, sim_cfg: SimConfig | None = None, objects=None):
+        """Args:
+            hand: a :class:`dexplore.assets.HandSpec`.
+            corpus: a :class:`dexplore.data.Corpus` (or any object with ``references``).
+            cfg: the task config; ``sim_cfg`` the world's (its world_count, device and seed
+                are replaced by cfg's).
+            objects: optional preloaded ``ObjectAsset``s by name (default: loaded from the library).
+        """
+        from dexplore.assets.objects import load_object
+
+        self.cfg = cfg.validate()
+        self.hand = hand
+        self.device = resolve_device(cfg.device)
+        n = cfg.world_count
+        refs = list(corpus.references)
+        names = sorted({r.object_id for r in refs})
+        objects = objects or {}
+        self.objects = [objects[nm] if nm in objects else load_object(nm) for nm in names]
+        self.object_names = names
+        sim_cfg = replace(sim_cfg or SimConfig(world_count=n), world_count=n, device=self.device, seed=cfg.seed)
+        self.control_dt = sim_cfg.control_dt
+        with wp.ScopedDevice(self.device):
+            self._meshes = [wp.Mesh(points=wp.array(np.asarray(o.mesh.vertices, np.float32), dtype=wp.vec3),
+                                    indices=wp.array(np.asarray(o.mesh.faces, np.int32).ravel(), dtype=wp.int32))
+                            for o in self.objects]
+        self.bank = build_reference_bank(refs, names, self._meshes, hand, 1.0 / self.control_dt,
+                                         cfg.ref_contact_dist, cfg.surface_max_dist, self.device)
+        S = len(self.bank.names)
+        rng = np.random.default_rng(cfg.seed)
+        order = rng.permutation(S)
+        world_seq = order[np.arange(n) % S]
+        world_obj = self.bank.object_of_seq[world_seq]
+        self.world = HandObjectWorld.build(hand, self.objects, world_obj, sim_cfg)
+        self._setup_buffers(world_seq, world_obj)
+        self.scopes = ReferenceScopes(self.bank, cfg, self.device)
+        self._graph = None
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _setup_buffers(self, world_seq: np.ndarray, world_obj: np.ndarray) -> None:
+        cfg, w, bank, n = self.cfg, self.world, self.bank, self.cfg.world_count
+        hand = self.hand
+        S, F = len(bank.names), bank.frames_max
+        J, K, B, A = w.finger_count, len(w.keypoint_names), len(w.contact_body_names), w.action_dim
+        self.num_envs, self.num_actions = n, A
+        with wp.ScopedDevice(self.device):
+            i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32)
+            f32 = lambda x: wp.array(np.asarray(x, np.float32), dtype=float)
+            self.seq, self.frame = i32(world_seq), wp.zeros(n, dtype=wp.int32)
+            self.episode_len = wp.zeros(n, dtype=wp.int32)
+            # mapping M: every spec keypoint against its MANO keypoint; contact pairs for the
+            # keypoints that sit on contact bodies (the wrist excepted)
+            kp_specs = {k.name: k for k in hand.keypoints}
+            mano = [kp_specs[nm].mano_index for nm in w.keypoint_names]
+            body_col = {b: i for i, b in enumerate(w.contact_body_names)}
+            pairs = [(body_col[kp_specs[nm].body], kp_specs[nm].mano_index) for nm in w.keypoint_names
+                     if kp_specs[nm].body in body_col and kp_specs[nm].mano_index != 0]
+            self.kmap = dk.KeypointMap(robot=i32(np.arange(K)), ref=i32(mano),
+                                       contact_robot=i32([p[0] for p in pairs]), contact_ref=i32([p[1] for p in pairs]),
+                                       wrist_align=tuple(float(x) for x in hand.mano_wrist_to_root[3:]))
+            self.kmap.validate(K, B, 21)
+            self.fingertip_cols = [w.keypoint_names.index(k.name) for k in hand.fingertips]
+            self.fingertip_mano = [k.mano_index for k in hand.fingertips]
+            # views of the world's read-outs with the kernels' dtypes
+            self.root_pose = _view(w.wrist_pose, wp.transform, (n,))
+            self.obj_pose = _view(w.object_pose, wp.transform, (n,))
+            self.obj_vel = _view(w.object_vel, wp.spatial_vector, (n,))
+            self.root_vel = wp.zeros(n, dtype=wp.spatial_vector)
+            self._root_pose_tmp = wp.zeros(n, dtype=wp.transform)
+            self.body_world_start = w.model.body_world_start[:n]
+            self.obj_index = i32(world_obj)
+            self.mesh_ids = wp.array([m.id for m in self._meshes], dtype=wp.uint64)
+            self.surf_vec, self.surf_dist = wp.zeros((n, K), dtype=wp.vec3), wp.zeros((n, K), dtype=float)
+            self.contact = wp.zeros((n, B), dtype=float)
+            self.prev_action, self.prev_qd = wp.zeros((n, A), dtype=float), wp.zeros((n, J), dtype=float)
+            t = len(dk.REWARD_TERMS)
+            weights = np.asarray(cfg.reward_weights, np.float32)
+            self.reward_weights, self.reward_lambdas = f32(weights), f32(cfg.reward_lambdas)
+            self.reward_terms, self.reward = wp.zeros((n, t), dtype=float), wp.zeros(n, dtype=float)
+            self.errors = wp.zeros((n, len(dk.ERROR_TERMS)), dtype=float)
+            self.done, self.time_out = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
+            self.criterion = wp.zeros((n, len(dk.TERMINATION_CRITERIA)), dtype=wp.int32)
+            self.mismatch = wp.zeros(n, dtype=wp.int32)
+            self.enabled = i32([1, 1, 1, 1, 1])
+            self.all_worlds = i32(np.ones(n))
+            self.horizons = i32(cfg.horizons)
+            self.obs_layout = dk.observation_layout(J, A, K, B, K, len(pairs), 21, cfg.horizons)
+            self.num_obs = dk.obs_dim(J, A, K, B, K, len(pairs), 21, cfg.horizons)
+            self.obs = wp.zeros((n, self.num_obs), dtype=float)
+            # resets: sequence groups (worlds draw among their object's sequences), uniforms
+            groups = [np.flatnonzero(bank.object_of_seq == o) for o in range(len(self.objects))]
+            self.group_start = i32(np.cumsum([0] + [len(g) for g in groups])[:-1])
+            self.group_count = i32([len(g) for g in groups])
+            self.group_seqs = i32(np.concatenate(groups))
+            self.world_group = i32(world_obj)
+            self.rng_counter = wp.zeros(1, dtype=wp.int32)
+            self.u_seq, self.u_frame, self.u_cache = (wp.zeros(n, dtype=float) for _ in range(3))
+            # start-state cache and reset inputs
+            self.cache_claim, self.cache_valid = wp.zeros((S, F), dtype=wp.int32), wp.zeros((S, F), dtype=wp.int32)
+            self.cache_wrist, self.cache_obj = wp.zeros((S, F, 7), dtype=float), wp.zeros((S, F, 7), dtype=float)
+            self.cache_objv = wp.zeros((S, F, 6), dtype=float)
+            self.cache_fq, self.cache_fqd = wp.zeros((S, F, J), dtype=float), wp.zeros((S, F, J), dtype=float)
+            self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
+            self.r_objv = wp.zeros((n, 6), dtype=float)
+            self.r_fq, self.r_fqd = wp.zeros((n, J), dtype=float), wp.zeros((n, J), dtype=float)
+            lo, hi = w.layout.finger_lower, w.layout.finger_upper
+            self.default_fq = f32(np.clip(0.0, lo, hi))
+            self.ref_root = f32(bank.root_pose)
+            self.ref_obj = f32(bank.obj_pose)
+            self.startable = i32(bank.startable)
+        tv = lambda a: wp.to_torch(a)
+        self._t_obs, self._t_reward = tv(self.obs), tv(self.reward)
+        self._t_done, self._t_time_out = tv(self.done), tv(self.time_out)
+        self._t_terms, self._t_criterion = tv(self.reward_terms), tv(self.criterion)
+        self._t_actions = w.torch_views()["actions"]
+        self._t_episode_len = tv(self.episode_len)
+        self.steps = 0
+
+    # ------------------------------------------------------------------ the step
+    def _post_physics(self) -> None:
+        cfg, w, bank = self.cfg, self.world, self.bank
+        n = cfg.world_count
+        wp.launch(sk.advance_frame, dim=n, inputs=[self.seq, bank.arrays.length], outputs=[self.frame, self.episode_len])
+        self._sense()
+        dist_scale = cfg.dist_scale if cfg.rse else 1e-9  # w/o RSE: uniform kinematic weight
+        dk.compute_rewards(self.seq, self.frame, w.keypoints, self.root_pose, self.obj_pose, self.surf_vec,
+                           self.contact, w.actions, self.prev_action, w.joint_qd, self.prev_qd, self.control_dt,
+                           bank.arrays, self.kmap, self.reward_weights, self.reward_lambdas, self.reward_terms,
+                           self.reward, self.errors, dist_scale=dist_scale, energy_floor=cfg.energy_floor)
+        dk.compute_terminations(self.errors, self.seq, self.frame, self.scopes.envelope, bank.arrays, w.diverged,
+                                self.enabled, self.mismatch, self.done, self.time_out, self.criterion,
+                                contact_tolerance=cfg.contact_tolerance, contact_patience=cfg.contact_patience)
+        self.scopes.record(self.seq, self.frame, self.criterion)
+        if cfg.start_cache:
+            self.cache_claim.zero_()
+            wp.launch(sk.cache_good_states, dim=n, inputs=[
+                self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
+                w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel], outputs=[
+                self.cache_claim, self.cache_valid, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
+                self.cache_objv])
+        wp.copy(self.prev_action, w.actions)
+        wp.copy(self.prev_qd, w.joint_qd)
+        self._reset_masked(self.done)
+        self._observe()
+
+    def _sense(self) -> None:
+        """Root velocity, D and C of every world from the current read-outs."""
+        w, n = self.world, self.cfg.world_count
+        dk.world_bodies(w.state.body_q, w.state.body_qd, self.body_world_start, w.layout.root_body,
+                        self._root_pose_tmp, self.root_vel)
+        dk.surface_vectors(w.keypoints, self.obj_index, self.mesh_ids, self.obj_pose, w.object_scale,
+                           self.cfg.surface_max_dist, self.surf_vec, self.surf_dist)
+        wp.launch(sk.int_to_float_2d, dim=self.contact.shape, inputs=[w.contacts], outputs=[self.contact])
+
+    def _reset_masked(self, mask: wp.array) -> None:
+        cfg, w, n = self.cfg, self.world, self.cfg.world_count
+        dk.draw_uniforms(self.rng_counter, self.u_seq, seed=cfg.seed)
+        dk.draw_uniforms(self.rng_counter, self.u_frame, seed=cfg.seed + 1)
+        dk.draw_uniforms(self.rng_counter, self.u_cache, seed=cfg.seed + 2)
+        wp.launch(sk.pick_sequences, dim=n, inputs=[mask, self.u_seq, self.world_group, self.group_start,
+                                                     self.group_count, self.group_seqs], outputs=[self.seq])
+        dk.sample_start_frames(self.seq, self.u_frame, mask, self.scopes.cdf, self.bank.arrays.length, self.frame)
+        wp.launch(sk.resolve_start_states, dim=n, inputs=[
+            mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache), self.startable,
+            self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, self.cache_wrist, self.cache_fq,
+            self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
+            self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv])
+        w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
+        wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd], outputs=[self.prev_action, self.prev_qd])
+
+    def _observe(self) -> None:
+        w = self.world
+        self._sense()
+        dk.build_observations(w.joint_q, w.joint_qd, self.prev_action, w.keypoints, self.root_pose, self.root_vel,
+                              self.obj_pose, self.obj_vel, self.surf_vec, self.contact, self.seq, self.frame,
+                              self.bank.arrays, self.kmap, self.horizons, self.obs, heading_only=self.cfg.heading_only)
+
+    def _simulate_step(self) -> None:
+        self.world._simulate()
+        self._post_physics()
+
+    # ------------------------------------------------------------------ VecEnv
+    def reset(self) -> torch.Tensor:
+        """Reset every world (new sequence and start frame) and return the observations (N, num_obs)."""
+        with wp.ScopedDevice(self.device):
+            self.done.zero_()
+            self.mismatch.zero_()
+            self._reset_masked(self.all_worlds)
+            self._observe()
+        return self._t_obs
+
+    def step(self, actions: torch.Tensor):
+        """Apply ``actions`` (N, num_actions) in [-1, 1]; returns (obs, reward, done, extras)."""
+        self._t_actions.copy_(actions.clamp(-1.0, 1.0))
+        with wp.ScopedDevice(self.device):
+            if wp.get_device(self.device).is_cuda:
+                if self._graph is None:
+                    self._simulate_step()  # warm-up: compile kernels and allocate outside capture
+                    with wp.ScopedCapture() as cap:
+                        self._simulate_step()
+                    self._graph = cap.graph
+                else:
+                    wp.capture_launch(self._graph)
+            else:
+                self._simulate_step()
+        self.steps += 1
+        return self._t_obs, self._t_reward, self._t_done.bool(), {"time_outs": self._t_time_out.bool(),
+                                                                   "log": self._log()}
+
+    def _log(self) -> dict[str, torch.Tensor]:
+        done = self._t_done.to(torch.float32)
+        n_done = done.sum()
+        denom = n_done.clamp(min=1.0)
+        crit = self._t_criterion.to(torch.float32)
+        log = {f"Episode_Reward/{t}": v for t, v in zip(dk.REWARD_TERMS, self._t_terms.mean(0).unbind())}
+        rates = (crit * done[:, None]).sum(0) / denom
+        log.update({f"Episode_Termination/{c}": v for c, v in zip(dk.TERMINATION_CRITERIA, rates.unbind())})
+        # episodes that reached their sequence's end without failing, among those that ended
+        log["success_rate"] = torch.where(n_done > 0, (self._t_time_out.to(torch.float32) * done).sum() / denom,
+                                          torch.full_like(n_done, float("nan")))
+        log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
+        log["mean_frame"] = self.frame_tensor().to(torch.float32).mean()
+        return log
+
+    def frame_tensor(self) -> torch.Tensor:
+        return wp.to_torch(self.frame)
+
+    # ------------------------------------------------------------------ RSE hooks
+    def scope_counters(self) -> list[torch.Tensor]:
+        """Visit/failure count increments since the last sync (torch views), summed across ranks."""
+        return self.scopes.delta_tensors()
+
+    def on_scope_counters_synced(self) -> None:
+        """Fold the (merged) increments into the counts and update envelopes and start weights."""
+        with wp.ScopedDevice(self.device):
+            self.scopes.fold_and_update()
+
+    def state_dict(self) -> dict:
+        return {"scopes": self.scopes.state_dict(),
+                "cache": {name: wp.to_torch(getattr(self, f"cache_{name}")).cpu().clone()
+                          for name in ("valid", "wrist", "fq", "fqd", "obj", "objv")}}
+
+    def load_state_dict(self, state: dict) -> None:
+        with wp.ScopedDevice(self.device):
+            self.scopes.load_state_dict(state["scopes"])
+            for name, value in state["cache"].items():
+                dst = wp.to_torch(getattr(self, f"cache_{name}"))
+                if tuple(dst.shape) != tuple(value.shape):
+                    raise ValueError(f"checkpoint start cache {name!r} has shape {tuple(value.shape)}, "
+                                     f"this env needs {tuple(dst.shape)} (a different corpus or hand?)")
+                dst.copy_(value.to(dst.device))
