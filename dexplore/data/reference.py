@@ -98,7 +98,9 @@ class Reference:
         _check(arrays, float(self.fps) if _is_number(self.fps) else None, self.side, where)
         for key in ("joint_rotations", "object_quat"):
             q = arrays[key]
-            arrays[key] = (q / np.linalg.norm(q, axis=-1, keepdims=True)).astype(np.float32)
+            norm = np.linalg.norm(q.astype(np.float64), axis=-1, keepdims=True)
+            # leave float32-unit quaternions bit-identical so save/load round-trips exactly
+            arrays[key] = np.where(np.abs(norm - 1.0) > 1e-6, q / norm, q).astype(np.float32)
         for key, value in arrays.items():
             value.setflags(write=False)
             object.__setattr__(self, key, value)

@@ -1,0 +1,30 @@
+"""Synthetic MoCap: a MANO-proportioned hand model, grasp synthesis on library meshes, and
+approach-grasp-lift-move-place-release sequences, deterministic from a seed.
+
+Regenerate a corpus with ``python -m dexplore.data.synthetic --out DIR --per-object N --seed S``.
+"""
+
+from dexplore.data.synthetic.generate import GENERATOR_VERSION, assign_splits, generate_corpus, generate_object_sequences
+from dexplore.data.synthetic.grasp import Grasp, GraspCandidate, close_hand, synthesize_grasps
+from dexplore.data.synthetic.hand_model import FINGERS, RIGHT_HAND, HandModel, hand_fk
+from dexplore.data.synthetic.motion import PHASES, synthesize_sequence
+from dexplore.data.synthetic.noise import MocapNoise, apply_noise
+
+__all__ = [
+    "GENERATOR_VERSION",
+    "assign_splits",
+    "generate_corpus",
+    "generate_object_sequences",
+    "Grasp",
+    "GraspCandidate",
+    "close_hand",
+    "synthesize_grasps",
+    "FINGERS",
+    "RIGHT_HAND",
+    "HandModel",
+    "hand_fk",
+    "PHASES",
+    "synthesize_sequence",
+    "MocapNoise",
+    "apply_noise",
+]

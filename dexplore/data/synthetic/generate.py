@@ -1,0 +1,109 @@
+"""Deterministic synthetic MoCap corpus: grasps + motions for every library object."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from dexplore.data.object_meshes import library_object_names, resolve_object_mesh
+from dexplore.data.reference import FORMAT_VERSION, Reference, save_reference
+from dexplore.data.synthetic.grasp import synthesize_grasps
+from dexplore.data.synthetic.motion import synthesize_sequence
+from dexplore.data.synthetic.noise import MocapNoise, apply_noise
+
+__all__ = ["GENERATOR_VERSION", "generate_object_sequences", "generate_corpus", "assign_splits"]
+
+GENERATOR_VERSION = 1
+"""Bumped whenever the same seed would give different sequences."""
+
+
+def generate_object_sequences(
+    object_name: str,
+    count: int,
+    seed: int,
+    *,
+    tries: int = 10,
+    fps: float = 30.0,
+    noise: MocapNoise | None = None,
+) -> list[Reference]:
+    """``count`` sequences of one library object, deterministic in (object_name, seed).
+
+    Grasps are the best of ``tries`` random candidates (distinct grasps first, reused with
+    new motions when there are fewer good grasps than ``count``)."""
+    mesh = resolve_object_mesh(object_name)
+    rest_height = float(-mesh.bounds[0, 2])
+    # per-object stream: adding objects or sequences never changes another object's data
+    key = [seed, *object_name.encode()]
+    rng = np.random.default_rng(np.random.SeedSequence(key))
+    grasps = []
+    for _ in range(3):  # thin or holed objects can need more candidates
+        grasps = synthesize_grasps(mesh, rest_height, rng, count, tries=max(tries, count))
+        if grasps:
+            break
+    if not grasps:
+        raise RuntimeError(f"no usable grasp found for object {object_name!r} in 3 x {tries} tries; raise tries")
+    out = []
+    for i in range(count):
+        ref = synthesize_sequence(f"{object_name}_{i:03d}", object_name, rest_height, grasps[i % len(grasps)], rng, fps=fps)
+        meta = dict(ref.meta, generator="dexplore.data.synthetic", generator_version=GENERATOR_VERSION, seed=seed)
+        ref = ref.replace(meta=meta)
+        if noise is not None and noise.enabled:
+            ref = apply_noise(ref, noise, rng)
+        out.append(ref)
+    return out
+
+
+def assign_splits(names: list[str], seed: int, test_fraction: float = 0.2) -> dict[str, str]:
+    """Sequence name -> "train"/"test": a seeded shuffle, round(test_fraction * N) test
+    sequences (at least one when N >= 2)."""
+    names = sorted(names)
+    n_test = int(round(test_fraction * len(names)))
+    if len(names) >= 2:
+        n_test = min(max(n_test, 1), len(names) - 1)
+    order = np.random.default_rng(np.random.SeedSequence([seed, 7])).permutation(len(names))
+    test = {names[i] for i in order[:n_test]}
+    return {n: ("test" if n in test else "train") for n in names}
+
+
+def generate_corpus(
+    out: str | Path,
+    *,
+    per_object: int = 3,
+    seed: int = 0,
+    objects: list[str] | None = None,
+    tries: int = 10,
+    test_fraction: float = 0.2,
+    fps: float = 30.0,
+    noise: MocapNoise | None = None,
+) -> Path:
+    """Write ``per_object`` sequences per object (default: the whole library) to ``out``
+    as ``<name>.npz`` plus ``index.json`` (seed, versions, splits). Returns ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    objects = list(objects) if objects else library_object_names()
+    refs = []
+    for name in objects:
+        refs += generate_object_sequences(name, per_object, seed, tries=tries, fps=fps, noise=noise)
+    splits = assign_splits([r.name for r in refs], seed, test_fraction)
+    rows = []
+    for ref in refs:
+        ref = ref.replace(meta=dict(ref.meta, split=splits[ref.name]))
+        path = save_reference(ref, out / f"{ref.name}.npz")
+        rows.append({"name": ref.name, "file": path.name, "object": ref.object_id, "frames": ref.num_frames, "split": splits[ref.name]})
+    index = {
+        "format": "dexplore-corpus",
+        "format_version": FORMAT_VERSION,
+        "generator": "dexplore.data.synthetic",
+        "generator_version": GENERATOR_VERSION,
+        "seed": seed,
+        "per_object": per_object,
+        "tries": tries,
+        "fps": fps,
+        "test_fraction": test_fraction,
+        "noise": None if noise is None or not noise.enabled else vars(noise),
+        "sequences": rows,
+    }
+    (out / "index.json").write_text(json.dumps(index, indent=1) + "\n")
+    return out
