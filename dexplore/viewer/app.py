@@ -20,6 +20,9 @@ from dexplore.viewer.scene import OVERLAYS, RolloutScene
 
 __all__ = ["RolloutSource", "RolloutViewer"]
 
+CAMERA_POSITION = (0.22, -0.28, 0.22)
+CAMERA_LOOK_AT = (0.0, 0.0, 0.06)
+
 RolloutSource = Callable[[], Sequence[Rollout]]
 """Returns new rollouts (validated or not) each time it is called."""
 
@@ -45,8 +48,9 @@ class RolloutViewer:
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = (0.35, -0.45, 0.35)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.08)
+        self.server.initial_camera.position = CAMERA_POSITION
+        self.server.initial_camera.look_at = CAMERA_LOOK_AT
+        self.server.on_client_connect(_aim_camera)
         self.server.scene.add_grid("/table", width=1.0, height=1.0, cell_size=0.05,
                                    plane="xy", position=(0.0, 0.0, 0.0))
         self.scene = RolloutScene(self.server)
@@ -86,6 +90,7 @@ class RolloutViewer:
         fwd.on_click(lambda _: self._step(+1))
         self.gui_frame.on_update(lambda _: self._seek(int(self.gui_frame.value)))
         self.gui_rollout.on_update(lambda _: self._dirty.set())
+        self.gui_playing.on_update(lambda _: self._dirty.set())
         for k, box in self.gui_overlays.items():
             box.on_update(lambda _, k=k, box=box: self._set_overlay(k, box.value))
 
@@ -149,11 +154,12 @@ class RolloutViewer:
     def _run(self) -> None:
         last = time.perf_counter()
         while not self._stop.is_set():
-            self._dirty.wait(self._period)
+            changed = self._dirty.wait(self._period)
             now = time.perf_counter()
             with self._lock:
                 r = self.current
-                if r is None:
+                # Paused and nothing changed: send nothing (an idle page costs no CPU).
+                if r is None or not (changed or self.gui_playing.value):
                     self._dirty.clear()
                     last = now
                     continue
@@ -195,6 +201,12 @@ class RolloutViewer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _aim_camera(client) -> None:
+    client.camera.position = CAMERA_POSITION
+    client.camera.look_at = CAMERA_LOOK_AT
+    client.camera.up_direction = (0.0, 0.0, 1.0)
 
 
 def _reward_table(r: Rollout, t: int) -> str:

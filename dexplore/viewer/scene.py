@@ -83,7 +83,7 @@ class RolloutScene:
                 self.handles[f"/hand/{name}"] = scene.add_mesh_simple(
                     f"/hand/{name}", v, f, color=HAND_COLOR, flat_shading=False)
             self.handles[f"/contacts/{name}"] = scene.add_icosphere(
-                f"/contacts/{name}", radius=0.006, color=CONTACT_COLOR, subdivisions=2,
+                f"/contacts/{name}", radius=0.011, color=CONTACT_COLOR, subdivisions=2,
                 cast_shadow=False, visible=False)
         self._contact_offsets = np.array(offsets).reshape(-1, 3)
         if geom is not None:
