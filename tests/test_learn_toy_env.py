@@ -20,7 +20,8 @@ class PointEnv:
     time-out) when |pos| > 1.5; time-out after EPISODE_LENGTH steps; auto-reset. Like the
     real env, obs and reward are buffers overwritten in place every step. Its own RNG and
     state go through state_dict, so a resumed run continues exactly. scope_counters():
-    per-step-index termination increments, as the RSE env will hand them over."""
+    per-step-index counts of "out of scope" (distance > 0.5) increments, the way the RSE
+    env will hand its counters over."""
 
     num_obs, num_actions, device = 2, 1, "cpu"
 
@@ -30,9 +31,9 @@ class PointEnv:
         self.pos, self.target = torch.zeros(num_envs), torch.zeros(num_envs)
         self.t = torch.zeros(num_envs, dtype=torch.long)
         self._obs, self._reward = torch.zeros(num_envs, 2), torch.zeros(num_envs)
-        self.pending_fails = torch.zeros(EPISODE_LENGTH)
-        self.fails = torch.zeros(EPISODE_LENGTH)  # merged over ranks
-        self.local_fails = torch.zeros(EPISODE_LENGTH)  # this rank only, for the distributed test
+        self.pending_out = torch.zeros(EPISODE_LENGTH)  # since the last sync
+        self.out_counts = torch.zeros(EPISODE_LENGTH)  # merged over ranks
+        self.local_out = torch.zeros(EPISODE_LENGTH)  # this rank only, for the distributed test
 
     def _reset_ids(self, ids: torch.Tensor) -> None:
         k = int(ids.numel())
@@ -60,32 +61,32 @@ class PointEnv:
         failed = self.pos.abs() > 1.5
         time_outs = (self.t >= EPISODE_LENGTH) & ~failed
         done = failed | time_outs
-        self.pending_fails.index_add_(0, (self.t - 1).clamp(max=EPISODE_LENGTH - 1)[failed],
-                                      torch.ones(int(failed.sum())))
+        out = dist > 0.5
+        self.pending_out.index_add_(0, (self.t - 1).clamp(max=EPISODE_LENGTH - 1)[out], torch.ones(int(out.sum())))
         log = {"distance": dist.mean(), "success": ((dist < 0.1) & time_outs).float().sum()
                / time_outs.float().sum().clamp(min=1.0), "fail_rate": failed.float().mean()}
         self._reset_ids(done.nonzero()[:, 0])
         return self._write_obs(), self._reward, done, {"time_outs": time_outs, "log": log}
 
     def scope_counters(self) -> list[torch.Tensor]:
-        self.local_fails += self.pending_fails
-        return [self.pending_fails]
+        self.local_out += self.pending_out
+        return [self.pending_out]
 
     def on_scope_counters_synced(self) -> None:
-        self.fails += self.pending_fails
-        self.pending_fails.zero_()
+        self.out_counts += self.pending_out
+        self.pending_out.zero_()
 
     def state_dict(self) -> dict:
         return {"pos": self.pos.clone(), "target": self.target.clone(), "t": self.t.clone(),
-                "gen": self.gen.get_state(), "fails": self.fails.clone(), "local_fails": self.local_fails.clone()}
+                "gen": self.gen.get_state(), "out_counts": self.out_counts.clone(), "local_out": self.local_out.clone()}
 
     def load_state_dict(self, state: dict) -> None:
         self.pos.copy_(state["pos"])
         self.target.copy_(state["target"])
         self.t.copy_(state["t"])
         self.gen.set_state(state["gen"])
-        self.fails.copy_(state["fails"])
-        self.local_fails.copy_(state["local_fails"])
+        self.out_counts.copy_(state["out_counts"])
+        self.local_out.copy_(state["local_out"])
         self._write_obs()
 
 
@@ -100,4 +101,9 @@ def test_point_env_contract():
         obs2, rew, done, extras = env.step(torch.ones(4, 1))
         assert obs2 is obs  # the env reuses its buffers, as the real one does
         failed_any |= done & ~extras["time_outs"]
-    assert bool(failed_any.all()) and float(env.pending_fails.sum()) >= 4
+    assert bool(failed_any.all())
+    counters = env.scope_counters()
+    assert counters[0] is env.pending_out and float(counters[0].sum()) > 0
+    before = counters[0].clone()
+    env.on_scope_counters_synced()
+    assert torch.equal(env.out_counts, before) and float(env.pending_out.sum()) == 0

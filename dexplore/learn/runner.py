@@ -188,8 +188,11 @@ class OnPolicyRunner:
         mine = _to_cpu({"rng": capture_rng_state(), "obs": self.obs, "episodes": self.episodes.state_dict(),
                         "extra_state": {k: v.state_dict() for k, v in self.extra_state.items()}})
         per_rank = distributed.gather_to_main(mine)
-        if not self.is_main:
-            return None
+        path = self._write_checkpoint(per_rank) if self.is_main else None
+        distributed.barrier()  # on return the file exists for every rank (resume may follow)
+        return path
+
+    def _write_checkpoint(self, per_rank: list) -> Path:
         if self._logger is not None:
             self._logger.sync()
         payload = {

@@ -1,0 +1,44 @@
+"""PPO end to end: it solves the 1-D point-reaching toy env, and logs what it should."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from test_learn_toy_env import EPISODE_LENGTH, PointEnv
+from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
+
+
+def final_distance(policy, n: int = 256) -> float:
+    """Mean |target - pos| after a deterministic episode from fresh random starts."""
+    env = PointEnv(num_envs=n, seed=123)
+    obs = env.reset()
+    with torch.no_grad():
+        for _ in range(EPISODE_LENGTH - 1):  # the 20th step would time out and reset
+            obs, *_ = env.step(policy(obs))
+    return float((env.target - env.pos).abs().mean())
+
+
+def test_ppo_solves_point_reaching(tmp_path: Path):
+    env = PointEnv(num_envs=64, seed=0)
+    cfg = PPOConfig(num_steps_per_env=20, num_mini_batches=4, actor_hidden_dims=(32, 32),
+                    critic_hidden_dims=(32, 32), learning_rate=3e-3, entropy_coef=0.0)
+    runner = OnPolicyRunner(env, cfg, tmp_path, RunnerConfig(save_interval=100, progress_bar=False))
+    before = final_distance(runner.inference_policy())
+    last = runner.learn(30)
+    runner.close()
+    after = final_distance(runner.inference_policy())
+    # Standing still leaves the start-target gap: E|U(-1,1) - U(-.5,.5)| ~ 0.57. A policy
+    # that walks to the target at 0.2 per step gets within a few cm in 19 steps.
+    assert before > 0.45 and after < 0.08, (before, after)
+    lines = [json.loads(x) for x in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [m["iteration"] for m in lines] == list(range(1, 31))
+    assert lines[-1]["mean_episode_return"] > lines[0]["mean_episode_return"] + 5.0
+    for key in ("env_steps_per_s", "learning_rate", "kl", "value_loss", "surrogate_loss", "entropy",
+                "success_rate", "env/distance", "env/fail_rate", "mean_episode_length"):
+        assert key in last and key in lines[-1], key
+    assert last["env_steps"] == 30 * 20 * 64
+    assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tensorboard").iterdir())
+    assert json.loads((tmp_path / "config.json").read_text())["ppo"]["num_steps_per_env"] == 20
