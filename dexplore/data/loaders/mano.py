@@ -84,7 +84,7 @@ def mano_forward(
     model = smplx.MANO(str(model_file), **kwargs)
 
     def tens(a):
-        return torch.as_tensor(np.asarray(a, np.float32))
+        return torch.from_numpy(np.array(a, np.float32))
 
     inputs = dict(global_orient=tens(global_orient), hand_pose=tens(hand_pose), return_full_pose=True)
     if transl is not None:
