@@ -1,0 +1,47 @@
+"""Runner edges: time budget, config errors, resuming with no checkpoint or a reset env."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+import torch
+
+from test_learn_toy_env import PointEnv
+from dexplore.learn import CheckpointError, LearnConfigError, OnPolicyRunner, PPOConfig, RunnerConfig
+from dexplore.learn.checkpoint import latest_checkpoint
+
+CFG = PPOConfig(num_steps_per_env=4, num_mini_batches=2, num_learning_epochs=1, actor_hidden_dims=(8,),
+                critic_hidden_dims=(8,))
+RCFG = RunnerConfig(save_interval=1000, progress_bar=False, tensorboard=False)
+
+
+def test_time_budget_stops_and_checkpoints(tmp_path: Path):
+    r = OnPolicyRunner(PointEnv(8, step_sleep_s=0.01), CFG, tmp_path, RCFG)
+    r.learn(num_iterations=10_000, time_budget_s=0.3)
+    assert 1 <= r.iteration < 100
+    assert latest_checkpoint(tmp_path / "checkpoints").name == f"model_{r.iteration:06d}.pt"
+
+
+def test_mini_batches_must_divide_the_rollout(tmp_path: Path):
+    with pytest.raises(LearnConfigError, match="num_mini_batches=3"):
+        OnPolicyRunner(PointEnv(8), dataclasses.replace(CFG, num_mini_batches=3), tmp_path, RCFG)
+
+
+def test_resume_without_checkpoint_fails(tmp_path: Path):
+    with pytest.raises(CheckpointError, match="no `latest`"):
+        OnPolicyRunner(PointEnv(8), CFG, tmp_path, RCFG).resume()
+
+
+def test_resume_with_env_reset(tmp_path: Path):
+    a = OnPolicyRunner(PointEnv(8), CFG, tmp_path, RCFG)
+    a.learn(2)
+    a.close()
+    b = OnPolicyRunner(PointEnv(8, seed=3), CFG, tmp_path, dataclasses.replace(RCFG, reset_env_on_resume=True))
+    assert b.resume() == 2
+    for k, v in a.actor_critic.state_dict().items():
+        assert torch.equal(v, b.actor_critic.state_dict()[k])
+    assert torch.all(b.env.t == 0)  # the checkpoint's env had run 8 steps; reset starts over
+    b.learn(3)
+    assert b.iteration == 3
