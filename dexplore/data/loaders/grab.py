@@ -117,7 +117,9 @@ def read_grab(path: str | Path) -> GrabSequence:
 
 def _table_top(seq: GrabSequence, grab_root: Path | None) -> float:
     """Table-top height [m] in GRAB's world: the top of the posed table mesh when it can
-    be read, else the table origin's height (GRAB's table origin is its top centre)."""
+    be read, else the height of the table's origin. The fallback assumes the table mesh's
+    origin lies on its top face, which we have not checked: pass ``grab_root`` so the mesh
+    is used."""
     if seq.table_transl is None:
         return 0.0
     if seq.table_mesh and grab_root is not None and (grab_root / seq.table_mesh).is_file():
@@ -144,8 +146,7 @@ def load_grab(
         mano_model_dir: folder with ``MANO_RIGHT.pkl`` / ``MANO_LEFT.pkl`` (required; see
             :mod:`dexplore.data.loaders.mano`).
         grab_root: GRAB root folder, for the subject hand templates, object and table meshes
-            (default: three levels above ``path``, i.e. the folder holding ``grab/``...
-            taken as ``path.parents[2]``).
+            (default ``path.parents[2]``: the folder above ``grab/sN/``).
         side: which hand to take.
         object_map: GRAB object name -> library name or mesh path; unmapped objects use the
             GRAB mesh ``<grab_root>/<object_mesh>``.
