@@ -51,13 +51,16 @@ def _view(a: wp.array, dtype, shape) -> wp.array:
 class DexploreEnv:
     """See the module docstring. Build with ``DexploreEnv(hand, corpus, cfg, sim_cfg)``."""
 
-    def __init__(self, hand, corpus, cfg: EnvConfig, sim_cfg: SimConfig | None = None, objects=None):
+    def __init__(self, hand, corpus, cfg: EnvConfig, sim_cfg: SimConfig | None = None, objects=None,
+                 world_sequences: np.ndarray | None = None):
         """Args:
             hand: a :class:`dexplore.assets.HandSpec`.
             corpus: a :class:`dexplore.data.Corpus` (or any object with ``references``).
             cfg: the task config; ``sim_cfg`` the world's (its world_count, device and seed
                 are replaced by cfg's).
             objects: optional preloaded ``ObjectAsset``s by name (default: loaded from the library).
+            world_sequences: optional (world_count,) sequence index of each world (evaluation:
+                one world per sequence); default: a seeded round-robin deal.
         """
         from dexplore.assets.objects import load_object
 
@@ -81,12 +84,20 @@ class DexploreEnv:
         S = len(self.bank.names)
         rng = np.random.default_rng(cfg.seed)
         order = rng.permutation(S)
-        world_seq = order[np.arange(n) % S]
+        world_seq = order[np.arange(n) % S] if world_sequences is None else np.asarray(world_sequences, int)
+        if world_seq.shape != (n,) or world_seq.min() < 0 or world_seq.max() >= S:
+            raise ValueError(f"world_sequences must be {n} indices into the {S} sequences")
         world_obj = self.bank.object_of_seq[world_seq]
         self.world = HandObjectWorld.build(hand, self.objects, world_obj, sim_cfg)
+        # MuJoCo Warp prints a line per overflowing world and step from inside kernels; the
+        # solver's iteration limits are expected to bind during contact-rich exploration.
+        self.world.solver.mjw_model.opt.warn_overflow = 0
         self._setup_buffers(world_seq, world_obj)
         self.scopes = ReferenceScopes(self.bank, cfg, self.device)
         self._graph = None
+        self.auto_reset = True
+        """Reset done worlds inside the step (training). Evaluation turns it off (before the
+        first step: the CUDA graph is captured then) so finished worlds hold their last state."""
         self.reset()
 
     # ------------------------------------------------------------------ set-up
@@ -193,7 +204,8 @@ class DexploreEnv:
                 self.cache_objv])
         wp.copy(self.prev_action, w.actions)
         wp.copy(self.prev_qd, w.joint_qd)
-        self._reset_masked(self.done)
+        if self.auto_reset:
+            self._reset_masked(self.done)
         self._observe()
 
     def _sense(self) -> None:
@@ -205,16 +217,20 @@ class DexploreEnv:
                            self.cfg.surface_max_dist, self.surf_vec, self.surf_dist)
         wp.launch(sk.int_to_float_2d, dim=self.contact.shape, inputs=[w.contacts], outputs=[self.contact])
 
-    def _reset_masked(self, mask: wp.array) -> None:
+    def _reset_masked(self, mask: wp.array, sample: bool = True) -> None:
+        """Reset the masked worlds: with ``sample``, a new sequence and a prioritized start frame
+        (cached or palm-initialized state); without, the palm initialization at the current
+        (sequence, frame) (evaluation)."""
         cfg, w, n = self.cfg, self.world, self.cfg.world_count
-        dk.draw_uniforms(self.rng_counter, self.u_seq, seed=cfg.seed)
-        dk.draw_uniforms(self.rng_counter, self.u_frame, seed=cfg.seed + 1)
-        dk.draw_uniforms(self.rng_counter, self.u_cache, seed=cfg.seed + 2)
-        wp.launch(sk.pick_sequences, dim=n, inputs=[mask, self.u_seq, self.world_group, self.group_start,
-                                                     self.group_count, self.group_seqs], outputs=[self.seq])
-        dk.sample_start_frames(self.seq, self.u_frame, mask, self.scopes.cdf, self.bank.arrays.length, self.frame)
+        if sample:
+            dk.draw_uniforms(self.rng_counter, self.u_seq, seed=cfg.seed)
+            dk.draw_uniforms(self.rng_counter, self.u_frame, seed=cfg.seed + 1)
+            dk.draw_uniforms(self.rng_counter, self.u_cache, seed=cfg.seed + 2)
+            wp.launch(sk.pick_sequences, dim=n, inputs=[mask, self.u_seq, self.world_group, self.group_start,
+                                                         self.group_count, self.group_seqs], outputs=[self.seq])
+            dk.sample_start_frames(self.seq, self.u_frame, mask, self.scopes.cdf, self.bank.arrays.length, self.frame)
         wp.launch(sk.resolve_start_states, dim=n, inputs=[
-            mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache), self.startable,
+            mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache and sample), self.startable,
             self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, self.cache_wrist, self.cache_fq,
             self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv])
@@ -239,6 +255,23 @@ class DexploreEnv:
             self.done.zero_()
             self.mismatch.zero_()
             self._reset_masked(self.all_worlds)
+            self._observe()
+        return self._t_obs
+
+    def reset_for_evaluation(self, world_sequences: np.ndarray) -> torch.Tensor:
+        """Every world starts its given sequence at frame 0 with the palm initialization; resets
+        inside the step and early terminations are switched off (the metrics judge success)."""
+        seqs = np.asarray(world_sequences, np.int32)
+        if seqs.shape != (self.num_envs,):
+            raise ValueError(f"world_sequences must have shape ({self.num_envs},)")
+        self.auto_reset = False
+        with wp.ScopedDevice(self.device):
+            self.seq.assign(seqs)
+            self.frame.zero_()
+            self.enabled.zero_()
+            self.done.zero_()
+            self.mismatch.zero_()
+            self._reset_masked(self.all_worlds, sample=False)
             self._observe()
         return self._t_obs
 

@@ -78,7 +78,7 @@ class HandObjectWorld:
             self.solver = newton.solvers.SolverMuJoCo(
                 model, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone, impratio=cfg.impratio,
                 iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, njmax=cfg.njmax,
-                nconmax=cfg.nconmax, use_mujoco_contacts=True)
+                nconmax=cfg.nconmax, use_mujoco_contacts=True, enable_multiccd=cfg.multiccd)
             t2 = time.perf_counter()
             self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
             self._allocate()
@@ -257,7 +257,7 @@ class HandObjectWorld:
             out = wp.empty(shape, dtype=wp.int32, device=self.cfg.device)
             wp.launch(_bool_to_int, dim=shape[0], inputs=[arr], outputs=[out], device=self.cfg.device)
             return out
-        if arr.dtype != dtype:
+        if arr.dtype != (wp.float32 if dtype is float else dtype):
             raise ValueError(f"HandObjectWorld.reset: {name} has dtype {arr.dtype}, expected {dtype}")
         return arr
 

@@ -1,0 +1,103 @@
+"""``dexplore-eval RUN_OR_CHECKPOINT``: Table 1 metrics of a trained policy.
+
+Deterministic rollouts (the policy mean) of every sequence of each split from its first
+frame; writes ``<run>/eval/<split>.json`` and ``.csv`` (per sequence), ``summary.json``
+and ``table1.md`` (the paper's layout: errors over successful rollouts / over all frames).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+__all__ = ["load_policy", "evaluate_run", "main"]
+
+
+def load_policy(checkpoint: Path, device: str):
+    """The deterministic policy (raw obs -> action) stored in a checkpoint."""
+    import torch
+
+    from dexplore.learn import ActorCritic, EmpiricalNormalizer, InferencePolicy, load_checkpoint
+
+    ck = load_checkpoint(checkpoint, map_location=device)
+    ppo = ck["config"]["ppo"]
+    sd = ck["model"]
+    num_obs, num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
+    ac = ActorCritic(num_obs, num_actions, ppo["actor_hidden_dims"], ppo["critic_hidden_dims"], ppo["activation"])
+    ac.load_state_dict(sd)
+    norm = EmpiricalNormalizer(num_obs, enabled=ppo["normalize_observations"])
+    norm.load_state_dict(ck["normalizer"])
+    policy = InferencePolicy(norm, ac).to(device).eval()
+    return torch.no_grad()(policy), ck
+
+
+def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None) -> dict:
+    """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary."""
+    from dexplore.eval.rollout import evaluate, table1_markdown, write_eval
+
+    from .train import _subset
+
+    out = Path(run_dir) / "eval"
+    splits = splits or cfg.eval_splits
+    max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
+    env_cfg = dataclasses.replace(cfg.env, device=device)
+    summary = {"hand": hand.name, "rse": cfg.env.rse, "splits": {}}
+    for split in splits:
+        try:
+            sub = _subset(corpus, split, max_sequences)
+        except SystemExit as e:
+            print(f"dexplore-eval: skipped {split}: {e}")
+            continue
+        result = evaluate(policy, hand, sub, env_cfg, cfg.sim)
+        write_eval(out, split, result)
+        summary["splits"][split] = result["overall"]
+        o = result["overall"]
+        print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}% over {o['sequences']} sequences, "
+              f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm",
+              flush=True)
+    method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
+    (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    from dexplore.assets import load_hand
+    from dexplore.env import resolve_device
+    from dexplore.learn.checkpoint import latest_checkpoint
+
+    from .train import _load_corpus
+    from .train_config import config_from_json
+
+    p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0])
+    p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
+    p.add_argument("--split", nargs="+", default=["train", "test"], help="splits to evaluate")
+    p.add_argument("--corpus", default=None, help="evaluate on another corpus folder")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--max-sequences", type=int, default=0, help="first N sequences of each split (0: all)")
+    p.add_argument("--out", type=Path, default=None, help="output run folder (default: the run's)")
+    a = p.parse_args(argv)
+    run_dir = a.run if a.run.is_dir() else a.run.parent.parent
+    ckpt = latest_checkpoint(a.run / "checkpoints") if a.run.is_dir() else a.run
+    cfg_path = run_dir / "train_config.json"
+    if ckpt is None or not Path(ckpt).is_file():
+        raise SystemExit(f"dexplore-eval: no checkpoint found at {a.run}")
+    if not cfg_path.is_file():
+        raise SystemExit(f"dexplore-eval: {cfg_path} not found (needed for the task settings)")
+    cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
+    if a.corpus:
+        cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
+    device = resolve_device(a.device)
+    policy, _ = load_policy(Path(ckpt), device)
+    evaluate_run(a.out or run_dir, policy, cfg, load_hand(cfg.env.hand), _load_corpus(cfg), device,
+                 splits=a.split, max_sequences=a.max_sequences)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,140 @@
+"""``dexplore-plot RUN``: turn a training run into PNGs.
+
+- ``learning_curves.png``: success rate, total reward and env-steps/s per iteration,
+  each reward term (``Episode_Reward/<term>``) and each termination cause
+  (``Episode_Termination/<criterion>``), from ``metrics.jsonl``.
+- ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame),
+  from the newest checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "main"]
+
+
+def read_metrics(run_dir: Path) -> list[dict]:
+    path = Path(run_dir) / "metrics.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no metrics.jsonl in this run folder")
+    rows = []
+    for i, line in enumerate(path.read_text().splitlines()):
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}:{i + 1}: not a JSON line: {e}") from e
+    return rows
+
+
+def _series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
+    x = [r.get("iteration", i) for i, r in enumerate(rows) if key in r]
+    y = [np.nan if r[key] is None else r[key] for r in rows if key in r]
+    return np.asarray(x), np.asarray(y, dtype=float)
+
+
+def _find(rows: list[dict], *candidates: str) -> str | None:
+    for c in candidates:
+        if any(c in r for r in rows):
+            return c
+    return None
+
+
+def plot_learning_curves(rows: list[dict], out: Path, title: str = "") -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = sorted({k for r in rows for k in r})
+    reward_terms = [k for k in keys if "Episode_Reward/" in k]
+    term_causes = [k for k in keys if "Episode_Termination/" in k]
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    panels = [
+        (axes[0, 0], [_find(rows, "success_rate", "env/success_rate")], "success rate (episodes reaching the end)"),
+        (axes[0, 1], [_find(rows, "mean_episode_return", "mean_reward")], "mean episode return"),
+        (axes[1, 0], reward_terms, "reward terms (per step)"),
+        (axes[1, 1], term_causes, "termination causes (rate)"),
+    ]
+    for ax, ks, name in panels:
+        for k in ks:
+            if k is None:
+                continue
+            x, y = _series(rows, k)
+            ax.plot(x, y, label=k.split("/")[-1])
+        ax.set_title(name)
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+        if len([k for k in ks if k]) > 1:
+            ax.legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: Path, criteria: list[str]) -> Path:
+    """kappa: (S, F, C) envelopes; lengths: (S,) frames per sequence (frames past a
+    sequence's end are masked)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s, f, c = kappa.shape
+    mask = np.arange(f)[None, :] >= np.asarray(lengths)[:, None]
+    fig, axes = plt.subplots(1, c, figsize=(4.2 * c, max(3.0, 0.22 * s + 1.5)), squeeze=False)
+    for j in range(c):
+        ax = axes[0, j]
+        im = ax.imshow(np.ma.array(kappa[:, :, j], mask=mask), aspect="auto", interpolation="nearest", cmap="viridis")
+        ax.set_title(f"envelope: {criteria[j]}")
+        ax.set_xlabel("reference frame")
+        if j == 0:
+            ax.set_yticks(range(s))
+            ax.set_yticklabels(names, fontsize=6)
+        else:
+            ax.set_yticks([])
+        fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="dexplore-plot", description=__doc__.splitlines()[0])
+    p.add_argument("run", type=Path, help="run folder (holds metrics.jsonl and checkpoints/)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: RUN/plots)")
+    a = p.parse_args(argv)
+    out = a.out or a.run / "plots"
+    out.mkdir(parents=True, exist_ok=True)
+    rows = read_metrics(a.run)
+    print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))
+    from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint
+
+    ckpt = latest_checkpoint(a.run / "checkpoints")
+    if ckpt is None:
+        print(f"no checkpoint in {a.run}: skipped the scope heatmap")
+        return 0
+    scopes = load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"]
+    kappa = scopes["kappa"].cpu().numpy()
+    print(
+        plot_scopes(
+            kappa, scopes["lengths"].cpu().numpy(), list(scopes["sequence_names"]), out / "scopes.png",
+            list(scopes["criteria"]),
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,192 @@
+"""``dexplore-train``: train a tracking policy with PPO + RSE, checkpoint, evaluate.
+
+Examples::
+
+    dexplore-train --preset quickstart                 # a few minutes on a CPU
+    dexplore-train --hand allegro --world-count 4096   # GPU scale
+    dexplore-train --no-rse --run-dir runs/norse       # the paper's ablation
+    dexplore-train --resume runs/norse                 # continue a run (e.g. after a kill)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main", "run_training", "parse_args", "make_env"]
+
+
+def _split_preset(argv: list[str]) -> tuple[str | None, list[str]]:
+    rest, preset, i = [], None, 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--preset" and i + 1 < len(argv):
+            preset, i = argv[i + 1], i + 2
+            continue
+        if a.startswith("--preset="):
+            preset, i = a.split("=", 1)[1], i + 1
+            continue
+        rest.append(a)
+        i += 1
+    return preset, rest
+
+
+def parse_args(argv: list[str] | None = None):
+    import tyro
+
+    from .train_config import TrainConfig, load_preset, preset_names
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    preset, rest = _split_preset(argv)
+    base = load_preset(preset) if preset else TrainConfig()
+    desc = (__doc__ or "") + f"\nPresets (--preset NAME): {', '.join(preset_names())}."
+    cfg = tyro.cli(TrainConfig, default=base, args=rest, description=desc)
+    return cfg, preset
+
+
+def _load_corpus(cfg):
+    from dexplore.data.corpus import load_corpus
+
+    corpus = load_corpus(list(cfg.references) if cfg.references else cfg.corpus)
+    return corpus
+
+
+def _subset(corpus, split: str, max_sequences: int):
+    from dexplore.data.corpus import Corpus
+
+    c = corpus.split(split)
+    if max_sequences and len(c) > max_sequences:
+        c = Corpus(c.references[:max_sequences], c.splits[:max_sequences], c.info)
+    if len(c) == 0:
+        raise SystemExit(f"dexplore-train: the corpus has no {split!r} sequences")
+    return c
+
+
+def make_env(cfg, corpus, hand, rank: int = 0, world_size: int = 1):
+    """The training env. In a distributed run each rank gets world_count / world_size worlds
+    dealt over its share of the sequences (every rank keeps the whole reference bank, so the
+    RSE scope arrays line up and their counters can be summed across ranks)."""
+    import numpy as np
+
+    from dexplore.env import DexploreEnv
+
+    if world_size == 1:
+        return DexploreEnv(hand, corpus, cfg.env, cfg.sim)
+    n = max(1, cfg.env.world_count // world_size)
+    share = np.arange(len(corpus))[rank::world_size]
+    if share.size == 0:
+        share = np.arange(len(corpus))
+    order = np.random.default_rng(cfg.env.seed).permutation(share)
+    env_cfg = dataclasses.replace(cfg.env, world_count=n)
+    return DexploreEnv(hand, corpus, env_cfg, cfg.sim, world_sequences=order[np.arange(n) % len(order)])
+
+
+def _versions() -> dict:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("dexplore", "warp-lang", "newton", "mujoco", "mujoco-warp", "torch", "numpy", "trimesh", "coacd"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | None) -> None:
+    from dexplore.learn.checkpoint import atomic_write
+
+    from .train_config import config_to_json
+
+    atomic_write(run_dir / "train_config.json", lambda f: f.write(config_to_json(cfg).encode()))
+    import warp as wp
+
+    prov = {"command": sys.argv, "preset": preset, "corpus_hash": corpus.content_hash(),
+            "corpus_sequences": list(corpus.names), "device": device,
+            "device_name": wp.get_device(device).name, "versions": _versions(),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "host": platform.node()}
+    atomic_write(run_dir / "provenance.json", lambda f: f.write(json.dumps(prov, indent=2).encode()))
+
+
+def run_training(cfg, preset: str | None = None) -> Path:
+    import torch
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    from dexplore.assets import load_hand
+    from dexplore.env import resolve_device
+    from dexplore.learn import OnPolicyRunner
+    from dexplore.learn import distributed
+
+    from .train_config import config_from_json
+
+    if cfg.resume is not None:
+        saved = Path(cfg.resume) / "train_config.json"
+        if not saved.is_file():
+            raise SystemExit(f"dexplore-train: {saved} not found: not a run folder")
+        new_iters, new_budget = cfg.iterations, cfg.time_budget_s
+        cfg = config_from_json(saved.read_text(), str(saved))
+        cfg = dataclasses.replace(cfg, iterations=new_iters, time_budget_s=new_budget, resume=Path(saved.parent),
+                                  run_dir=Path(saved.parent))
+    device = resolve_device(cfg.env.device)
+    distributed.init_from_env(device)
+    rank = distributed.rank()
+    if device.startswith("cuda") and distributed.world_size() > 1:
+        device = f"cuda:{int(os.environ.get('LOCAL_RANK', rank))}"
+    env_cfg = dataclasses.replace(cfg.env, device=device, seed=cfg.env.seed + 1000 * rank)
+    cfg = dataclasses.replace(cfg, env=env_cfg).validate()
+    run_dir = cfg.run_dir or Path("runs") / f"{Path(str(cfg.env.hand)).stem}-{'rse' if cfg.env.rse else 'norse'}-seed{cfg.env.seed}"
+    run_dir = Path(run_dir)
+    hand = load_hand(cfg.env.hand)
+    corpus = _load_corpus(cfg)
+    train = _subset(corpus, cfg.split, cfg.max_sequences)
+    if rank == 0:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if cfg.resume is None:
+            _write_provenance(run_dir, cfg, train, device, preset)
+        print(f"dexplore-train: {hand.name}, {len(train)} sequences, {cfg.env.world_count} worlds on {device} "
+              f"({wp.get_device(device).name}), RSE {'on' if cfg.env.rse else 'off'} -> {run_dir}", flush=True)
+    t0 = time.time()
+    env = make_env(cfg, train, hand, rank, distributed.world_size())
+    if rank == 0:
+        print(f"dexplore-train: env built in {time.time() - t0:.1f} s (obs {env.num_obs}, actions {env.num_actions})",
+              flush=True)
+    runner_cfg = dataclasses.replace(cfg.runner, seed=cfg.env.seed, reset_env_on_resume=True)
+    runner = OnPolicyRunner(env, cfg.ppo, run_dir, runner_cfg)
+    if cfg.resume is not None:
+        it = runner.resume()
+        if rank == 0:
+            print(f"dexplore-train: resumed at iteration {it}", flush=True)
+    viewer = None
+    if cfg.viewer and rank == 0:
+        from dexplore.viewer import LiveViewer
+
+        viewer = LiveViewer(env, port=cfg.viewer_port, worlds=min(cfg.viewer_worlds, env.num_envs))
+        runner.add_step_hook(viewer.on_step) if hasattr(runner, "add_step_hook") else None
+    try:
+        runner.learn(num_iterations=cfg.iterations, time_budget_s=cfg.time_budget_s)
+    finally:
+        runner.close()
+        if viewer is not None:
+            viewer.close()
+    if cfg.evaluate and rank == 0:
+        from .evaluate import evaluate_run
+
+        evaluate_run(run_dir, runner.inference_policy(), cfg, hand, corpus, device)
+    distributed.barrier()
+    return run_dir
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg, preset = parse_args(argv)
+    run_training(cfg, preset)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
