@@ -20,7 +20,7 @@ import newton
 from newton import JointTargetMode
 
 from .config import SimConfig
-from .randomize import Randomization, restitution_to_damping_ratio, solref_to_ke_kd
+from .randomize import Randomization, restitution_solref, restitution_to_damping_ratio, solref_to_ke_kd
 
 
 class SimBuildError(ValueError):
@@ -115,6 +115,8 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
         hb.joint_target_ke[d] = kp_lin if lin else kp_ang if ang else kp_f
         hb.joint_target_kd[d] = kd_lin if lin else kd_ang if ang else kd_f
         hb.joint_target_mode[d] = int(JointTargetMode.POSITION)
+        if ang:
+            hb.joint_armature[d] = max(float(hb.joint_armature[d]), cfg.wrist_armature)
     return hb
 
 
@@ -268,7 +270,7 @@ def apply_material(model: newton.Model, layout: HandLayout, rnd: Randomization, 
     if cfg.restitution_to_damping:
         e = np.clip(cfg.restitution * rnd.restitution_scale[w], 0.0, 0.999)
         zeta = restitution_to_damping_ratio(e, cfg.min_damping_ratio)
-        ke_o, kd_o = solref_to_ke_kd(cfg.contact_timeconst, zeta)
+        ke_o, kd_o = solref_to_ke_kd(*restitution_solref(cfg.contact_timeconst, zeta))
         ke = model.shape_material_ke.numpy().copy()
         kd = model.shape_material_kd.numpy().copy()
         ke[obj_shapes], kd[obj_shapes] = ke_o, kd_o

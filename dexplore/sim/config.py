@@ -51,9 +51,17 @@ class SimConfig:
     """Constraint rows per world (contacts x cone rows + joint limits)."""
     nconmax: int = 96
     """Contacts per world (MuJoCo Warp's pool is nconmax * world_count)."""
+    multiccd: bool = True
+    """MuJoCo multi-point convex collision: several contacts per flat hull-table / hull-box
+    pair instead of one (a box on one contact point rocks and sinks)."""
     contact_gap: float = 0.005
     """Newton `rigid_gap` [m]: contacts are generated within this distance. Newton's default
     (0.1 m) overflows nconmax with 20 hulls (cookbook section 2)."""
+
+    wrist_armature: float = 0.01
+    """Armature [kg m^2] added to the three wrist hinges (at least this much). The rx-ry-rz
+    chain is singular at ry = +-pi/2 (rx and rz axes align); without armature MuJoCo's mass
+    matrix is then singular and the world turns NaN in one step."""
 
     # --- object material (paper table) ----------------------------------------------------
     friction: float = 0.9
@@ -66,7 +74,7 @@ class SimConfig:
     velocity by the factor e per half period), floored at `min_damping_ratio`, on the object's
     geoms, with time constant `contact_timeconst`. Set `restitution_to_damping=False` to keep
     MuJoCo's critically damped default (zeta = 1, no bounce)."""
-    restitution_to_damping: bool = True
+    restitution_to_damping: bool = False
     min_damping_ratio: float = 0.05
     contact_timeconst: float = 0.02
     """MuJoCo solref time constant [s] of object contacts (MuJoCo default 0.02; must stay
@@ -130,6 +138,7 @@ class SimConfig:
         need(self.contact_timeconst >= 2.0 * self.control_dt / self.substeps,
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
         need(self.density > 0.0, "density must be > 0")
+        need(self.wrist_armature >= 0.0, "wrist_armature must be >= 0")
         for name in ("friction_scale", "restitution_scale", "density_scale", "shape_scale"):
             lo, hi = getattr(self, name)
             need(0.0 < lo <= hi, f"{name} must satisfy 0 < lo <= hi, got {(lo, hi)}")

@@ -37,8 +37,16 @@ def wrist_hinge_angles(q_p: wp.quat, q_world: wp.quat, ref: wp.vec3) -> wp.vec3:
     the one closest to `ref` after unwrapping each angle to within pi of ref."""
     m = wp.quat_to_matrix(wp.quat_inverse(q_p) * q_world)
     sb = wp.clamp(m[0, 2], -1.0, 1.0)
-    a = wp.atan2(-m[1, 2], m[2, 2])
     b = wp.asin(sb)
+    if wp.sqrt(m[1, 2] * m[1, 2] + m[2, 2] * m[2, 2]) < 1.0e-4:
+        # gimbal lock (ry = +-pi/2): only rx + rz (ry > 0) or rz - rx (ry < 0) is defined; keep rx
+        phi = wp.atan2(m[1, 0], m[1, 1])
+        a = ref[0]
+        c = phi - a
+        if sb < 0.0:
+            c = phi + a
+        return wp.vec3(a, unwrap_near(b, ref[1]), unwrap_near(c, ref[2]))
+    a = wp.atan2(-m[1, 2], m[2, 2])
     c = wp.atan2(-m[0, 1], m[0, 0])
     s1 = wp.vec3(unwrap_near(a, ref[0]), unwrap_near(b, ref[1]), unwrap_near(c, ref[2]))
     s2 = wp.vec3(unwrap_near(a + PI, ref[0]), unwrap_near(PI - b, ref[1]), unwrap_near(c + PI, ref[2]))

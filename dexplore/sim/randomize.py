@@ -65,9 +65,21 @@ def restitution_to_damping_ratio(e: np.ndarray, floor: float) -> np.ndarray:
     return np.maximum(-ln / np.sqrt(np.pi**2 + ln**2), floor)
 
 
-def solref_to_ke_kd(timeconst: float, dampratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def restitution_solref(timeconst: float, dampratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo solref (timeconst', dampratio) whose contact spring has the stiffness of the
+    critically damped default (timeconst, 1) but the damping ratio `dampratio`.
+
+    MuJoCo's positive solref sets damping b = 2 / (dmax timeconst) and stiffness
+    k = d / (dmax^2 timeconst^2 dampratio^2): lowering dampratio alone stiffens the spring
+    (k ~ 1 / zeta^2), which at our physics dt is unstable (a 2 mm drop bounced 15 cm).
+    Keeping k and lowering b needs timeconst' = timeconst / dampratio."""
+    z = np.asarray(dampratio, dtype=np.float64)
+    return timeconst / z, z
+
+
+def solref_to_ke_kd(timeconst: np.ndarray, dampratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Newton shape (ke, kd) that Newton's `convert_solref` turns into MuJoCo solref
     (timeconst, dampratio): timeconst = 2 / kd, dampratio = kd / 2 * sqrt(1 / ke)."""
-    kd = np.full_like(np.asarray(dampratio, dtype=np.float64), 2.0 / timeconst)
-    ke = 1.0 / (timeconst**2 * np.asarray(dampratio, dtype=np.float64) ** 2)
-    return ke, kd
+    tc = np.asarray(timeconst, dtype=np.float64)
+    z = np.asarray(dampratio, dtype=np.float64)
+    return 1.0 / (tc**2 * z**2), 2.0 / tc

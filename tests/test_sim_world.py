@@ -1,0 +1,198 @@
+"""HandObjectWorld on CPU: PD holding, mimic coupling, drop and rest, masked reset,
+divergence, contacts, randomized mass. One 3-world Inspire scene is built per module."""
+
+import numpy as np
+import pytest
+import trimesh
+import warp as wp
+
+from dexplore.assets.hands import load_hand
+from dexplore.assets.objects import load_object
+from dexplore.sim.config import SimConfig
+from dexplore.sim.world import HandObjectWorld
+
+N = 3
+# palm frame: fingers along +z, they curl towards +x (palm normal). Ry(+90 deg) turns the
+# palm to face down with the fingers along world +x.
+PALM_DOWN = np.array([0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)])
+
+
+@pytest.fixture(scope="module")
+def world():
+    hand = load_hand("inspire")
+    objects = [load_object("box"), load_object("sphere")]
+    cfg = SimConfig(world_count=N, substeps=4, seed=3)
+    return HandObjectWorld.build(hand, objects, np.array([0, 1, 1]), cfg)
+
+
+def _home(world):
+    """Reset every world: hand in the air with open fingers, object resting at the origin."""
+    n, J = world.cfg.world_count, world.finger_count
+    wrist = np.tile([0.0, 0.0, 0.3, 0, 0, 0, 1], (n, 1))
+    fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
+    rest = np.array([world.objects[i].rest_height for i in world.object_index]) * world.randomization.shape_scale
+    obj = np.zeros((n, 7)); obj[:, 2] = rest; obj[:, 6] = 1.0
+    world.reset(np.ones(n, bool), wrist, fq, obj)
+    return wrist, fq, obj
+
+
+def test_layout_and_views(world):
+    L = world.layout
+    assert world.actions.shape == (N, 6 + 6) and world.joint_q.shape == (N, 12)
+    assert world.keypoints.shape == (N, 6) and world.body_pose.shape == (N, 13, 7)
+    assert world.contacts.shape == (N, 13) and world.diverged.shape == (N,)
+    views = world.torch_views()
+    assert views["joint_q"].data_ptr() == world.joint_q.ptr
+    assert tuple(views["keypoints"].shape) == (N, 6, 3) and tuple(views["targets"].shape) == (N, 18)
+    assert L.coords_per_world == 6 + 12 + 7
+
+
+def test_pd_holds_targets_and_mimic_follows(world):
+    _home(world)
+    L = world.layout
+    a = world.actions.numpy().copy()
+    a[:, :6] = 0.0
+    a[:, 6:] = [-0.5, 0.2, 0.3, -0.2, 0.0, 0.5]
+    world.actions.assign(a)
+    for _ in range(25):
+        world.step()
+    tq = world.control.joint_target_q.numpy().reshape(N, -1)[:, L.finger_q]
+    # oracle: channel -> lo + (a + 1) / 2 * (hi - lo); mimic = mult * driver + offset, clamped
+    lo, hi = L.finger_lower, L.finger_upper
+    names = world.finger_names
+    spec = world.hand
+    expect = np.zeros((N, 12))
+    for ch, jn in enumerate(spec.actuated_joints):
+        s = names.index(jn)
+        expect[:, s] = lo[s] + (a[:, 6 + ch] + 1) / 2 * (hi[s] - lo[s])
+    for m in spec.mimic_joints:
+        s, d = names.index(m.joint), names.index(m.driver)
+        expect[:, s] = np.clip(m.multiplier * expect[:, d] + m.offset, lo[s], hi[s])
+    assert np.allclose(tq, expect, atol=1e-5)
+    # the hand is in free air: PD (100 / 10) reaches the targets within 0.02 rad in 0.8 s
+    assert np.abs(world.joint_q.numpy() - expect).max() < 0.02
+    # zero wrist residual: the wrist stays where it was (gravity compensated)
+    assert np.allclose(world.wrist_pose.numpy()[:, :3], [0, 0, 0.3], atol=5e-3)
+
+
+def test_wrist_residual_moves_wrist(world):
+    _home(world)
+    a = world.actions.numpy().copy()
+    a[:, :6] = 0.0
+    a[0, 2] = 1.0  # +2 cm per step in z
+    a[1, 5] = 1.0  # +0.1 rad per step about world z
+    world.actions.assign(a)
+    for _ in range(5):
+        world.step()
+    wp_ = world.wrist_pose.numpy()
+    assert 0.3 + 0.05 < wp_[0, 2] < 0.3 + 0.11  # at most 5 x 2 cm
+    yaw = 2 * np.arctan2(wp_[1, 5], wp_[1, 6])
+    assert 0.25 < yaw < 0.55
+    assert np.allclose(wp_[2, :3], [0, 0, 0.3], atol=5e-3)
+
+
+def test_drop_lands_and_rests(world):
+    _, fq, obj = _home(world)
+    drop = obj.copy()
+    drop[0, 2] += 0.08
+    world.reset(np.array([True, False, False]), np.tile([0.0, 0.0, 0.3, 0, 0, 0, 1], (N, 1)), fq, drop)
+    for _ in range(30):  # 1 s
+        world.step()
+    z = world.object_pose.numpy()[0, 2]
+    rest = obj[0, 2]  # box half height x scale
+    assert abs(z - rest) < 2e-3
+    assert np.abs(world.object_vel.numpy()[0]).max() < 0.05
+
+
+def test_masked_reset_touches_only_masked_worlds(world):
+    _home(world)
+    a = world.actions.numpy(); a[:, 6:] = 0.5; world.actions.assign(a)
+    for _ in range(3):
+        world.step()
+    q_before = world.state.joint_q.numpy().copy().reshape(N, -1)
+    qd_before = world.state.joint_qd.numpy().copy().reshape(N, -1)
+    tgt_before = world.control.joint_target_q.numpy().copy().reshape(N, -1)
+    act_before = world.actions.numpy().copy()
+    wrist = np.tile([0.05, -0.02, 0.25, 0, 0, 0, 1], (N, 1))
+    wrist[1, 3:] = [0.1, 0.2, 0.3, 0.9]
+    wrist[1, 3:] /= np.linalg.norm(wrist[1, 3:])
+    fq = np.tile(np.linspace(0.1, 0.4, 12), (N, 1))
+    obj = np.tile([0.1, 0.1, 0.2, 0, 0, 0, 1], (N, 1))
+    world.reset(np.array([False, True, False]), wrist, fq, obj)
+    q = world.state.joint_q.numpy().reshape(N, -1)
+    for w in (0, 2):
+        assert np.array_equal(q[w], q_before[w])
+        assert np.array_equal(world.state.joint_qd.numpy().reshape(N, -1)[w], qd_before[w])
+        assert np.array_equal(world.control.joint_target_q.numpy().reshape(N, -1)[w], tgt_before[w])
+        assert np.array_equal(world.actions.numpy()[w], act_before[w])
+    wpose = world.wrist_pose.numpy()[1]
+    assert np.allclose(wpose[:3], wrist[1, :3], atol=1e-5)
+    assert min(np.abs(wpose[3:] - wrist[1, 3:]).max(), np.abs(wpose[3:] + wrist[1, 3:]).max()) < 1e-5
+    assert np.allclose(world.joint_q.numpy()[1], fq[1], atol=1e-6)
+    assert np.allclose(world.object_pose.numpy()[1], obj[1], atol=1e-6)
+    assert np.allclose(world.actions.numpy()[1, :6], 0.0)
+
+
+def test_nan_is_flagged_isolated_and_cleared(world):
+    wrist, fq, obj = _home(world)
+    world.step()
+    q = world.state.joint_q.numpy()
+    q = q.copy()
+    nq = world.layout.coords_per_world
+    q[1 * nq + 8] = np.nan
+    world.state.joint_q.assign(q)
+    world.step()
+    assert world.diverged.numpy().tolist() == [0, 1, 0]
+    for name in ("wrist_pose", "object_pose", "joint_q", "keypoints"):
+        assert np.isfinite(getattr(world, name).numpy()).all(), name
+    world.step()
+    assert world.diverged.numpy().tolist() == [0, 1, 0]
+    assert np.allclose(world.object_pose.numpy()[[0, 2], :3], obj[[0, 2], :3], atol=2e-3)
+    world.reset(np.array([False, True, False]), wrist, fq, obj)
+    assert world.diverged.numpy().tolist() == [0, 0, 0]
+    for _ in range(3):
+        world.step()
+    assert world.diverged.numpy().tolist() == [0, 0, 0]
+    assert np.allclose(world.object_pose.numpy()[1, :3], obj[1, :3], atol=2e-3)
+
+
+def test_object_mass_follows_density_and_scale(world):
+    L, cfg, rnd = world.layout, world.cfg, world.randomization
+    mass = world.model.body_mass.numpy()[np.arange(N) * L.bodies_per_world + L.object_body]
+    for w in range(N):
+        o = world.objects[world.object_index[w]]
+        vol = sum(trimesh.Trimesh(v, f).volume for v, f in o.hulls)  # oracle: sum of hull volumes
+        expect = cfg.density * vol * rnd.shape_scale[w] ** 3 * rnd.density_scale[w]
+        assert mass[w] == pytest.approx(expect, rel=1e-3)
+
+
+def test_closing_fingers_touch_the_object(world):
+    _home(world)
+    n = N
+    # sphere (r 3.5 cm) resting at the origin; palm 6 cm above its centre in the palm frame's
+    # +x (palm normal), 12 cm along the fingers: open fingers clear it, closing ones hit it.
+    r = world.objects[1].rest_height * world.randomization.shape_scale[1]
+    centre_palm = np.array([0.061, 0.0, 0.12])
+    centre_world = np.array([0.0, 0.0, r])
+    # Ry(90 deg): palm (x, y, z) -> world (z, y, -x)
+    wrist_pos = centre_world - np.array([centre_palm[2], centre_palm[1], -centre_palm[0]])
+    wrist = np.tile([*wrist_pos, *PALM_DOWN], (n, 1))
+    fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
+    obj = np.tile([0, 0, r, 0, 0, 0, 1.0], (n, 1))
+    mask = np.array([False, True, False])
+    world.reset(mask, wrist, fq, obj)
+    world.step()
+    assert world.contacts.numpy()[1].sum() == 0  # open hand clears the sphere
+    a = world.actions.numpy().copy()
+    a[1, :6] = 0.0
+    a[1, 6:] = [-1, -1, 1, 1, 1, 1]  # thumb stays open, four fingers close
+    world.actions.assign(a)
+    seen = np.zeros(world.contacts.shape[1], bool)
+    for _ in range(20):
+        world.step()
+        seen |= world.contacts.numpy()[1].astype(bool)
+    names = world.contact_body_names
+    touched = {names[i] for i in np.flatnonzero(seen)}
+    assert touched & {"index_intermediate", "middle_intermediate", "index_proximal", "middle_proximal"}
+    assert not touched & {"thumb_proximal_base", "thumb_proximal", "thumb_intermediate", "thumb_distal"}
+    assert world.contacts.numpy()[[0, 2]].sum() == 0
