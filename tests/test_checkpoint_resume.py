@@ -86,13 +86,19 @@ def _run(run_dir: Path, sleep: float, total: int) -> subprocess.Popen:
 
 
 def test_sigkill_then_resume_finishes_the_same_run(tmp_path: Path):
-    total, run_dir = 12, tmp_path / "killed"
-    proc = _run(run_dir, sleep=0.02, total=total)  # ~0.2 s per iteration
-    pointer = run_dir / "checkpoints" / "latest"
+    total, run_dir = 40, tmp_path / "killed"
+    proc = _run(run_dir, sleep=0.02, total=total)  # >= 0.16 s per iteration: far from done when killed
+    pointer, log = run_dir / "checkpoints" / "latest", run_dir / "metrics.jsonl"
+
+    def logged_past_checkpoint() -> bool:  # something after the checkpoint for resume to cut
+        if not pointer.exists():
+            return False
+        ckpt = int(pointer.read_text().strip()[len("model_"):-len(".pt")])
+        return len(log.read_text().splitlines()) > ckpt
+
     deadline = time.monotonic() + 60
-    while not pointer.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.3)  # let it log past the checkpoint, so there is something to cut
+    while not logged_past_checkpoint() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.stdout.read()

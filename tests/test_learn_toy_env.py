@@ -23,23 +23,26 @@ class PointEnv:
     per-step-index counts of "out of scope" (distance > 0.5) increments, the way the RSE
     env will hand its counters over."""
 
-    num_obs, num_actions, device = 2, 1, "cpu"
+    num_obs, num_actions = 2, 1
 
-    def __init__(self, num_envs: int = 16, seed: int = 0, step_sleep_s: float = 0.0):
-        self.num_envs, self.step_sleep_s = num_envs, step_sleep_s
-        self.gen = torch.Generator().manual_seed(seed)
-        self.pos, self.target = torch.zeros(num_envs), torch.zeros(num_envs)
-        self.t = torch.zeros(num_envs, dtype=torch.long)
-        self._obs, self._reward = torch.zeros(num_envs, 2), torch.zeros(num_envs)
-        self.pending_out = torch.zeros(EPISODE_LENGTH)  # since the last sync
-        self.out_counts = torch.zeros(EPISODE_LENGTH)  # merged over ranks
-        self.local_out = torch.zeros(EPISODE_LENGTH)  # this rank only, for the distributed test
+    def __init__(self, num_envs: int = 16, seed: int = 0, step_sleep_s: float = 0.0, device: str = "cpu"):
+        self.num_envs, self.step_sleep_s, self.device = num_envs, step_sleep_s, device
+        self.gen = torch.Generator(device=device).manual_seed(seed)
+        z = lambda *shape, **kw: torch.zeros(*shape, device=device, **kw)  # noqa: E731
+        self.pos, self.target, self.t = z(num_envs), z(num_envs), z(num_envs, dtype=torch.long)
+        self._obs, self._reward = z(num_envs, 2), z(num_envs)
+        self.pending_out = z(EPISODE_LENGTH)  # since the last sync
+        self.out_counts = z(EPISODE_LENGTH)  # merged over ranks
+        self.local_out = z(EPISODE_LENGTH)  # this rank only, for the distributed test
+        self.max_abs_action = z(())  # the learner must clip to [-1, 1]
 
-    def _reset_ids(self, ids: torch.Tensor) -> None:
-        k = int(ids.numel())
-        self.target[ids] = torch.rand(k, generator=self.gen) * 2.0 - 1.0
-        self.pos[ids] = torch.rand(k, generator=self.gen) - 0.5
-        self.t[ids] = 0
+    def _reset_where(self, mask: torch.Tensor) -> None:
+        # masked, not indexed: no host sync, so a GPU run times the learner, not the toy
+        shape = (self.num_envs,)
+        self.target.copy_(torch.where(mask, torch.rand(shape, generator=self.gen, device=self.device) * 2 - 1,
+                                      self.target))
+        self.pos.copy_(torch.where(mask, torch.rand(shape, generator=self.gen, device=self.device) - 0.5, self.pos))
+        self.t.masked_fill_(mask, 0)
 
     def _write_obs(self) -> torch.Tensor:
         self._obs[:, 0] = self.pos
@@ -47,13 +50,14 @@ class PointEnv:
         return self._obs
 
     def reset(self) -> torch.Tensor:
-        self._reset_ids(torch.arange(self.num_envs))
+        self._reset_where(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
         return self._write_obs()
 
     def step(self, actions: torch.Tensor):
         if self.step_sleep_s:
             time.sleep(self.step_sleep_s)
-        assert actions.shape == (self.num_envs, 1) and float(actions.abs().max()) <= 1.0
+        assert actions.shape == (self.num_envs, 1)
+        self.max_abs_action = torch.maximum(self.max_abs_action, actions.abs().max())
         self.pos += 0.2 * actions[:, 0]
         self.t += 1
         dist = (self.target - self.pos).abs()
@@ -62,10 +66,10 @@ class PointEnv:
         time_outs = (self.t >= EPISODE_LENGTH) & ~failed
         done = failed | time_outs
         out = dist > 0.5
-        self.pending_out.index_add_(0, (self.t - 1).clamp(max=EPISODE_LENGTH - 1)[out], torch.ones(int(out.sum())))
+        self.pending_out.index_add_(0, (self.t - 1).clamp(max=EPISODE_LENGTH - 1), out.to(self.pending_out.dtype))
         log = {"distance": dist.mean(), "success": ((dist < 0.1) & time_outs).float().sum()
                / time_outs.float().sum().clamp(min=1.0), "fail_rate": failed.float().mean()}
-        self._reset_ids(done.nonzero()[:, 0])
+        self._reset_where(done)
         return self._write_obs(), self._reward, done, {"time_outs": time_outs, "log": log}
 
     def scope_counters(self) -> list[torch.Tensor]:
@@ -84,7 +88,7 @@ class PointEnv:
         self.pos.copy_(state["pos"])
         self.target.copy_(state["target"])
         self.t.copy_(state["t"])
-        self.gen.set_state(state["gen"])
+        self.gen.set_state(state["gen"].cpu())
         self.out_counts.copy_(state["out_counts"])
         self.local_out.copy_(state["local_out"])
         self._write_obs()

@@ -40,5 +40,6 @@ def test_ppo_solves_point_reaching(tmp_path: Path):
                 "success_rate", "env/distance", "env/fail_rate", "mean_episode_length"):
         assert key in last and key in lines[-1], key
     assert last["env_steps"] == 30 * 20 * 64
+    assert float(env.max_abs_action) == 1.0  # samples go past 1 with std ~0.4; the env sees them clipped
     assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tensorboard").iterdir())
     assert json.loads((tmp_path / "config.json").read_text())["ppo"]["num_steps_per_env"] == 20
