@@ -1,0 +1,50 @@
+"""``dexplore-sweep EXPERIMENT``: run a sweep from ``experiments/sweeps`` (or a TOML path).
+
+Each grid point x seed becomes a ``dexplore-train`` run under ``--out/<name>/<run>``,
+executed as subprocesses (``--jobs`` at once, spread over ``--devices``); finished runs
+are skipped, so an interrupted sweep continues. The collected evaluation results are
+written as ``results.{md,csv,json}`` and printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    from dexplore.sweep import collect_results, load_sweep, results_markdown, run_sweep, write_results
+
+    p = argparse.ArgumentParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0])
+    p.add_argument("experiment", help="sweep name in experiments/sweeps, or a .toml path")
+    p.add_argument("--out", type=Path, default=Path("runs") / "sweeps", help="parent folder of the sweep's runs")
+    p.add_argument("--jobs", type=int, default=1, help="runs at once")
+    p.add_argument("--devices", nargs="*", default=None, help="devices dealt round-robin (e.g. cuda:0 cuda:1)")
+    p.add_argument("--dry-run", action="store_true", help="print the commands only")
+    p.add_argument("--collect-only", action="store_true", help="only collect existing results")
+    p.add_argument("extra", nargs=argparse.REMAINDER, help="after --: extra dexplore-train arguments for every run")
+    a = p.parse_args(argv)
+    spec = load_sweep(a.experiment)
+    extra = [x for x in a.extra if x != "--"]
+    if extra:
+        from dataclasses import replace
+
+        spec = replace(spec, args=spec.args + tuple(extra))
+    out = a.out / spec.name
+    if not a.collect_only:
+        outcomes = run_sweep(spec, out, jobs=a.jobs, devices=a.devices, dry_run=a.dry_run)
+        if a.dry_run:
+            return 0
+        failed = [o for o in outcomes if o.returncode != 0]
+    else:
+        failed = []
+    rows = collect_results(spec, out)
+    write_results(rows, out)
+    print(results_markdown(rows))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
