@@ -135,7 +135,7 @@ class SimConfig:
         need(self.friction > 0.0, "friction must be > 0")
         need(0.0 < self.restitution < 1.0, "restitution must be in (0, 1)")
         need(0.0 < self.min_damping_ratio <= 1.0, "min_damping_ratio must be in (0, 1]")
-        need(self.contact_timeconst >= 2.0 * self.control_dt / self.substeps,
+        need(not self.restitution_to_damping or self.contact_timeconst >= 2.0 * self.control_dt / self.substeps,
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
         need(self.density > 0.0, "density must be > 0")
         need(self.wrist_armature >= 0.0, "wrist_armature must be >= 0")

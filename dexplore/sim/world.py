@@ -8,6 +8,7 @@ same calls run eagerly.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Sequence
 
@@ -84,13 +85,21 @@ class HandObjectWorld:
             self._allocate()
             newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
             self._readouts()
-            self.graph = None
-            if wp.get_device(cfg.device).is_cuda:
-                with wp.ScopedCapture() as capture:
-                    self._simulate()
-                self.graph = capture.graph
+            self._capture()
         self.build_times["total_s"] = time.perf_counter() - t0
         return self
+
+    def _capture(self) -> None:
+        self.graph = None
+        if wp.get_device(self.cfg.device).is_cuda:
+            with wp.ScopedDevice(self.cfg.device), wp.ScopedCapture() as capture:
+                self._simulate()
+            self.graph = capture.graph
+
+    def set_substeps(self, substeps: int) -> None:
+        """Change the number of physics steps per control step (re-captures the graph)."""
+        self.cfg = dataclasses.replace(self.cfg, substeps=substeps).validate()
+        self._capture()
 
     # ------------------------------------------------------------------ set-up
     def _allocate(self) -> None:

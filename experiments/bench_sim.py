@@ -1,0 +1,177 @@
+"""Benchmark the hand-object world: our full control step (actions -> targets kernel, substeps,
+read-outs, one CUDA graph) against bare Newton on the same model (only `substeps` x
+`SolverMuJoCo.step` in a captured graph), for Inspire and Allegro with a 20-hull object, under
+a grasp-like action sequence (fingers close on the object, then the wrist lifts).
+
+    python experiments/bench_sim.py --device cuda:0 --worlds 1024 4096 16384 --substeps 2 4 8 \\
+        --hands inspire allegro --out results.json
+    python experiments/bench_sim.py --device cpu --worlds 4 --substeps 2      # smoke check
+
+Prints env-steps/s (control steps x worlds per second) side by side and writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import warp as wp
+
+wp.config.log_level = wp.LOG_WARNING
+
+from dexplore.assets.hands import load_hand  # noqa: E402
+from dexplore.assets.objects import load_object  # noqa: E402
+from dexplore.sim.config import SimConfig  # noqa: E402
+from dexplore.sim.world import HandObjectWorld  # noqa: E402
+
+
+def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_quat()  # xyzw
+
+
+def grasp_pose(world: HandObjectWorld, obj_radius: float, rest: np.ndarray):
+    """Wrist poses (N, 7) that put every object between the open and the closed fingertips.
+
+    Measured once in free air: fingertip centroid open (c_o) and closed (c_c) in the palm
+    frame; the palm normal is their difference. The palm is turned to face down, fingers
+    along world +x, and the object centre sits half way along the finger sweep, one object
+    radius off the palm normal."""
+    n = world.cfg.world_count
+    J = world.finger_count
+    lo, hi = world.layout.finger_lower, world.layout.finger_upper
+    air = np.tile([0.0, 0.0, 0.5, 0, 0, 0, 1], (n, 1))
+    obj = np.zeros((n, 7)); obj[:, 2] = rest; obj[:, 6] = 1
+    tips = [world.keypoint_names.index(k.name) for k in world.hand.fingertips]
+    world.reset(np.ones(n, bool), air, np.tile(np.clip(0.0, lo, hi), (n, 1)), obj)
+    world.step()
+    c_o = world.keypoints.numpy()[0, tips].mean(0) - world.wrist_pose.numpy()[0, :3]
+    a = world.actions.numpy(); a[:, :6] = 0; a[:, 6:] = 1.0; world.actions.assign(a)
+    for _ in range(15):
+        world.step()
+    c_c = world.keypoints.numpy()[0, tips].mean(0) - world.wrist_pose.numpy()[0, :3]
+    along = c_o / np.linalg.norm(c_o)
+    normal = c_c - c_o
+    normal -= along * (normal @ along)
+    normal /= np.linalg.norm(normal)
+    third = np.cross(along, normal)
+    # palm frame -> world: along -> +x, normal -> -z, third -> cross(+x, -z) = +y
+    P = np.stack([along, normal, third], 1)
+    W = np.stack([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]], 1)
+    R = W @ P.T
+    centre_palm = 0.5 * (c_o + c_c) + normal * obj_radius
+    wrist = np.zeros((n, 7))
+    wrist[:, :3] = np.stack([np.zeros(n), np.zeros(n), rest], 1) - R @ centre_palm
+    wrist[:, 3:] = _quat_from_matrix(R)
+    return wrist, obj
+
+
+def grasp_actions(t: int, A: int, n: int) -> np.ndarray:
+    """Control step t of a 60-step cycle: hold open 10, close over 30, lift 20."""
+    a = np.zeros((n, 6 + A), np.float32)
+    phase = t % 60
+    a[:, 6:] = -1.0 + 2.0 * min(max(phase - 10, 0) / 30.0, 1.0)
+    if phase >= 40:
+        a[:, 2] = 0.25
+    return a
+
+
+def run_config(world, wrist, obj, fq, substeps: int, steps: int) -> dict:
+    world.set_substeps(substeps)
+    n = world.cfg.world_count
+    A = world.action_dim - 6
+    seq = [wp.array(grasp_actions(t, A, n), dtype=float, device=world.cfg.device) for t in range(60)]
+    mask = np.ones(n, bool)
+    world.reset(mask, wrist, fq, obj)
+    for t in range(5):
+        wp.copy(world.actions, seq[t]); world.step()
+    wp.synchronize_device(world.cfg.device)
+    touch = 0.0
+    t0 = time.perf_counter()
+    for t in range(steps):
+        wp.copy(world.actions, seq[(t + 5) % 60])
+        world.step()
+    wp.synchronize_device(world.cfg.device)
+    ours = time.perf_counter() - t0
+    diverged = int(world.diverged.numpy().sum())
+    # untimed check that the sequence really grasps: one cycle, host reads every step
+    world.reset(mask, wrist, fq, obj)
+    touched = np.zeros(n, bool)
+    for t in range(60):
+        wp.copy(world.actions, seq[t]); world.step()
+        touched |= world.contacts.numpy()[:, 1:].any(axis=1)  # a finger body (not the palm) on the object
+    touch = float(touched.mean())
+
+    # bare Newton: the same model and state, only the solver steps
+    s0, s1, ctl, solver, dt = world.state, world._state_1, world.control, world.solver, world.cfg.physics_dt
+
+    def bare():
+        a, b = s0, s1
+        for _ in range(substeps):
+            solver.step(a, b, ctl, None, dt)
+            a, b = b, a
+
+    world.reset(mask, wrist, fq, obj)
+    graph = None
+    if wp.get_device(world.cfg.device).is_cuda:
+        with wp.ScopedDevice(world.cfg.device), wp.ScopedCapture() as cap:
+            bare()
+        graph = cap.graph
+    rsteps = steps + (steps % 2)  # even count keeps s0 current for odd substeps
+    wp.synchronize_device(world.cfg.device)
+    t0 = time.perf_counter()
+    for _ in range(rsteps):
+        wp.capture_launch(graph) if graph is not None else bare()
+    wp.synchronize_device(world.cfg.device)
+    raw = time.perf_counter() - t0
+    return {"substeps": substeps, "steps": steps, "ours_env_steps_per_s": n * steps / ours,
+            "bare_env_steps_per_s": n * rsteps / raw, "ours_ms_per_step": 1e3 * ours / steps,
+            "bare_ms_per_step": 1e3 * raw / rsteps, "overhead_pct": 100.0 * (ours / steps / (raw / rsteps) - 1.0),
+            "worlds_touching_frac": touch, "diverged_worlds": diverged}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 16384])
+    ap.add_argument("--substeps", type=int, nargs="+", default=[2, 4, 8])
+    ap.add_argument("--hands", nargs="+", default=["inspire", "allegro"])
+    ap.add_argument("--object", default="mug", help="library object (20 CoACD hulls)")
+    ap.add_argument("--steps", type=int, default=None, help="timed control steps (default 60 GPU, 6 CPU)")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    steps = args.steps or (6 if args.device == "cpu" else 60)
+    obj_asset = load_object(args.object, max_hulls=20)
+    radius = float(np.linalg.norm(obj_asset.mesh.extents[:2]) / 2)
+    results = []
+    print(f"{'hand':8s} {'N':>6s} {'sub':>3s} {'ours env-st/s':>14s} {'bare env-st/s':>14s} {'ovh%':>6s} "
+          f"{'touch':>5s} {'build s':>8s}")
+    for hand_name in args.hands:
+        hand = load_hand(hand_name)
+        for n in args.worlds:
+            cfg = SimConfig(world_count=n, device=args.device, substeps=args.substeps[0], seed=0)
+            t0 = time.perf_counter()
+            world = HandObjectWorld.build(hand, [obj_asset], np.zeros(n, np.int64), cfg)
+            build_s = time.perf_counter() - t0
+            rest = obj_asset.rest_height * world.randomization.shape_scale
+            wrist, obj = grasp_pose(world, radius * 0.5, rest)
+            fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
+            for sub in args.substeps:
+                r = run_config(world, wrist, obj, fq, sub, steps)
+                r.update(hand=hand_name, worlds=n, device=args.device, build_s=build_s,
+                         build_times=world.build_times, hulls=len(obj_asset.hulls))
+                results.append(r)
+                print(f"{hand_name:8s} {n:6d} {sub:3d} {r['ours_env_steps_per_s']:14.0f} "
+                      f"{r['bare_env_steps_per_s']:14.0f} {r['overhead_pct']:6.1f} {r['worlds_touching_frac']:5.2f} "
+                      f"{build_s:8.1f}", flush=True)
+            del world
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
