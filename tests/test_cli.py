@@ -1,0 +1,75 @@
+"""The CLIs: --help of each, every preset constructs, a tiny CPU training run (train,
+checkpoint, evaluate), its resume, evaluation and plots; the corpus/hand summary."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from dexplore.cli import evaluate as eval_cli
+from dexplore.cli import info as info_cli
+from dexplore.cli import plot as plot_cli
+from dexplore.cli import train as train_cli
+from dexplore.cli.train_config import PresetError, load_preset, preset_names
+
+TINY = ["--preset", "quickstart", "--world-count", "4", "--max-sequences", "2", "--eval-max-sequences", "1",
+        "--eval-splits", "train", "--runner.no-progress-bar", "--ppo.num-steps-per-env", "8"]
+
+
+@pytest.mark.parametrize("module", ["dexplore.cli.train", "dexplore.cli.evaluate", "dexplore.cli.plot",
+                                    "dexplore.cli.sweep", "dexplore.cli.info", "dexplore.viewer.cli",
+                                    "dexplore.cli.corpus"])
+def test_help(module):
+    out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "usage" in out.stdout.lower()
+
+
+@pytest.mark.parametrize("name", preset_names())
+def test_every_preset_constructs(name):
+    cfg = load_preset(name).validate()
+    assert cfg.env.world_count >= 1
+
+
+def test_bad_preset(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[env]\nno_such_field = 1\n")
+    with pytest.raises(PresetError, match="no_such_field"):
+        load_preset(bad)
+    with pytest.raises(PresetError, match="not found"):
+        load_preset("no-such-preset")
+
+
+def test_train_resume_eval_plot(tmp_path):
+    run = tmp_path / "run"
+    assert train_cli.main(TINY + ["--iterations", "2", "--run-dir", str(run)]) == 0
+    for f in ("train_config.json", "provenance.json", "metrics.jsonl", "checkpoints/latest", "eval/summary.json",
+              "eval/train.json", "eval/train.csv", "eval/table1.md"):
+        assert (run / f).exists(), f
+    prov = json.loads((run / "provenance.json").read_text())
+    assert len(prov["corpus_hash"]) == 64 and prov["versions"]["newton"] == "1.8.0"
+    assert len((run / "metrics.jsonl").read_text().splitlines()) == 2
+    summary = json.loads((run / "eval/summary.json").read_text())
+    assert 0.0 <= summary["splits"]["train"]["success_rate"] <= 100.0
+    # resume continues the same run to the new total
+    assert train_cli.main(["--resume", str(run), "--iterations", "3", "--no-evaluate"]) == 0
+    lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [x["iteration"] for x in lines] == [1, 2, 3]
+    assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu"]) == 0
+    assert plot_cli.main([str(run)]) == 0
+    assert (run / "plots/learning_curves.png").stat().st_size > 10_000
+    assert (run / "plots/scopes.png").stat().st_size > 5_000
+
+
+def test_resume_of_a_non_run_fails(tmp_path):
+    with pytest.raises(SystemExit, match="not a run folder"):
+        train_cli.main(["--resume", str(tmp_path)])
+
+
+def test_info_prints_tables(capsys):
+    assert info_cli.main([]) == 0
+    out = capsys.readouterr().out
+    assert "| train |" in out and "| inspire |" in out and "| allegro |" in out

@@ -1,0 +1,128 @@
+"""DexploreEnv on CPU (a few worlds): made, reset, stepped; zero-copy buffers; RSE scopes
+adapt to where failures are; diverged worlds are reset and counted; state round-trips."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from dexplore.assets import load_hand
+from dexplore.data.corpus import Corpus, load_corpus
+from dexplore.env import DexploreEnv, EnvConfig, make, tasks
+from dexplore.sim.config import SimConfig
+
+SIM = SimConfig(world_count=1, substeps=2, iterations=8, ls_iterations=4, randomize=False)
+
+
+def _small_corpus(names=("box_000", "cylinder_000")):
+    c = load_corpus()
+    return Corpus(tuple(c.get(n) for n in names))
+
+
+@pytest.fixture(scope="module")
+def env():
+    return DexploreEnv(load_hand("inspire"), _small_corpus(), EnvConfig(world_count=3, device="cpu"), SIM)
+
+
+def test_make_reset_step(env):
+    obs = env.reset()
+    assert obs.shape == (3, env.num_obs) and torch.isfinite(obs).all()
+    assert env.num_actions == 12
+    f0 = env.frame_tensor().clone()
+    obs2, rew, done, extras = env.step(torch.zeros(3, env.num_actions))
+    assert obs2.data_ptr() == obs.data_ptr()  # the same zero-copy buffer, overwritten in place
+    assert rew.shape == (3,) and ((rew >= 0) & (rew <= 1.0 + 1e-5)).all()
+    assert done.dtype == torch.bool and extras["time_outs"].shape == (3,)
+    log = extras["log"]
+    assert {"success_rate", "diverged_worlds", "Episode_Reward/hand_keypoints",
+            "Episode_Termination/object_position"} <= set(log)
+    alive = ~done
+    assert (env.frame_tensor()[alive] == f0[alive] + 1).all()
+    assert torch.isfinite(obs2).all()
+
+
+def test_scope_envelopes_follow_failures(env):
+    """Frame 5 of sequence 0 fails on every visit, frame 6 never: after one update the
+    envelope at 5 stays at kappa_init (ratio 1) and at 6 drops to the floor."""
+    visits, fails = env.scope_counters()
+    before = wp.to_torch(env.scopes.envelope).clone()
+    visits[0, 5] += 50.0
+    fails[0, 5, 1] += 50.0  # criterion II (object position) every time
+    visits[0, 6] += 50.0
+    env.on_scope_counters_synced()
+    kappa = wp.to_torch(env.scopes.envelope)
+    cfg = env.cfg
+    assert kappa[0, 5, 1] == pytest.approx(cfg.kappa_init[1], rel=1e-5)
+    assert kappa[0, 6, 1] == pytest.approx(cfg.kappa_min[1], rel=1e-5)
+    assert kappa[0, 6, 0] == pytest.approx(cfg.kappa_min[0], rel=1e-5)
+    assert kappa[0, 5, 0] == pytest.approx(cfg.kappa_min[0], rel=1e-5)  # criterion I never failed there
+    assert torch.equal(kappa[1], before[1])  # sequence 1 had too few visits: unchanged
+    # prioritized starts: the always-failing frame ranks with the unexplored ones (ratio
+    # (fails + 1) / (visits + 1) = 1), the never-failing frame far below
+    w = wp.to_torch(env.scopes.weights)[0]
+    assert float(w[5]) == pytest.approx(float(w.max()), rel=1e-5)
+    assert float(w[6]) < 0.2 * float(w[5])
+
+
+def test_diverged_world_is_reset_and_counted(env):
+    env.reset()
+    q = wp.to_torch(env.world.state.joint_q).view(3, -1)
+    q[1, 0] = float("nan")
+    _, _, done, extras = env.step(torch.zeros(3, env.num_actions))
+    assert bool(done[1]) and float(extras["log"]["diverged_worlds"]) >= 1.0
+    assert torch.isfinite(q).all()  # reset inside the step cleared it
+    obs, _, _, _ = env.step(torch.zeros(3, env.num_actions))
+    assert torch.isfinite(obs).all()
+
+
+def test_state_dict_roundtrip_weights_only(env):
+    sd = env.state_dict()
+    buf = io.BytesIO()
+    torch.save(sd, buf)
+    buf.seek(0)
+    loaded = torch.load(buf, weights_only=True)
+    wp.to_torch(env.scopes.envelope).fill_(0.5)
+    env.load_state_dict(loaded)
+    assert torch.equal(wp.to_torch(env.scopes.envelope).cpu(), sd["scopes"]["kappa"])
+
+
+def test_evaluation_reset_starts_every_world_at_frame_zero(env):
+    obs = env.reset_for_evaluation(np.array([0, 1, 0]))
+    assert env.frame_tensor().tolist() == [0, 0, 0]
+    assert torch.isfinite(obs).all()
+    # the palm starts at the reference root pose of frame 0
+    pose = env.world.torch_views()["wrist_pose"].numpy()
+    np.testing.assert_allclose(pose[:, :3], env.bank.root_pose[[0, 1, 0], 0, :3], atol=1e-4)
+    env.auto_reset = True
+    env.enabled.assign(np.ones(5, np.int32))
+
+
+def test_norse_envelopes_stay_fixed():
+    e = DexploreEnv(load_hand("inspire"), _small_corpus(("box_000",)), EnvConfig(world_count=2, device="cpu", rse=False),
+                    SIM)
+    visits, fails = e.scope_counters()
+    visits[0, 3] += 100.0
+    e.on_scope_counters_synced()
+    kappa = wp.to_torch(e.scopes.envelope)
+    assert torch.allclose(kappa[0, 3], torch.tensor(e.cfg.kappa_fixed))
+    assert torch.allclose(wp.to_torch(e.scopes.weights)[0, :3], wp.to_torch(e.scopes.weights)[0, 1])
+
+
+def test_bad_world_sequences():
+    with pytest.raises(ValueError, match="world_sequences"):
+        DexploreEnv(load_hand("inspire"), _small_corpus(("box_000",)), EnvConfig(world_count=2, device="cpu"), SIM,
+                    world_sequences=np.array([0, 3]))
+
+
+@pytest.mark.parametrize("name", tasks())
+def test_every_registered_task_makes_resets_steps(name):
+    c = _small_corpus(("box_000",))
+    e = make(name, corpus=c, sim_overrides=dict(substeps=2, iterations=8, ls_iterations=4), world_count=2,
+             device="cpu")
+    obs = e.reset()
+    obs, rew, done, extras = e.step(torch.zeros(2, e.num_actions))
+    assert obs.shape == (2, e.num_obs) and torch.isfinite(obs).all() and torch.isfinite(rew).all()
