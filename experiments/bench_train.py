@@ -1,0 +1,141 @@
+"""End-to-end throughput of training, side by side with the bare simulation of the same world.
+
+For each world count: builds the training env (Inspire by default, the bundled corpus) and
+measures, in one run on one device,
+
+- ``bare``: the env's own Newton model stepped by bare ``SolverMuJoCo.step`` substeps in a
+  captured CUDA graph (no kernels of ours, no learner): the simulator's ceiling;
+- ``env``: ``DexploreEnv.step`` with actions from a fixed random tensor (world + all our
+  kernels + resets, one graph);
+- ``train``: full PPO iterations (policy inference, env steps, GAE, updates), as
+  env-steps per second of wall time;
+
+and prints a table (env-steps/s = control steps x worlds per second) with the ratios, and
+writes JSON. Example::
+
+    python experiments/bench_train.py --device cuda:0 --worlds 4096 --out bench_train.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from dataclasses import replace
+
+import torch
+import warp as wp
+
+wp.config.log_level = wp.LOG_WARNING
+
+from dexplore.assets import load_hand  # noqa: E402
+from dexplore.data.corpus import load_corpus  # noqa: E402
+from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
+from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig  # noqa: E402
+from dexplore.sim.config import SimConfig  # noqa: E402
+
+
+def _sync(device):
+    wp.synchronize_device(device)
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def bare_rate(env, steps: int) -> float:
+    w = env.world
+    cfg = w.cfg
+    s0, s1 = w.state, w._state_1
+
+    def sim():
+        a, b = s0, s1
+        for _ in range(cfg.substeps):
+            w.solver.step(a, b, w.control, None, cfg.physics_dt)
+            a, b = b, a
+
+    graph = None
+    if cfg.device.startswith("cuda"):
+        sim()
+        with wp.ScopedCapture(device=cfg.device) as cap:
+            sim()
+        graph = cap.graph
+    run = (lambda: wp.capture_launch(graph)) if graph is not None else sim
+    for _ in range(3):
+        run()
+    _sync(cfg.device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        run()
+    _sync(cfg.device)
+    return steps * cfg.world_count / (time.perf_counter() - t0)
+
+
+def env_rate(env, steps: int) -> float:
+    gen = torch.Generator(device=env.device).manual_seed(0)
+    acts = torch.rand(16, env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1
+    for i in range(3):
+        env.step(acts[i])
+    _sync(env.device)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        env.step(acts[i % 16])
+    _sync(env.device)
+    return steps * env.num_envs / (time.perf_counter() - t0)
+
+
+def train_rate(env, iterations: int, ppo: PPOConfig) -> tuple[float, dict]:
+    with tempfile.TemporaryDirectory() as d:
+        runner = OnPolicyRunner(env, ppo, d, RunnerConfig(progress_bar=False, tensorboard=False, save_interval=10**9))
+        runner.learn(num_iterations=1)  # warm-up: graph capture, cuBLAS handles
+        _sync(env.device)
+        t0 = time.perf_counter()
+        m = runner.learn(num_iterations=1 + iterations)
+        _sync(env.device)
+        dt = time.perf_counter() - t0
+        runner.close()
+    return iterations * ppo.num_steps_per_env * env.num_envs / dt, m
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cuda:0")
+    p.add_argument("--worlds", type=int, nargs="+", default=[4096])
+    p.add_argument("--hand", default="inspire")
+    p.add_argument("--substeps", type=int, default=4)
+    p.add_argument("--steps", type=int, default=200, help="timed env / bare steps")
+    p.add_argument("--iterations", type=int, default=10, help="timed PPO iterations")
+    p.add_argument("--out", default="bench_train.json")
+    a = p.parse_args()
+    corpus = load_corpus().split("train")
+    hand = load_hand(a.hand)
+    rows = []
+    for n in a.worlds:
+        t0 = time.perf_counter()
+        env = DexploreEnv(hand, corpus, EnvConfig(hand=a.hand, world_count=n, device=a.device),
+                          SimConfig(world_count=n, substeps=a.substeps))
+        build = time.perf_counter() - t0
+        env.reset()
+        ppo = PPOConfig() if n >= 256 else replace(PPOConfig(), actor_hidden_dims=(256, 256),
+                                                    critic_hidden_dims=(256, 256), num_mini_batches=2)
+        r_env = env_rate(env, a.steps)
+        r_train, m = train_rate(env, a.iterations, ppo)
+        r_bare = bare_rate(env, a.steps)
+        row = {"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": n, "substeps": a.substeps,
+               "bare_env_steps_per_s": r_bare, "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
+               "env_over_bare": r_env / r_bare, "train_over_bare": r_train / r_bare, "build_s": build,
+               "obs_dim": env.num_obs, "last_iteration_metrics": {k: v for k, v in m.items()
+                                                                  if isinstance(v, (int, float))}}
+        rows.append(row)
+        print(f"{a.hand} N={n} sub={a.substeps}: bare {r_bare:,.0f}  env {r_env:,.0f} ({r_env / r_bare:.2f})  "
+              f"train {r_train:,.0f} ({r_train / r_bare:.2f}) env-steps/s, build {build:.0f} s", flush=True)
+        del env
+    with open(a.out, "w") as f:
+        json.dump(rows, f, indent=1)
+    print(f"\n{'device':<28} {'N':>6} {'bare':>12} {'env':>12} {'train':>12} {'env/bare':>9} {'train/bare':>10}")
+    for r in rows:
+        print(f"{r['device']:<28} {r['worlds']:>6} {r['bare_env_steps_per_s']:>12,.0f} {r['env_env_steps_per_s']:>12,.0f} "
+              f"{r['train_env_steps_per_s']:>12,.0f} {r['env_over_bare']:>9.2f} {r['train_over_bare']:>10.2f}")
+
+
+if __name__ == "__main__":
+    main()
