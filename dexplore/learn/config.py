@@ -99,6 +99,9 @@ class RunnerConfig:
     """Show a tqdm bar (rank 0 only)."""
     tensorboard: bool = True
     """Write TensorBoard events next to metrics.jsonl (rank 0 only)."""
+    tf32: bool = True
+    """On CUDA, let fp32 matmuls use TF32 tensor cores (a process-wide torch setting): the
+    PPO update of the 1024-wide MLPs runs several times faster, at ~1e-3 relative precision."""
     reset_env_on_resume: bool = False
     """False: resume continues from the observation stored in the checkpoint, exact when the
     env's load_state_dict restores its full state. True: call env.reset() after loading."""

@@ -19,7 +19,8 @@ class EpisodeStats:
         self.cur_length = torch.zeros(num_envs, device=device)
         """Steps so far of each env's current episode (N,) float32."""
         self._ended = torch.zeros(3, dtype=torch.float64, device=device)  # count, return sum, length sum
-        self._step_reward = torch.zeros(2, dtype=torch.float64, device=device)  # reward sum, samples
+        self._reward_sum = torch.zeros(1, dtype=torch.float64, device=device)
+        self._samples = 0
         self.last_return, self.last_length = math.nan, math.nan
 
     def step(self, rewards: torch.Tensor, dones: torch.Tensor) -> None:
@@ -29,9 +30,8 @@ class EpisodeStats:
         self.cur_length += 1.0
         self._ended += torch.stack([done.sum(), (self.cur_return * done).sum(),
                                     (self.cur_length * done).sum()]).to(torch.float64)
-        self._step_reward += torch.stack([rewards.sum().to(torch.float64),
-                                          torch.tensor(float(rewards.numel()), dtype=torch.float64,
-                                                       device=rewards.device)])
+        self._reward_sum += rewards.sum().to(torch.float64)
+        self._samples += rewards.numel()
         self.cur_return *= 1.0 - done
         self.cur_length *= 1.0 - done
 
@@ -39,13 +39,15 @@ class EpisodeStats:
         """Means over all ranks since the last summary: mean_step_reward, and
         mean_episode_return / mean_episode_length of the episodes that ended (the previous
         values when none ended). Resets the sums. A collective under torch.distributed."""
-        buf = [torch.cat([self._ended, self._step_reward])]
+        samples = torch.full((1,), float(self._samples), dtype=torch.float64, device=self._ended.device)
+        buf = [torch.cat([self._ended, self._reward_sum, samples])]
         distributed.sync_tensors_(buf)
         count, ret, length, reward, samples = buf[0].tolist()
         if count > 0:
             self.last_return, self.last_length = ret / count, length / count
         self._ended.zero_()
-        self._step_reward.zero_()
+        self._reward_sum.zero_()
+        self._samples = 0
         return {"mean_step_reward": reward / max(samples, 1.0), "mean_episode_return": self.last_return,
                 "mean_episode_length": self.last_length}
 

@@ -45,7 +45,7 @@ class EmpiricalNormalizer(nn.Module):
         if not self.enabled:
             return
         x = x.detach().to(torch.float64)
-        n_b = torch.tensor(float(x.shape[0]), dtype=torch.float64, device=x.device)
+        n_b = torch.full((), float(x.shape[0]), dtype=torch.float64, device=x.device)  # a fill, not an H2D copy
         mean_b = x.mean(0) if x.shape[0] else torch.zeros_like(self.mean)
         if sync is None:
             m2_b = ((x - mean_b) ** 2).sum(0)

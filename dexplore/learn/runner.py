@@ -69,6 +69,9 @@ class OnPolicyRunner:
         if (n * t) % cfg.num_mini_batches:
             raise LearnConfigError(f"PPOConfig.num_mini_batches={cfg.num_mini_batches} must divide "
                                    f"num_steps_per_env * num_envs = {t} * {n}")
+        if self.device.type == "cuda" and runner_cfg.tf32:
+            torch.backends.cuda.matmul.allow_tf32 = True
+            torch.backends.cudnn.allow_tf32 = True
         torch.manual_seed(runner_cfg.seed)  # the same initial weights on every rank
         self.actor_critic = ActorCritic(env.num_obs, env.num_actions, cfg.actor_hidden_dims, cfg.critic_hidden_dims,
                                         cfg.activation, cfg.init_noise_std).to(self.device)
@@ -221,7 +224,7 @@ class OnPolicyRunner:
         path = Path(checkpoint) if checkpoint is not None else latest_checkpoint(self.checkpoint_dir)
         if path is None:
             raise CheckpointError(f"{self.checkpoint_dir}: no `latest` checkpoint to resume from")
-        ckpt = load_checkpoint(path, map_location=self.device)
+        ckpt = load_checkpoint(path, map_location="cpu")  # load_state_dict moves to the device
         self.actor_critic.load_state_dict(ckpt["model"])
         self.normalizer.load_state_dict(ckpt["normalizer"])
         self.ppo.load_state_dict(ckpt["ppo"])
