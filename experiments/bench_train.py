@@ -114,11 +114,14 @@ def main() -> None:
         env = DexploreEnv(hand, corpus, EnvConfig(hand=a.hand, world_count=n, device=a.device),
                           SimConfig(world_count=n, substeps=a.substeps))
         build = time.perf_counter() - t0
+        print(f"built N={n} in {build:.0f} s (obs {env.num_obs})", flush=True)
         env.reset()
         ppo = PPOConfig() if n >= 256 else replace(PPOConfig(), actor_hidden_dims=(256, 256),
                                                     critic_hidden_dims=(256, 256), num_mini_batches=2)
         r_env = env_rate(env, a.steps)
+        print(f"env step: {r_env:,.0f} env-steps/s", flush=True)
         r_train, m = train_rate(env, a.iterations, ppo)
+        print(f"training: {r_train:,.0f} env-steps/s", flush=True)
         r_bare = bare_rate(env, a.steps)
         row = {"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": n, "substeps": a.substeps,
                "bare_env_steps_per_s": r_bare, "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,

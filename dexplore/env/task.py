@@ -84,7 +84,12 @@ class DexploreEnv:
         S = len(self.bank.names)
         rng = np.random.default_rng(cfg.seed)
         order = rng.permutation(S)
-        world_seq = order[np.arange(n) % S] if world_sequences is None else np.asarray(world_sequences, int)
+        if world_sequences is None:
+            world_seq = order[np.arange(n) % S]
+            # worlds of one object side by side: the sim merges runs of equal worlds (fast build)
+            world_seq = world_seq[np.argsort(self.bank.object_of_seq[world_seq], kind="stable")]
+        else:
+            world_seq = np.asarray(world_sequences, int)
         if world_seq.shape != (n,) or world_seq.min() < 0 or world_seq.max() >= S:
             raise ValueError(f"world_sequences must be {n} indices into the {S} sequences")
         world_obj = self.bank.object_of_seq[world_seq]
