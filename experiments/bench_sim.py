@@ -80,32 +80,40 @@ def grasp_actions(t: int, A: int, n: int) -> np.ndarray:
 
 
 def run_config(world, wrist, obj, fq, substeps: int, steps: int) -> dict:
+    """Time our control step and bare Newton on the same model, from the same start state,
+    under the same grasp: bare Newton replays the PD targets our step produced (recorded in
+    an untimed pass), so both simulate the same contacts."""
     world.set_substeps(substeps)
     n = world.cfg.world_count
     A = world.action_dim - 6
-    seq = [wp.array(grasp_actions(t, A, n), dtype=float, device=world.cfg.device) for t in range(60)]
+    dev = world.cfg.device
+    seq = [wp.array(grasp_actions(t, A, n), dtype=float, device=dev) for t in range(60)]
     mask = np.ones(n, bool)
+    # untimed pass: check that the sequence really grasps, and record the PD targets of every step
+    world.reset(mask, wrist, fq, obj)
+    touched = np.zeros(n, bool)
+    targets = []
+    for t in range(60):
+        wp.copy(world.actions, seq[t])
+        world.step()
+        targets.append(wp.clone(world.control.joint_target_q))
+        touched |= world.contacts.numpy()[:, 1:].any(axis=1)  # a finger body (not the palm) on the object
+    touch = float(touched.mean())
+
+    # ours: actions -> targets, substeps, read-outs (one graph per step)
     world.reset(mask, wrist, fq, obj)
     for t in range(5):
         wp.copy(world.actions, seq[t]); world.step()
-    wp.synchronize_device(world.cfg.device)
-    touch = 0.0
+    wp.synchronize_device(dev)
     t0 = time.perf_counter()
     for t in range(steps):
         wp.copy(world.actions, seq[(t + 5) % 60])
         world.step()
-    wp.synchronize_device(world.cfg.device)
+    wp.synchronize_device(dev)
     ours = time.perf_counter() - t0
     diverged = int(world.diverged.numpy().sum())
-    # untimed check that the sequence really grasps: one cycle, host reads every step
-    world.reset(mask, wrist, fq, obj)
-    touched = np.zeros(n, bool)
-    for t in range(60):
-        wp.copy(world.actions, seq[t]); world.step()
-        touched |= world.contacts.numpy()[:, 1:].any(axis=1)  # a finger body (not the palm) on the object
-    touch = float(touched.mean())
 
-    # bare Newton: the same model and state, only the solver steps
+    # bare Newton: the same model, state and targets, only the solver steps
     s0, s1, ctl, solver, dt = world.state, world._state_1, world.control, world.solver, world.cfg.physics_dt
 
     def bare():
@@ -113,23 +121,30 @@ def run_config(world, wrist, obj, fq, substeps: int, steps: int) -> dict:
         for _ in range(substeps):
             solver.step(a, b, ctl, None, dt)
             a, b = b, a
+        if a is not s0:  # odd substeps: the result must end in s0, as ours does
+            for name in ("joint_q", "joint_qd", "body_q", "body_qd"):
+                wp.copy(getattr(s0, name), getattr(a, name))
 
     world.reset(mask, wrist, fq, obj)
     graph = None
-    if wp.get_device(world.cfg.device).is_cuda:
-        with wp.ScopedDevice(world.cfg.device), wp.ScopedCapture() as cap:
+    if wp.get_device(dev).is_cuda:
+        with wp.ScopedDevice(dev), wp.ScopedCapture() as cap:
             bare()
         graph = cap.graph
-    rsteps = steps + (steps % 2)  # even count keeps s0 current for odd substeps
-    wp.synchronize_device(world.cfg.device)
-    t0 = time.perf_counter()
-    for _ in range(rsteps):
+        world.reset(mask, wrist, fq, obj)
+    for t in range(5):
+        wp.copy(ctl.joint_target_q, targets[t])
         wp.capture_launch(graph) if graph is not None else bare()
-    wp.synchronize_device(world.cfg.device)
+    wp.synchronize_device(dev)
+    t0 = time.perf_counter()
+    for t in range(steps):
+        wp.copy(ctl.joint_target_q, targets[(t + 5) % 60])
+        wp.capture_launch(graph) if graph is not None else bare()
+    wp.synchronize_device(dev)
     raw = time.perf_counter() - t0
     return {"substeps": substeps, "steps": steps, "ours_env_steps_per_s": n * steps / ours,
-            "bare_env_steps_per_s": n * rsteps / raw, "ours_ms_per_step": 1e3 * ours / steps,
-            "bare_ms_per_step": 1e3 * raw / rsteps, "overhead_pct": 100.0 * (ours / steps / (raw / rsteps) - 1.0),
+            "bare_env_steps_per_s": n * steps / raw, "ours_ms_per_step": 1e3 * ours / steps,
+            "bare_ms_per_step": 1e3 * raw / steps, "overhead_pct": 100.0 * (ours / raw - 1.0),
             "worlds_touching_frac": touch, "diverged_worlds": diverged}
 
 
@@ -145,6 +160,7 @@ def main():
     args = ap.parse_args()
     steps = args.steps or (6 if args.device == "cpu" else 60)
     obj_asset = load_object(args.object, max_hulls=20)
+    print(f"object {args.object}: {len(obj_asset.hulls)} convex hulls; device {wp.get_device(args.device).name}")
     radius = float(np.linalg.norm(obj_asset.mesh.extents[:2]) / 2)
     results = []
     print(f"{'hand':8s} {'N':>6s} {'sub':>3s} {'ours env-st/s':>14s} {'bare env-st/s':>14s} {'ovh%':>6s} "

@@ -94,9 +94,6 @@ class DexploreEnv:
             raise ValueError(f"world_sequences must be {n} indices into the {S} sequences")
         world_obj = self.bank.object_of_seq[world_seq]
         self.world = HandObjectWorld.build(hand, self.objects, world_obj, sim_cfg)
-        # MuJoCo Warp prints a line per overflowing world and step from inside kernels; the
-        # solver's iteration limits are expected to bind during contact-rich exploration.
-        self.world.solver.mjw_model.opt.warn_overflow = 0
         self._setup_buffers(world_seq, world_obj)
         self.scopes = ReferenceScopes(self.bank, cfg, self.device)
         self._graph = None

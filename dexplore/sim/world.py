@@ -80,6 +80,10 @@ class HandObjectWorld:
                 model, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone, impratio=cfg.impratio,
                 iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, njmax=cfg.njmax,
                 nconmax=cfg.nconmax, use_mujoco_contacts=True, enable_multiccd=cfg.multiccd)
+            # MuJoCo Warp prints a line per overflowing world and step from inside its kernels;
+            # iteration limits are expected to bind during contact-rich exploration, so the
+            # overflow bits (solver.observables) are the way to watch them, not the console.
+            self.solver.mjw_model.opt.warn_overflow = 0
             t2 = time.perf_counter()
             self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
             self._allocate()
