@@ -45,3 +45,28 @@ def test_resume_with_env_reset(tmp_path: Path):
     assert torch.all(b.env.t == 0)  # the checkpoint's env had run 8 steps; reset starts over
     b.learn(3)
     assert b.iteration == 3
+
+
+def test_nan_log_values_are_left_out_of_the_iteration_mean(tmp_path):
+    """An env that reports a rate only on some steps (NaN otherwise): the iteration's value
+    is the mean over the reporting steps. Steps alternate NaN, 0.2, NaN, 0.6 -> 0.4."""
+    from test_learn_toy_env import PointEnv
+
+    from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
+
+    class Sparse(PointEnv):
+        calls = 0
+
+        def step(self, actions):
+            obs, rew, done, extras = super().step(actions)
+            Sparse.calls += 1
+            value = float("nan") if Sparse.calls % 2 else 0.2 + 0.4 * ((Sparse.calls // 2 + 1) % 2)
+            extras["log"] = {"success_rate": torch.tensor(value)}
+            return obs, rew, done, extras
+
+    env = Sparse(num_envs=4)
+    cfg = PPOConfig(num_steps_per_env=4, num_mini_batches=1, actor_hidden_dims=(8,), critic_hidden_dims=(8,))
+    runner = OnPolicyRunner(env, cfg, tmp_path, RunnerConfig(progress_bar=False, tensorboard=False))
+    m = runner.learn(num_iterations=1)
+    runner.close()
+    assert m["success_rate"] == pytest.approx(0.4)

@@ -133,7 +133,7 @@ class OnPolicyRunner:
     @torch.no_grad()
     def _collect(self) -> dict[str, torch.Tensor]:
         """One rollout of T steps into storage, returns computed. Returns the mean of every
-        extras["log"] entry over the steps that reported it."""
+        extras["log"] entry over the steps that reported it (a finite value; NaN for none)."""
         cfg, ac, env = self.cfg, self.actor_critic, self.env
         sync = distributed.sync_tensors_ if distributed.is_distributed() else None
         log_sums: dict[str, list] = {}
@@ -149,9 +149,13 @@ class OnPolicyRunner:
             self.storage.add(t, obs_n, actions, log_probs, values, mean, std, stored, dones.to(torch.float32))
             self.episodes.step(rewards, dones)
             for k, v in extras.get("log", {}).items():
-                acc = log_sums.setdefault(k, [0.0, 0])
-                acc[0] = acc[0] + (v.detach().to(torch.float64) if isinstance(v, torch.Tensor) else float(v))
-                acc[1] += 1
+                # NaN marks "nothing to report this step" (e.g. a success rate when no episode
+                # ended): such steps are left out of the mean, on the device (no host sync)
+                v = torch.as_tensor(v.detach() if isinstance(v, torch.Tensor) else float(v),
+                                    dtype=torch.float64, device=self.device)
+                acc = log_sums.setdefault(k, [0.0, 0.0])
+                acc[0] = acc[0] + torch.nan_to_num(v, nan=0.0)
+                acc[1] = acc[1] + torch.isfinite(v).to(torch.float64)
             self.obs.copy_(obs)
         last_values = ac.evaluate(self.normalizer(self.obs))
         self.storage.compute_returns(last_values, cfg.gamma, cfg.lam)
