@@ -167,7 +167,9 @@ def run_training(cfg, preset: str | None = None) -> Path:
         from dexplore.viewer import LiveViewer
 
         viewer = LiveViewer(env, port=cfg.viewer_port, worlds=min(cfg.viewer_worlds, env.num_envs))
-        runner.add_step_hook(viewer.on_step) if hasattr(runner, "add_step_hook") else None
+        runner.add_step_hook(viewer.on_step)
+        print(f"dexplore-train: viewer at {viewer.url} (worlds {viewer.worlds}, every {viewer.every}th step)",
+              flush=True)
     try:
         runner.learn(num_iterations=cfg.iterations, time_budget_s=cfg.time_budget_s)
     finally:

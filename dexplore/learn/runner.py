@@ -5,7 +5,11 @@ reset() -> obs (N, num_obs); step(actions (N, A) in [-1, 1]) -> (obs, reward (N,
 done (N,), extras) with extras["time_outs"] (N,) bool and extras["log"] {name: scalar}.
 Optional env hooks: state_dict()/load_state_dict() (saved per rank in every checkpoint),
 scope_counters() -> list of tensors of count increments, sum-reduced across ranks in place
-once per iteration, then on_scope_counters_synced() so the env can fold them in."""
+once per iteration, then on_scope_counters_synced() so the env can fold them in.
+
+Step hooks (``add_step_hook``): callables ``fn(env, step_index)`` run on rank 0 right after
+each ``env.step`` of the rollout collection (``step_index`` counts this runner's env steps
+from 0); e.g. the live viewer. They run inside the collection loop, so they must be cheap."""
 
 from __future__ import annotations
 
@@ -87,11 +91,19 @@ class OnPolicyRunner:
         """The observation the next action is taken on (N, num_obs), raw (a copy, not the env's view)."""
         self.iteration, self.total_env_steps, self.total_time_s = 0, 0, 0.0
         self._obs_ready, self._resumed_at, self._logger = False, None, None
+        self._step_hooks: list = []
+        self._step_index = 0
         seed_everything(runner_cfg.seed + self.rank)
         if self.is_main:
             cfg_json = json.dumps({"ppo": config_to_dict(cfg), "runner": config_to_dict(runner_cfg),
                                    "world_size": self.world_size}, indent=2)
             atomic_write(self.run_dir / "config.json", lambda f: f.write(cfg_json.encode()))
+
+    def add_step_hook(self, fn) -> None:
+        """Call ``fn(env, step_index)`` after every env step of the collection, on rank 0 only
+        (other ranks ignore the hook); the env's buffers then hold that step's results."""
+        if self.is_main:
+            self._step_hooks.append(fn)
 
     # ---------------------------------------------------------------- training
     def learn(self, num_iterations: int | None = None, time_budget_s: float | None = None) -> dict[str, Any]:
@@ -143,6 +155,9 @@ class OnPolicyRunner:
             actions, log_probs, mean, std = ac.act(obs_n)
             values = ac.evaluate(obs_n)
             obs, rewards, dones, extras = env.step(actions.clamp(-1.0, 1.0))
+            for hook in self._step_hooks:
+                hook(env, self._step_index)
+            self._step_index += 1
             rewards = rewards.to(torch.float32)
             time_outs = extras.get("time_outs")
             stored = rewards if time_outs is None else bootstrap_time_outs(rewards, values, time_outs, cfg.gamma)

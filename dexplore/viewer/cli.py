@@ -1,8 +1,10 @@
 """dexplore-view: watch rollouts in the browser (viser).
 
     dexplore-view ROLLOUT.npz|ROLLOUT.usd[a|c]   replay a saved rollout
-    dexplore-view --corpus [PATH]                 replay MoCap references kinematically
-    dexplore-view RUN_DIR|CHECKPOINT.pt           live rollouts of a trained policy
+    dexplore-view --corpus [PATH]                 replay MoCap references, with the robot hand
+                                                  placed at the reference palm pose
+    dexplore-view RUN_DIR|CHECKPOINT.pt           rollouts of a trained policy (deterministic,
+                                                  from frame 0 of chosen sequences)
 """
 
 from __future__ import annotations
@@ -10,26 +12,41 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import Sequence
 
-__all__ = ["checkpoint_source", "main"]
+__all__ = ["checkpoint_source", "corpus_source", "main"]
 
 
-def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto"):
-    """A rollout source running a checkpoint's policy in ``worlds`` worlds for ``frames``
-    control steps each call (resolution of the run folder and config as in dexplore-eval)."""
-    import dataclasses
+def _pick(corpus, count: int, names: Sequence[str] = ()):
+    """The references named ``names`` (all must exist), else the first ``count``."""
+    from dexplore.data.corpus import Corpus
 
-    import torch
-    from dexplore_kernels import REWARD_TERMS
+    refs = list(corpus.references)
+    if names:
+        by_name = {r.name: r for r in refs}
+        if missing := [n for n in names if n not in by_name]:
+            raise SystemExit(f"dexplore-view: no sequence {missing} in the corpus (has {sorted(by_name)[:8]}...)")
+        refs = [by_name[n] for n in names]
+    else:
+        refs = refs[:max(1, count)]
+    return Corpus(tuple(refs))
+
+
+def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
+                      sequences: Sequence[str] = ()):
+    """A rollout source playing a checkpoint's deterministic policy from frame 0 of
+    ``worlds`` sequences of the run's training split (or the ``sequences`` named), one world
+    each, for up to ``frames`` control steps (the env built as dexplore-eval builds it; run
+    folder and config resolved as in dexplore-eval). Returns a callable -> list of rollouts."""
+    import warp as wp
 
     from dexplore.assets import load_hand
     from dexplore.cli.evaluate import load_policy
     from dexplore.cli.train import _load_corpus
     from dexplore.cli.train_config import config_from_json
     from dexplore.env import resolve_device
-    from dexplore.env.task import DexploreEnv
     from dexplore.learn.checkpoint import latest_checkpoint
-    from dexplore.viewer.recorder import RolloutRecorder
+    from dexplore.viewer.env_recorder import make_eval_env, play_policy
 
     run_dir = target if target.is_dir() else target.parent.parent
     ckpt = latest_checkpoint(target / "checkpoints") if target.is_dir() else target
@@ -40,25 +57,38 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
         raise SystemExit(f"dexplore-view: {cfg_path} not found (needed for the task settings)")
     cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
     device = resolve_device(device)
-    policy, _ = load_policy(Path(ckpt), device)
+    policy, ck = load_policy(Path(ckpt), device)
     hand = load_hand(cfg.env.hand)
     corpus = _load_corpus(cfg)
-    env = DexploreEnv(hand, corpus, dataclasses.replace(cfg.env, device=device, world_count=worlds), cfg.sim)
-    names = [r.name for r in corpus.references]
+    split = corpus if sequences else corpus.split(cfg.split)
+    env = make_eval_env(hand, _pick(split if len(split) else corpus, worlds, sequences), cfg.env, cfg.sim, device)
+    want = int(ck["model"]["actor.0.weight"].shape[1])
+    if env.num_obs != want:
+        raise SystemExit(f"dexplore-view: {ckpt} takes {want} observations, this env makes {env.num_obs}")
 
     def source():
-        obs = env.reset()
-        ids = list(range(worlds))
-        seqs = env.seq.numpy()
-        rec = RolloutRecorder(env.world, ids, hand_name=hand.name,
-                              sequence_names=[names[s] for s in seqs[ids]])
-        with torch.no_grad():
-            for _ in range(frames):
-                obs = env.step(policy(obs))[0]
-                rec.record(reward_terms=env.reward_terms, scope_envelopes=None)
-        return rec.rollouts(reward_names=REWARD_TERMS)
+        with wp.ScopedDevice(device):
+            return play_policy(env, policy, frames)
 
     return source
+
+
+def corpus_source(path: str | None, count: int, sequences: Sequence[str] = (), hand_name: str | None = "inspire"):
+    """Rollouts of ``--corpus``: the references kinematically (``hand_name`` None), or with
+    the robot hand placed at the reference palm pose each frame (``corpus_rollouts``)."""
+    from dexplore.data import load_corpus
+    from dexplore.viewer.reference import rollout_from_reference
+
+    sub = _pick(load_corpus(path or None), count, sequences)
+    if hand_name is None:
+        return [rollout_from_reference(r) for r in sub.references]
+    from dexplore.assets import load_hand
+    from dexplore.env.config import EnvConfig
+    from dexplore.sim.config import SimConfig
+    from dexplore.viewer.env_recorder import corpus_rollouts, make_eval_env
+
+    env = make_eval_env(load_hand(hand_name), sub, EnvConfig(hand=hand_name), SimConfig(world_count=1), "cpu")
+    return corpus_rollouts(env)
 
 
 def _load_any(path: Path):
@@ -79,7 +109,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="a rollout (.npz / .usd*), or a run folder / checkpoint to play live")
     p.add_argument("--corpus", nargs="?", const="", default=None,
                    help="replay references of a corpus (default: the bundled one)")
-    p.add_argument("--max-sequences", type=int, default=20, help="--corpus: first N references")
+    p.add_argument("--max-sequences", type=int, default=8, help="--corpus: first N references")
+    p.add_argument("--sequences", nargs="+", default=(), help="sequence names to show (corpus or checkpoint)")
+    p.add_argument("--hand", default="inspire", help="--corpus: robot hand placed at the palm pose")
+    p.add_argument("--no-hand", action="store_true", help="--corpus: the MoCap reference only")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8080)
     p.add_argument("--worlds", type=int, default=2, help="checkpoint: worlds to roll out")
@@ -92,17 +125,13 @@ def main(argv: list[str] | None = None) -> int:
 
     source, rollouts = None, []
     if a.corpus is not None:
-        from dexplore.data import load_corpus
-        from dexplore.viewer.reference import rollout_from_reference
-
-        corpus = load_corpus(a.corpus or None)
-        rollouts = [rollout_from_reference(r) for r in corpus.references[: a.max_sequences]]
+        rollouts = corpus_source(a.corpus, a.max_sequences, a.sequences, None if a.no_hand else a.hand)
     elif a.target is None:
         p.error("give a rollout file, a run folder / checkpoint, or --corpus")
     elif a.target.is_file() and a.target.suffix.lower() in (".npz", ".usd", ".usda", ".usdc"):
         rollouts = _load_any(a.target)
     else:
-        source = checkpoint_source(a.target, a.worlds, a.frames, a.device)
+        source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences)
     viewer = RolloutViewer(host=a.host, port=a.port, source=source)
     if rollouts:
         viewer.add_rollouts(rollouts)
