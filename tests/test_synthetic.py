@@ -21,6 +21,8 @@ from dexplore.data.synthetic import (
     hand_fk,
 )
 from dexplore.data.synthetic.__main__ import main as corpus_main
+from dexplore.data.synthetic.grasp import _score
+from dexplore.data.synthetic.grasp_quality import grasp_quality
 from dexplore.data.synthetic.hand_model import FINGER_JOINTS, FINGERS, KEYPOINT_FROM_JOINT, MANO_PARENTS
 
 OBJECT = "sphere"
@@ -133,7 +135,7 @@ def test_noise_degrades_quality(sphere_refs):
 def test_cli_writes_a_deterministic_corpus(tmp_path, sphere_refs):
     out = corpus_main(["--out", str(tmp_path / "c"), "--per-object", "2", "--seed", "5", "--objects", OBJECT, "--tries", "4"])
     index = json.loads((out / "index.json").read_text())
-    assert index["seed"] == 5 and index["generator_version"] == 1 and len(index["sequences"]) == 2
+    assert index["seed"] == 5 and index["generator_version"] == 2 and len(index["sequences"]) == 2
     assert sorted(r["split"] for r in index["sequences"]) == ["test", "train"]
     corpus = load_corpus(out)
     # same seed -> same data as the fixture generated in-process
@@ -141,3 +143,36 @@ def test_cli_writes_a_deterministic_corpus(tmp_path, sphere_refs):
         assert a.name == b.name
         np.testing.assert_array_equal(a.keypoints, b.keypoints)
         np.testing.assert_array_equal(a.object_quat, b.object_quat)
+
+
+def test_grasp_quality_on_a_box_by_hand():
+    import trimesh
+
+    box = trimesh.creation.box((0.08, 0.06, 0.05))  # centre of mass at the origin
+    far = [0.0, 0.0, 0.5]
+    # thumb on the -y face, index on the +y face: normals -y and +y, 180 deg apart; the
+    # segment between them is 6 cm long and passes through the centre of mass
+    tips = np.array([[0.01, -0.03, 0.0], [0.01, 0.03, 0.0], far, far, far])
+    q = grasp_quality(box, tips)
+    assert q.opposition_deg == pytest.approx(180.0) and q.opposing_finger == "index" and q.contacts == 2
+    assert q.pinch_width == pytest.approx(0.06) and q.com_offset == pytest.approx(0.01)
+    assert q.opposes and _score(q) > 0
+    # thumb on top (+z), fingers on a side (+y): 90 deg, nothing squeezes -> unusable
+    tips = np.array([[0.0, 0.0, 0.025], [0.0, 0.03, 0.0], [0.01, 0.03, 0.0], far, far])
+    q = grasp_quality(box, tips)
+    assert q.opposition_deg == pytest.approx(90.0) and not q.opposes and _score(q) == -1.0
+    # no thumb contact: no opposition at all
+    q = grasp_quality(box, np.array([far, [0.0, 0.03, 0.0], far, far, [0.0, -0.03, 0.0]]))
+    assert q.opposition_deg == 0.0 and q.opposing_finger == "" and q.contacts == 2
+
+
+def test_synthesized_grasps_oppose(sphere_refs):
+    mesh = resolve_object_mesh(OBJECT)
+    from dexplore.data.synthetic.grasp_quality import reference_grasp_quality
+
+    for ref in sphere_refs:
+        meta = ref.meta["grasp_quality"]
+        assert meta["opposition_deg"] > 120.0
+        # recomputed from the stored keypoints (float32) at mid-lift
+        q = reference_grasp_quality(ref, mesh)
+        assert q.opposes and q.opposition_deg == pytest.approx(meta["opposition_deg"], abs=2.0)

@@ -151,7 +151,8 @@ def load_corpus(
 def corpus_summary(corpus: Corpus, *, quality: bool = True) -> list[dict[str, Any]]:
     """One row per sequence: sequence, frames, duration [s], object, split, side, fps and
     (``quality=True``) the :class:`~dexplore.data.quality.QualityReport` figures and a
-    ``passes`` flag under the default thresholds."""
+    ``passes`` flag under the default thresholds; ``grasp_opposition_deg`` where the
+    sequence meta has a ``grasp_quality`` (synthetic sequences)."""
     from dexplore.data.object_meshes import reference_object_mesh
     from dexplore.data.quality import quality_report
 
@@ -166,6 +167,9 @@ def corpus_summary(corpus: Corpus, *, quality: bool = True) -> list[dict[str, An
             "side": ref.side,
             "fps": ref.fps,
         }
+        grasp_q = ref.meta.get("grasp_quality") if isinstance(ref.meta, dict) else None
+        if isinstance(grasp_q, dict) and "opposition_deg" in grasp_q:
+            row["grasp_opposition_deg"] = grasp_q["opposition_deg"]  # synthetic sequences only
         if quality:
             rep = quality_report(ref, reference_object_mesh(ref))
             row.update({k: v for k, v in rep.as_row().items() if k not in ("name", "frames")})

@@ -5,7 +5,8 @@ Regenerate a corpus with ``python -m dexplore.data.synthetic --out DIR --per-obj
 """
 
 from dexplore.data.synthetic.generate import GENERATOR_VERSION, assign_splits, generate_corpus, generate_object_sequences
-from dexplore.data.synthetic.grasp import Grasp, GraspCandidate, close_hand, synthesize_grasps
+from dexplore.data.synthetic.grasp import Grasp, GraspCandidate, close_hand, select_grasps, synthesize_grasps
+from dexplore.data.synthetic.grasp_quality import GraspQuality, grasp_quality, reference_grasp_quality
 from dexplore.data.synthetic.hand_model import FINGERS, RIGHT_HAND, HandModel, hand_fk
 from dexplore.data.synthetic.motion import PHASES, synthesize_sequence
 from dexplore.data.synthetic.noise import MocapNoise, apply_noise
@@ -19,6 +20,10 @@ __all__ = [
     "GraspCandidate",
     "close_hand",
     "synthesize_grasps",
+    "select_grasps",
+    "GraspQuality",
+    "grasp_quality",
+    "reference_grasp_quality",
     "FINGERS",
     "RIGHT_HAND",
     "HandModel",

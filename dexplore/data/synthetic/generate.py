@@ -9,14 +9,16 @@ import numpy as np
 
 from dexplore.data.object_meshes import library_object_names, resolve_object_mesh
 from dexplore.data.reference import FORMAT_VERSION, Reference, save_reference
-from dexplore.data.synthetic.grasp import synthesize_grasps
+from dexplore.data.synthetic.grasp import select_grasps, synthesize_grasps
 from dexplore.data.synthetic.motion import synthesize_sequence
 from dexplore.data.synthetic.noise import MocapNoise, apply_noise
 
 __all__ = ["GENERATOR_VERSION", "generate_object_sequences", "generate_corpus", "assign_splits"]
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 """Bumped whenever the same seed would give different sequences."""
+ROUNDS = 4
+"""Most rounds of grasp candidates per object."""
 
 
 def generate_object_sequences(
@@ -30,20 +32,21 @@ def generate_object_sequences(
 ) -> list[Reference]:
     """``count`` sequences of one library object, deterministic in (object_name, seed).
 
-    Grasps are the best of ``tries`` random candidates (distinct grasps first, reused with
-    new motions when there are fewer good grasps than ``count``)."""
+    Grasps are the best opposing grasps among rounds of ``tries`` random candidates (up to
+    ``ROUNDS`` rounds until ``count`` distinct ones are found; reused with new motions when
+    there are still fewer)."""
     mesh = resolve_object_mesh(object_name)
     rest_height = float(-mesh.bounds[0, 2])
     # per-object stream: adding objects or sequences never changes another object's data
     key = [seed, *object_name.encode()]
     rng = np.random.default_rng(np.random.SeedSequence(key))
     grasps = []
-    for _ in range(3):  # thin or holed objects can need more candidates
-        grasps = synthesize_grasps(mesh, rest_height, rng, count, tries=max(tries, count))
-        if grasps:
+    for _ in range(ROUNDS):  # thin or holed objects can need more candidates
+        grasps = select_grasps(grasps + synthesize_grasps(mesh, rest_height, rng, count, tries=max(tries, count)), count)
+        if len(grasps) >= count:
             break
     if not grasps:
-        raise RuntimeError(f"no usable grasp found for object {object_name!r} in 3 x {tries} tries; raise tries")
+        raise RuntimeError(f"no opposing grasp found for object {object_name!r} in {ROUNDS} x {tries} tries; raise tries")
     out = []
     for i in range(count):
         ref = synthesize_sequence(f"{object_name}_{i:03d}", object_name, rest_height, grasps[i % len(grasps)], rng, fps=fps)

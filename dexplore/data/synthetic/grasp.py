@@ -17,9 +17,20 @@ import numpy as np
 import trimesh
 
 from dexplore.data.rotations import matrix_to_quat, quat_rotate
+from dexplore.data.synthetic.grasp_quality import MIN_OPPOSITION_DEG, GraspQuality, grasp_quality
 from dexplore.data.synthetic.hand_model import FINGER_KEYPOINTS, FINGERS, RIGHT_HAND, HandModel, hand_fk
 
-__all__ = ["GraspCandidate", "Grasp", "PALM_CLEARANCE", "FINGER_RADIUS", "close_hand", "synthesize_grasps", "grasp_candidates"]
+__all__ = [
+    "GraspCandidate",
+    "Grasp",
+    "PALM_CLEARANCE",
+    "FINGER_RADIUS",
+    "RIM_WIDTH",
+    "close_hand",
+    "synthesize_grasps",
+    "select_grasps",
+    "grasp_candidates",
+]
 
 PALM_CLEARANCE = 0.012
 """Palm joint line to object surface [m] (half the palm thickness)."""
@@ -78,6 +89,9 @@ class Grasp:
     approach: np.ndarray
     """Unit direction the hand moves in to reach the grasp (object frame), (3,)."""
     score: float
+    """Ranking of the grasp (higher is better; <= 0 unusable, see :func:`_score`)."""
+    quality: GraspQuality
+    """Opposition / lever figures of the closed grasp."""
 
 
 class _Scene:
@@ -236,32 +250,48 @@ def close_hand(
     contact = np.zeros(5, bool)
     for f in range(5):
         dist[f], contact[f] = close_finger(scene, model, wrist, quat, params, f, limits[f])
-    score = _score(scene, model, wrist, quat, params, contact)
-    return Grasp(c, wrist, quat, open_params, params, dist, contact, n, score)
+    tips = _fk_local(model, wrist, quat, params)[[4, 8, 12, 16, 20]]
+    quality = grasp_quality(mesh, tips, contact)
+    return Grasp(c, wrist, quat, open_params, params, dist, contact, n, _score(quality), quality)
 
 
-def _score(scene, model, wrist, quat, params, contact) -> float:
-    """Contacts count, thumb opposing the fingers counts double; no thumb = unusable."""
-    if not contact[0] or contact[1:].sum() < 1:
+LEVER_WEIGHT = 40.0
+"""Score lost per metre of lever (see :func:`_score`) [1/m]."""
+
+
+def _score(q: GraspQuality) -> float:
+    """Force-closure-plausible grasps only: the thumb must oppose a finger by more than
+    ``MIN_OPPOSITION_DEG`` (else -1). Then contacts count, opposition up to 180 deg adds up
+    to 4, and the lever loses ``LEVER_WEIGHT`` per metre: the smaller of the centre-of-mass
+    offset from the thumb-finger segment (a power grasp straddling the centre of mass) and
+    the pinch width (a pinch across a thin part, e.g. a plate rim)."""
+    if not q.opposes:
         return -1.0
-    kp = _fk_local(model, wrist, quat, params)
-    tips = kp[[4, 8, 12, 16, 20]]
-    _, _, tri = trimesh.proximity.closest_point(scene.mesh, tips)
-    normals = scene.mesh.face_normals[tri]
-    finger_n = normals[1:][contact[1:]].mean(axis=0)
-    opposition = -float(np.dot(normals[0], finger_n / max(np.linalg.norm(finger_n), 1e-9)))
-    return float(contact.sum() + 2.0 * opposition)
+    lever = min(q.com_offset, q.pinch_width)
+    return float(q.contacts + 4.0 * (q.opposition_deg - MIN_OPPOSITION_DEG) / (180.0 - MIN_OPPOSITION_DEG) - LEVER_WEIGHT * lever)
+
+
+RIM_WIDTH = 0.12
+"""Objects whose narrow horizontal extent is wider than this [m] cannot be spanned by a
+top grasp; their top candidates also pinch the rim (thumb on top, fingers curled over the
+edge and under it)."""
 
 
 def grasp_candidates(mesh: trimesh.Trimesh, rest_height: float, rng: np.random.Generator, count: int = 12) -> list[GraspCandidate]:
     """Random candidates suited to the object's shape: side grasps (thumb up) for objects
     tall enough that the little finger clears the table, top grasps along the long
-    horizontal axis otherwise (and for everything, as alternatives)."""
+    horizontal axis otherwise (and for everything, as alternatives), and for objects wider
+    than ``RIM_WIDTH`` rim pinches: a top grasp near the edge with the fingers pointing
+    outward, so they curl over the rim and under it while the thumb presses on top (what a
+    person does with a plate lying on a table; the table rules out fingers under the
+    middle)."""
     lo, hi = mesh.bounds
     height = hi[2] - lo[2]
     ext = hi[:2] - lo[:2]
     long_axis = 0 if ext[0] >= ext[1] else 1
     families = (["side"] * 2 if height >= 0.075 else []) + ["top"]
+    if ext.min() > RIM_WIDTH:
+        families += ["rim"] * 3
     out = []
     for _ in range(count):
         fam = families[rng.integers(len(families))]
@@ -274,22 +304,49 @@ def grasp_candidates(mesh: trimesh.Trimesh, rest_height: float, rng: np.random.G
                     "side", yaw, target, rng.uniform(0.8, 1.05), rng.uniform(0.9, 1.4), rng.uniform(0.0, 0.12), rng.uniform(0.15, 0.45)
                 )
             )
+        elif fam == "rim":
+            phi = rng.uniform(-np.pi, np.pi)
+            r = 0.5 * ext.min() - rng.uniform(0.04, 0.065)
+            target = (float(r * np.cos(phi)), float(r * np.sin(phi)), float(0.5 * (lo[2] + hi[2])))
+            # turned a little toward the thumb, the index comes under the rim where the thumb presses
+            yaw = phi + rng.uniform(-0.1, 0.35)
+            out.append(GraspCandidate("top", yaw, target, rng.uniform(0.75, 0.95), rng.uniform(1.3, 1.6), rng.uniform(0.0, 0.12)))
         else:
             along = np.zeros(3)
             along[long_axis] = rng.uniform(-0.7, 0.7) * 0.5 * ext[long_axis]
+            base = np.pi / 2 if long_axis == 0 else 0.0
+            if ext[long_axis] > 1.8 * ext[1 - long_axis] and rng.uniform() < 0.5:
+                # fingers along a slender object, palm beside its axis: the thumb and the
+                # little fingers pinch its sides (a knife or hammer handle held from above)
+                base -= np.pi / 2
+                along[1 - long_axis] = rng.uniform(-0.035, 0.0)
             target = (float(along[0]), float(along[1]), float(0.5 * (lo[2] + hi[2])))
             # fingers across the long axis: thumb and fingers pinch the narrow side
-            yaw = (np.pi / 2 if long_axis == 0 else 0.0) + rng.choice([0.0, np.pi]) + rng.uniform(-0.3, 0.3)
+            yaw = base + rng.choice([0.0, np.pi]) + rng.uniform(-0.3, 0.3)
             out.append(GraspCandidate("top", yaw, target, rng.uniform(0.75, 1.0), rng.uniform(1.0, 1.5), rng.uniform(0.0, 0.15)))
     return out
+
+
+def _distinct(a: Grasp, b: Grasp) -> bool:
+    """Grasps differ in where the hand holds the object, its heading or the touching fingers."""
+    dyaw = abs((a.candidate.yaw - b.candidate.yaw + np.pi) % (2 * np.pi) - np.pi)
+    far = np.linalg.norm(a.wrist_pos - b.wrist_pos) > 0.01
+    return bool(far or dyaw > 0.25 or a.candidate.family != b.candidate.family or np.any(a.contact != b.contact))
 
 
 def synthesize_grasps(
     mesh: trimesh.Trimesh, rest_height: float, rng: np.random.Generator, count: int, tries: int = 12, model: HandModel = RIGHT_HAND
 ) -> list[Grasp]:
-    """The ``count`` best-scoring grasps among ``tries`` random candidates (fewer if not
-    enough candidates give the thumb and one finger on the surface)."""
+    """The ``count`` best-scoring distinct grasps among ``tries`` random candidates, only
+    those whose thumb opposes a finger (fewer if not enough candidates qualify)."""
     grasps = [g for c in grasp_candidates(mesh, rest_height, rng, tries) if (g := close_hand(mesh, rest_height, c, model)) is not None]
-    grasps = [g for g in grasps if g.score > 0]
-    grasps.sort(key=lambda g: -g.score)
-    return grasps[:count]
+    return select_grasps([g for g in grasps if g.quality.opposes], count)
+
+
+def select_grasps(grasps: list[Grasp], count: int) -> list[Grasp]:
+    """Greedy best-first choice of up to ``count`` mutually distinct grasps (stable order)."""
+    out: list[Grasp] = []
+    for g in sorted(grasps, key=lambda g: -g.score):
+        if len(out) < count and all(_distinct(g, h) for h in out):
+            out.append(g)
+    return out

@@ -155,6 +155,7 @@ def _build(name, object_id, grasp, fps, model, dur, p0, psi0, approach_dist, ret
             "contact_fingers": [f for f, on in zip(("thumb", "index", "middle", "ring", "pinky"), grasp.contact) if on],
             "tip_distance_mm": [round(float(d) * 1000.0, 3) for d in grasp.tip_distance],
         },
+        "grasp_quality": grasp.quality.as_meta(),
         "motion": {"lift": lift, "move": move.tolist(), "yaw_change": dpsi, "tilt": tilt, "approach_distance": approach_dist},
     }
     return Reference(
