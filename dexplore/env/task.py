@@ -18,6 +18,7 @@ views of Warp arrays (zero-copy), overwritten by the next step.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -67,6 +68,7 @@ class DexploreEnv:
         self.cfg = cfg.validate()
         self.hand = hand
         self.device = resolve_device(cfg.device)
+        self._cuda = self.device.startswith("cuda")
         n = cfg.world_count
         refs = list(corpus.references)
         names = sorted({r.object_id for r in refs})
@@ -250,10 +252,25 @@ class DexploreEnv:
         self.world._simulate()
         self._post_physics()
 
+    @contextmanager
+    def _on_device(self):
+        """Warp work ordered with torch's: Warp runs on its own CUDA stream, so it first waits for
+        what torch queued (the actions, counters the learner reduced) and torch then waits for
+        Warp (obs, rewards). Events only: no host synchronization."""
+        with wp.ScopedDevice(self.device):
+            if self._cuda:
+                ts = wp.stream_from_torch(torch.cuda.current_stream(torch.device(self.device)))
+                ws = wp.get_stream(self.device)
+                ws.wait_stream(ts)
+                yield
+                ts.wait_stream(ws)
+            else:
+                yield
+
     # ------------------------------------------------------------------ VecEnv
     def reset(self) -> torch.Tensor:
         """Reset every world (new sequence and start frame) and return the observations (N, num_obs)."""
-        with wp.ScopedDevice(self.device):
+        with self._on_device():
             self.done.zero_()
             self.mismatch.zero_()
             self._reset_masked(self.all_worlds)
@@ -267,7 +284,7 @@ class DexploreEnv:
         if seqs.shape != (self.num_envs,):
             raise ValueError(f"world_sequences must have shape ({self.num_envs},)")
         self.auto_reset = False
-        with wp.ScopedDevice(self.device):
+        with self._on_device():
             self.seq.assign(seqs)
             self.frame.zero_()
             self.enabled.zero_()
@@ -280,8 +297,8 @@ class DexploreEnv:
     def step(self, actions: torch.Tensor):
         """Apply ``actions`` (N, num_actions) in [-1, 1]; returns (obs, reward, done, extras)."""
         self._t_actions.copy_(actions.clamp(-1.0, 1.0))
-        with wp.ScopedDevice(self.device):
-            if wp.get_device(self.device).is_cuda:
+        with self._on_device():
+            if self._cuda:
                 if self._graph is None:
                     self._simulate_step()  # warm-up: compile kernels and allocate outside capture
                     with wp.ScopedCapture() as cap:
@@ -320,7 +337,7 @@ class DexploreEnv:
 
     def on_scope_counters_synced(self) -> None:
         """Fold the (merged) increments into the counts and update envelopes and start weights."""
-        with wp.ScopedDevice(self.device):
+        with self._on_device():
             self.scopes.fold_and_update()
 
     def state_dict(self) -> dict:
@@ -329,7 +346,7 @@ class DexploreEnv:
                           for name in ("valid", "wrist", "fq", "fqd", "obj", "objv")}}
 
     def load_state_dict(self, state: dict) -> None:
-        with wp.ScopedDevice(self.device):
+        with self._on_device():
             self.scopes.load_state_dict(state["scopes"])
             for name, value in state["cache"].items():
                 dst = wp.to_torch(getattr(self, f"cache_{name}"))
