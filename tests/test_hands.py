@@ -56,15 +56,18 @@ def urdf_fk(path: Path, root: str, q: dict[str, float]) -> dict[str, np.ndarray]
     return out
 
 
-def mjcf_keypoints(spec, q: dict[str, float]) -> dict[str, np.ndarray]:
-    """Our model's keypoints in its root frame (wrist joints at 0 => root = world)."""
+def mjcf_keypoints(spec, q: dict[str, float], frame: str = "root") -> dict[str, np.ndarray]:
+    """Our model's keypoints at wrist joints 0, in its root (palm) body frame or in the world
+    (``frame="world"``; the palm body has a fixed rest orientation in the MJCF)."""
     m = mujoco.MjModel.from_xml_path(str(spec.model_path))
     d = mujoco.MjData(m)
     for name, v in q.items():
         d.qpos[m.jnt_qposadr[m.joint(name).id]] = v
     mujoco.mj_kinematics(m, d)
-    return {k.name: d.xpos[m.body(k.body).id] + d.xmat[m.body(k.body).id].reshape(3, 3) @ np.array(k.offset)
-            for k in spec.keypoints}
+    root = m.body(spec.root_body).id
+    r_root, p_root = (np.eye(3), np.zeros(3)) if frame == "world" else (d.xmat[root].reshape(3, 3), d.xpos[root])
+    return {k.name: r_root.T @ (d.xpos[m.body(k.body).id] + d.xmat[m.body(k.body).id].reshape(3, 3) @ np.array(k.offset)
+                                - p_root) for k in spec.keypoints}
 
 
 def random_pose(spec, rng) -> dict[str, float]:
@@ -174,7 +177,7 @@ def test_newton_imports_model(name):
     newton.eval_fk(model, model.joint_q, model.joint_qd, state)
     body_q = state.body_q.numpy()
     bodies = [lbl.split("/")[-1] for lbl in model.body_label]
-    ref = mjcf_keypoints(spec, q)
+    ref = mjcf_keypoints(spec, q, frame="world")
     for k in spec.fingertips:
         x = body_q[bodies.index(k.body)]
         p = x[:3] + Rotation.from_quat(x[3:]).apply(k.offset)

@@ -196,3 +196,48 @@ def test_closing_fingers_touch_the_object(world):
     assert touched & {"index_intermediate", "middle_intermediate", "index_proximal", "middle_proximal"}
     assert not touched & {"thumb_proximal_base", "thumb_proximal", "thumb_intermediate", "thumb_distal"}
     assert world.contacts.numpy()[[0, 2]].sum() == 0
+
+
+def test_reset_and_hold_palm_down_and_sideways(world):
+    """Reset reproduces world palm poses near the common grasp orientations (palm down, palm
+    sideways = a roll about the finger axis, a tilted and yawed palm), their hinge angles sit
+    far from the wrist singularity (middle hinge ry = +-pi/2), and zero-residual actions hold them."""
+    from scipy.spatial.transform import Rotation
+
+    L = world.layout
+    n = world.cfg.world_count
+    down = Rotation.from_quat(PALM_DOWN)
+    # the built-in hand rests palm down (wrist joint parent frame), and the default wrist
+    # slides (which move along that frame's axes) put the palm at the world point (0, 0, 0.3)
+    assert np.allclose(Rotation.from_quat(L.wrist_X_p[3:]).as_matrix(), down.as_matrix(), atol=1e-6)
+    q0 = world.model.joint_q.numpy().reshape(n, -1)[:, L.wrist_q:L.wrist_q + 6]
+    assert np.allclose(down.apply(q0[:, :3]), [0.0, 0.0, 0.3], atol=1e-6) and np.allclose(q0[:, 3:], 0.0)
+    rots = [down,
+            down * Rotation.from_euler("z", np.pi / 2),  # roll about the fingers (palm z): palm sideways
+            Rotation.from_euler("z", 2.1) * Rotation.from_euler("y", 0.5) * down]  # fingers 0.5 rad down, yawed
+    wrist = np.array([[0.02, -0.03, 0.25, *r.as_quat()] for r in rots])
+    wrist[1, :3] = [-0.05, 0.04, 0.3]
+    fq = np.tile(np.clip(0.0, L.finger_lower, L.finger_upper), (n, 1))
+    obj = np.zeros((n, 7)); obj[:, 6] = 1.0
+    obj[:, 2] = np.array([world.objects[i].rest_height for i in world.object_index]) * world.randomization.shape_scale
+    world.reset(np.ones(n, bool), wrist, fq, obj)
+
+    def rot_err(pose):
+        return (Rotation.from_quat(pose[:, 3:]) * Rotation.from_quat(wrist[:, 3:]).inv()).magnitude()
+
+    got = world.wrist_pose.numpy()
+    assert np.abs(got[:, :3] - wrist[:, :3]).max() < 1e-4
+    assert rot_err(got).max() < 1e-4
+    # hand-computed hinges (rest = palm down): palm down (0, 0, 0); sideways (0, 0, pi/2);
+    # world-y pitch 0.5 after rest is ry = 0.5, then world-z yaw 2.1 is rx = -2.1 (rest x = -z)
+    hinges = world.state.joint_q.numpy().reshape(n, -1)[:, L.wrist_q + 3:L.wrist_q + 6]
+    assert np.allclose(hinges, [[0, 0, 0], [0, 0, np.pi / 2], [-2.1, 0.5, 0]], atol=1e-4)
+    assert np.allclose(world.actions.numpy()[:, :6], 0.0)  # reset wrote the holding action
+    for _ in range(15):  # 0.5 s on zero wrist residuals
+        world.step()
+    got = world.wrist_pose.numpy()
+    assert world.diverged.numpy().tolist() == [0] * n
+    # gravity-compensated hand in free air on PD targets equal to the reset pose: it stays
+    # (measured drift ~1e-6 m / rad)
+    assert np.abs(got[:, :3] - wrist[:, :3]).max() < 1e-3
+    assert rot_err(got).max() < 1e-3

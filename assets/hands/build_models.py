@@ -7,7 +7,10 @@ ranges and tip frames; simlab allegro_hand_ros_v4 for Allegro masses and link bo
 No official mesh or URDF is copied: collision geometry is ours (boxes and capsules
 sized to the links), and so are the inertias where the URDF's are invalid (Allegro).
 
-Root frames (``palm`` body, carried by the 6-DoF floating wrist):
+Root frames (``palm`` body, carried by the 6-DoF floating wrist; the body's fixed rest
+orientation ``WRIST_REST_QUAT`` only places the wrist joint's parent frame, so zero wrist
+coordinates = palm down, fingers along world +x; the palm frame itself, its geometry and
+keypoints are as below):
 - Inspire: the dex-urdf ``base`` link (fingers +z, index toward +y, thumb toward +x,
   origin at the wrist flange). The URDF's fixed ``base -> hand_base_link`` rotation
   rpy (-1.57079, 0, 3.14159) is folded into the palm geoms, the palm inertia and the
@@ -29,6 +32,14 @@ HERE = Path(__file__).resolve().parent
 FINGER_KP, FINGER_KD = 100.0, 10.0
 FINGER_ARMATURE = 1e-3  # kg m^2, reflected rotor inertia: keeps kp=100 well-conditioned
 WRIST = {"inspire": (1000.0, 30.0, 20.0, 1.0), "allegro": (2000.0, 90.0, 40.0, 2.0)}
+# Rest orientation of the palm body (the wrist joint's parent frame), MuJoCo (w, x, y, z):
+# Ry(+pi/2) maps the palm's +x (palmar normal) to world -z, +z (fingers) to world +x and
+# +y (index side) to world +y, so zero hinge angles = palm down, fingers horizontal along +x.
+# The hinges compose as rest * Rx(rx) * Ry(ry) * Rz(rz): rx turns about the fixed world z
+# (yaw), rz about the palm's own z (roll about the finger axis), and the middle hinge ry
+# pitches the fingers out of the horizontal plane. Its singularity ry = +-pi/2 is therefore
+# fingers vertical, far from the palm-down / palm-sideways grasps of the corpus.
+WRIST_REST_QUAT = (np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0)
 
 
 def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
@@ -97,7 +108,7 @@ def header(model: str) -> list[str]:
         '    <geom friction="0.9 0.005 0.0001" rgba="0.75 0.75 0.8 1" condim="3"/>',
         "  </default>",
         "  <worldbody>",
-        '    <body name="palm" pos="0 0 0" gravcomp="1">',
+        f'    <body name="palm" pos="0 0 0" quat="{fmt(WRIST_REST_QUAT)}" gravcomp="1">',
         '      <joint name="wrist_x" type="slide" axis="1 0 0" range="-2 2" armature="0" damping="0"/>',
         '      <joint name="wrist_y" type="slide" axis="0 1 0" range="-2 2" armature="0" damping="0"/>',
         '      <joint name="wrist_z" type="slide" axis="0 0 1" range="-2 2" armature="0" damping="0"/>',

@@ -41,7 +41,10 @@ class HandLayout:
     wrist_q: int
     """First wrist coordinate (x, y, z slides then rx, ry, rz hinges follow)."""
     wrist_X_p: np.ndarray
-    """(7,) parent frame of the wrist joint in the world (pos, quat xyzw)."""
+    """(7,) parent frame of the wrist joint in the world (pos, quat xyzw): the root body's rest
+    pose in the model. Slides move along its axes; the palm's world rotation is
+    wrist_X_p.q * Rx(rx) Ry(ry) Rz(rz), singular at ry = +-pi/2. The built-in hands rest palm
+    down with the fingers along world +x, so the singularity is fingers vertical."""
     finger_names: list[str]
     finger_q: np.ndarray
     """(J,) int: coordinate (= DOF) index of each finger joint, model order."""
@@ -179,9 +182,12 @@ def _env_builder(hb, meshes, obj, scale: float, cfg: SimConfig, hand_init_pos) -
     newton.solvers.SolverMuJoCo.register_custom_attributes(eb)
     eb.rigid_gap = cfg.contact_gap
     eb.add_builder(hb)
-    for i, p in enumerate(hand_init_pos):
-        eb.joint_q[i] = float(p)  # wrist slides: start above the table
-        eb.joint_target_q[i] = float(p)
+    # wrist slides start the palm at the world point hand_init_pos (above the table); they
+    # move along the axes of the joint's parent frame, which the MJCF may rotate
+    local = wp.transform_point(wp.transform_inverse(hb.joint_X_p[0]), wp.vec3(*(float(v) for v in hand_init_pos)))
+    for i in range(3):
+        eb.joint_q[i] = float(local[i])
+        eb.joint_target_q[i] = float(local[i])
     z0 = float(obj.rest_height) * scale + 0.002
     body = eb.add_body(xform=wp.transform((0.0, 0.0, z0), wp.quat_identity()), label=OBJECT_LABEL)
     # Placeholder material: friction/solref are written per world after finalize (randomization).

@@ -6,7 +6,7 @@
     <geom friction="0.9 0.005 0.0001" rgba="0.75 0.75 0.8 1" condim="3"/>
   </default>
   <worldbody>
-    <body name="palm" pos="0 0 0" gravcomp="1">
+    <body name="palm" pos="0 0 0" quat="0.707106781 0 0.707106781 0" gravcomp="1">
       <joint name="wrist_x" type="slide" axis="1 0 0" range="-2 2" armature="0" damping="0"/>
       <joint name="wrist_y" type="slide" axis="0 1 0" range="-2 2" armature="0" damping="0"/>
       <joint name="wrist_z" type="slide" axis="0 0 1" range="-2 2" armature="0" damping="0"/>
