@@ -212,3 +212,37 @@ def test_fk_oracle_hand_computed(tmp_path):
     a = 0.0872664626
     assert np.allclose(urdf_fk(p, "b", {})["c"], [0, 0.0435 + 0.1475 * np.sin(a), -0.001542 + 0.1475 * np.cos(a)], atol=1e-9)
     assert urdf_fk(p, "b", {"j0": np.pi / 2})["c"][0] == pytest.approx(0.1475, abs=1e-9)
+
+
+def test_finger_effort_limits_reach_the_model():
+    """The spec's finger torque limit becomes every finger DOF's effort limit (MuJoCo clamps
+    the P+D actuator force to it); the wrist stays unlimited."""
+    import newton
+
+    from dexplore.sim.builder import build_hand_builder
+    from dexplore.sim.config import SimConfig
+
+    for name, limit in (("inspire", 1.0), ("allegro", 0.7)):
+        spec = load_hand(name)
+        assert spec.finger_effort_limit == limit
+        hb = build_hand_builder(spec, SimConfig(world_count=1))
+        eff = np.asarray(hb.joint_effort_limit, float)
+        assert np.allclose(eff[6:], limit)
+        assert (eff[:6] > 100 * limit).all()
+        assert isinstance(hb, newton.ModelBuilder)
+
+
+def test_bad_finger_effort_limit(tmp_path):
+    import shutil
+
+    from dexplore.assets import HandSpecError
+    from dexplore.assets.hands import spec_file_of
+
+    src = spec_file_of("inspire")
+    for f in src.parent.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    spec = tmp_path / src.name
+    spec.write_text(spec.read_text().replace("finger_effort_limit = 1.0", "finger_effort_limit = -2"))
+    with pytest.raises(HandSpecError, match="finger_effort_limit") as e:
+        load_hand(spec)
+    assert str(spec) in str(e.value)

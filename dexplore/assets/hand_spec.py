@@ -83,6 +83,9 @@ class HandSpec:
     ``actuated_joints`` then mimic joints)."""
     spec_path: Path | None = None
     """The spec file this came from (for error messages); None for built-in code specs."""
+    finger_effort_limit: float | None = None
+    """Largest actuator torque of every finger joint [N m] (the PD force is clamped to it), as
+    a real hand's motors are; None: unlimited (only kp x error bounds it)."""
 
     # ------------------------------------------------------------------ derived counts
     @property

@@ -11,6 +11,7 @@ Schema (TOML shown; YAML uses the same keys)::
     actuated_joints = ["j1", "j2"]   # action order
     wrist_gains = [1000.0, 30.0, 20.0, 1.0]   # kp_lin [N/m], kd_lin [N s/m], kp_ang [N m/rad], kd_ang
     finger_gains = [100.0, 10.0]              # kp [N m/rad], kd [N m s/rad]
+    finger_effort_limit = 1.0                 # optional: finger torque limit [N m]
     fingertips = ["index_tip"]                # names of keypoints below
     contact_bodies = ["base_link", "l1", "l2"]
     mano_wrist_to_root = [0, 0, 0, 0, 0, 0, 1]  # root pose in the MANO wrist frame (pos, quat xyzw)
@@ -42,7 +43,7 @@ from dexplore.assets.hand_spec import HandSpec, HandSpecError, Keypoint, MimicJo
 
 REQUIRED = ("name", "model", "side", "root_body", "actuated_joints", "mimic", "wrist_gains", "finger_gains",
             "fingertips", "keypoints", "contact_bodies", "mano_wrist_to_root")
-OPTIONAL = ("format", "wrist_joints", "description", "notes")
+OPTIONAL = ("format", "wrist_joints", "description", "notes", "finger_effort_limit")
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -145,7 +146,16 @@ def parse_hand_spec(path: str | Path) -> HandSpec:
         contact_bodies=_strs(path, data, "contact_bodies"),
         mano_wrist_to_root=_floats(path, data["mano_wrist_to_root"], "mano_wrist_to_root", 7),
         spec_path=path,
+        finger_effort_limit=_effort(path, data.get("finger_effort_limit")),
     )
+
+
+def _effort(path: Path, v: Any) -> float | None:
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+        raise HandSpecError(f"{path}: finger_effort_limit must be a positive number [N m], got {v!r}")
+    return float(v)
 
 
 def load_hand_spec(path: str | Path) -> HandSpec:

@@ -25,6 +25,9 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
              record: bool = False) -> dict:
     """Roll ``policy`` (raw obs -> action) out on every sequence of ``corpus``.
 
+    A ``policy`` with a ``bind(env)`` method is given the evaluation env before the first step
+    (scripted controllers read the reference from it).
+
     Returns ``{"overall": Table-1 row, "sequences": [per-sequence dicts], "rollouts": ...}``;
     with ``record``, ``rollouts`` holds per-sequence arrays (object pose, fingertips, frames)
     for the viewer/export.
@@ -38,6 +41,8 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     sim_cfg = replace(sim_cfg, randomize=False)
     env = DexploreEnv(hand, corpus, env_cfg, sim_cfg, world_sequences=np.arange(n))
     obs = env.reset_for_evaluation(np.arange(n))
+    if hasattr(policy, "bind"):
+        policy.bind(env)
     bank, w = env.bank, env.world
     lengths = bank.lengths
     steps = int(lengths.max()) - 1

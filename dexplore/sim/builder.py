@@ -120,6 +120,9 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
         hb.joint_target_mode[d] = int(JointTargetMode.POSITION)
         if ang:
             hb.joint_armature[d] = max(float(hb.joint_armature[d]), cfg.wrist_armature)
+        if d >= 6 and hand.finger_effort_limit is not None:
+            # MuJoCo clamps the joint's total actuator force (P + D) to this (actfrcrange)
+            hb.joint_effort_limit[d] = float(hand.finger_effort_limit)
     return hb
 
 
