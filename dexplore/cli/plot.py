@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "main"]
+__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "main"]
 
 
 def read_metrics(run_dir: Path) -> list[dict]:
@@ -81,6 +81,31 @@ def plot_learning_curves(rows: list[dict], out: Path, title: str = "") -> Path:
     return out
 
 
+def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
+    """Success rate (episodes reaching the end of their reference) against wall time, one line
+    per run (e.g. RSE vs w/o RSE)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, rows in runs.items():
+        t = [r["time_s"] / 60.0 for r in rows if "time_s" in r]
+        y = [np.nan if r.get("success_rate") is None else r["success_rate"] for r in rows if "time_s" in r]
+        ax.plot(t, y, label=label)
+    ax.set_xlabel("training time [min]")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: Path, criteria: list[str]) -> Path:
     """kappa: (S, F, C) envelopes; lengths: (S,) frames per sequence (frames past a
     sequence's end are masked)."""
@@ -113,9 +138,15 @@ def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: P
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="dexplore-plot", description=__doc__.splitlines()[0])
     p.add_argument("run", type=Path, help="run folder (holds metrics.jsonl and checkpoints/)")
+    p.add_argument("--compare", type=Path, nargs="*", default=(),
+                   help="more run folders: also plot success against time for RUN and these")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: RUN/plots)")
     a = p.parse_args(argv)
     out = a.out or a.run / "plots"
+    if a.compare:
+        out.mkdir(parents=True, exist_ok=True)
+        runs = {r.name: read_metrics(r) for r in (a.run, *a.compare)}
+        print(plot_success_vs_time(runs, out / "success_vs_time.png"))
     out.mkdir(parents=True, exist_ok=True)
     rows = read_metrics(a.run)
     print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))

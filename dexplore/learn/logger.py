@@ -54,10 +54,15 @@ class RunLogger:
         self._file = open(self.path, "a", encoding="utf-8")
         self._writer = None
         if tensorboard:
-            from torch.utils.tensorboard import SummaryWriter
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError as e:  # an image without the tensorboard package: keep training
+                import warnings
 
-            # purge_step drops events a killed run logged after its last checkpoint.
-            self._writer = SummaryWriter(str(Path(run_dir) / "tensorboard"), purge_step=purge_step)
+                warnings.warn(f"TensorBoard logging is off ({e}); metrics.jsonl is still written", stacklevel=2)
+            else:
+                # purge_step drops events a killed run logged after its last checkpoint.
+                self._writer = SummaryWriter(str(Path(run_dir) / "tensorboard"), purge_step=purge_step)
         self._bar = None
         if progress_bar:
             from tqdm import tqdm
