@@ -48,9 +48,12 @@ class RolloutViewer:
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
+        self.camera = (CAMERA_POSITION, CAMERA_LOOK_AT)
+        """(position, look_at) [m] given to every browser that connects (see :meth:`aim`)."""
+        self._aimed = False
         self.server.initial_camera.position = CAMERA_POSITION
         self.server.initial_camera.look_at = CAMERA_LOOK_AT
-        self.server.on_client_connect(_aim_camera)
+        self.server.on_client_connect(lambda client: _aim_camera(client, *self.camera))
         self.server.scene.add_grid("/table", width=1.0, height=1.0, cell_size=0.05,
                                    plane="xy", position=(0.0, 0.0, 0.0))
         self.scene = RolloutScene(self.server)
@@ -140,7 +143,39 @@ class RolloutViewer:
             if checked:
                 self.gui_rollout.value = labels[first]
             self._frame = 0
+            if checked and not self._aimed:     # the first rollouts: look at them, once
+                self.aim_at(checked[0])
         self._dirty.set()
+
+    def aim(self, look_at, position=None, distance: float = 0.35) -> None:
+        """Point every browser's camera (and those that connect later) at ``look_at`` [m],
+        from ``position`` (default: ``distance`` [m] away, from the front-right, above)."""
+        look_at = np.asarray(look_at, np.float64).reshape(3)
+        if position is None:
+            d = np.array(CAMERA_POSITION) - np.array(CAMERA_LOOK_AT)
+            position = look_at + d / np.linalg.norm(d) * distance
+        self.camera = (tuple(float(x) for x in position), tuple(float(x) for x in look_at))
+        self.server.initial_camera.position, self.server.initial_camera.look_at = self.camera
+        for client in self.server.get_clients().values():
+            _aim_camera(client, *self.camera)
+        self._aimed = True
+
+    def aim_at(self, r: Rollout, t: int = 0, distance: float = 0.35, azimuth: float = 0.6,
+               elevation: float = 0.5) -> None:
+        """:meth:`aim` at the middle of the object and the hand's first body at frame ``t``,
+        from the object's side (the palm faces the camera, not its back): the camera sits
+        ``distance`` [m] away along the palm-to-object direction turned by ``azimuth`` [rad]
+        about z and raised by ``elevation`` [rad]."""
+        obj = r.object_pose[t, :3].astype(np.float64)
+        if not r.body_names:
+            self.aim(obj, distance=distance)
+            return
+        palm = r.body_pose[t, 0, :3].astype(np.float64)
+        d = obj - palm
+        yaw = np.arctan2(d[1], d[0]) + azimuth if np.hypot(d[0], d[1]) > 1e-6 else -np.pi / 4
+        direction = np.array([np.cos(yaw) * np.cos(elevation), np.sin(yaw) * np.cos(elevation), np.sin(elevation)])
+        look_at = 0.5 * (obj + palm)
+        self.aim(look_at, position=look_at + distance * direction)
 
     # ------------------------------------------------------------------ playback
     def _render(self, r: Rollout) -> None:
@@ -203,9 +238,9 @@ class RolloutViewer:
         self.close()
 
 
-def _aim_camera(client) -> None:
-    client.camera.position = CAMERA_POSITION
-    client.camera.look_at = CAMERA_LOOK_AT
+def _aim_camera(client, position=CAMERA_POSITION, look_at=CAMERA_LOOK_AT) -> None:
+    client.camera.position = position
+    client.camera.look_at = look_at
     client.camera.up_direction = (0.0, 0.0, 1.0)
 
 

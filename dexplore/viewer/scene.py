@@ -83,7 +83,7 @@ class RolloutScene:
                 self.handles[f"/hand/{name}"] = scene.add_mesh_simple(
                     f"/hand/{name}", v, f, color=HAND_COLOR, flat_shading=False)
             self.handles[f"/contacts/{name}"] = scene.add_icosphere(
-                f"/contacts/{name}", radius=0.011, color=CONTACT_COLOR, subdivisions=2,
+                f"/contacts/{name}", radius=0.008, color=CONTACT_COLOR, subdivisions=2,
                 cast_shadow=False, visible=False)
         self._contact_offsets = np.array(offsets).reshape(-1, 3)
         if geom is not None:
@@ -98,7 +98,7 @@ class RolloutScene:
             "/reference/skeleton", bones, colors=GHOST_COLOR, line_width=3.0)
         self.handles["/reference/keypoints"] = scene.add_point_cloud(
             "/reference/keypoints", np.zeros((21, 3), np.float32), colors=GHOST_COLOR,
-            point_size=0.008, point_shape="circle")
+            point_size=0.005, point_shape="circle")
         self._scope_key = ()
 
     def _build_scopes(self, rollout: Rollout) -> None:
@@ -110,7 +110,7 @@ class RolloutScene:
             for k in range(count):
                 h = f"/scopes/{name}/{k}"
                 self.handles[h] = self.server.scene.add_icosphere(
-                    h, radius=1.0, color=SCOPE_COLOR, opacity=0.18, subdivisions=2,
+                    h, radius=1.0, color=SCOPE_COLOR, opacity=0.5, subdivisions=2, wireframe=True,
                     cast_shadow=False, receive_shadow=False)
         self._scope_key = key
 
