@@ -79,6 +79,7 @@ def test_summary_rows(default):
     for row, ref in zip(rows, small):
         assert row["frames"] == ref.num_frames and row["object"] == ref.object_id
         assert row["max_penetration"] < 0.002 and row["no_contact_motion"] == 0.0 and row["passes"]
+        assert row["grasp_opposition_deg"] == ref.meta["grasp_quality"]["opposition_deg"] > 120.0
     assert "jitter" not in corpus_summary(small, quality=False)[0]
 
 
@@ -101,3 +102,29 @@ def test_bad_corpora(tmp_path):
     save_reference(_ref("a"), dup / "y.npz")
     with pytest.raises(ReferenceError, match="duplicate"):
         load_corpus(dup)
+
+
+def test_default_corpus_grasps_oppose_and_knife_grasps_differ(default):
+    from dexplore.data.object_meshes import reference_object_mesh
+    from dexplore.data.quality import keypoints_in_object_frame
+    from dexplore.data.synthetic.grasp_quality import MIN_OPPOSITION_DEG, reference_grasp_quality
+
+    for ref in default:
+        q = reference_grasp_quality(ref, reference_object_mesh(ref))
+        assert q.opposition_deg > MIN_OPPOSITION_DEG, (ref.name, q)
+        assert ref.meta["grasp_quality"]["opposition_deg"] > MIN_OPPOSITION_DEG
+    # the knife's sequences hold it in distinct ways: wrist poses in the object frame
+    # (mid-lift, where the hand holds the object rigidly) at least 1 cm or 15 deg apart
+    knives = [r for r in default if r.object_id == "knife"]
+    assert len(knives) == 3
+    poses = []
+    for ref in knives:
+        lift = ref.meta["phases"]["lift"]
+        f = (lift[0] + lift[1]) // 2
+        local = keypoints_in_object_frame(ref)[f]
+        poses.append((local[0], local[9] - local[0]))
+    for i in range(3):
+        for j in range(i + 1, 3):
+            (pa, da), (pb, db) = poses[i], poses[j]
+            angle = np.degrees(np.arccos(np.clip(np.dot(da, db) / np.linalg.norm(da) / np.linalg.norm(db), -1, 1)))
+            assert np.linalg.norm(pa - pb) > 0.01 or angle > 15.0, (knives[i].name, knives[j].name)
