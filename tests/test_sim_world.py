@@ -28,7 +28,8 @@ def world():
 def _home(world):
     """Reset every world: hand in the air with open fingers, object resting at the origin."""
     n, J = world.cfg.world_count, world.finger_count
-    wrist = np.tile([0.0, 0.0, 0.3, 0, 0, 0, 1], (n, 1))
+    # palm down, fingers along +x: the wrist rest pose (far from the hinge singularity)
+    wrist = np.tile([0.0, 0.0, 0.3, 0, np.sqrt(0.5), 0, np.sqrt(0.5)], (n, 1))
     fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
     rest = np.array([world.objects[i].rest_height for i in world.object_index]) * world.randomization.shape_scale
     obj = np.zeros((n, 7)); obj[:, 2] = rest; obj[:, 6] = 1.0
@@ -54,7 +55,9 @@ def test_pd_holds_targets_and_mimic_follows(world):
     a[:, :6] = 0.0
     a[:, 6:] = [-0.5, 0.2, 0.3, -0.2, 0.0, 0.5]
     world.actions.assign(a)
-    for _ in range(25):
+    # 2 s: the finger torque limit (1 N m) saturates the PD on large steps, so the thumb
+    # overshoots by ~0.2 rad at 0.8 s and settles by ~1.5 s
+    for _ in range(60):
         world.step()
     tq = world.control.joint_target_q.numpy().reshape(N, -1)[:, L.finger_q]
     # oracle: channel -> lo + (a + 1) / 2 * (hi - lo); mimic = mult * driver + offset, clamped
@@ -69,7 +72,7 @@ def test_pd_holds_targets_and_mimic_follows(world):
         s, d = names.index(m.joint), names.index(m.driver)
         expect[:, s] = np.clip(m.multiplier * expect[:, d] + m.offset, lo[s], hi[s])
     assert np.allclose(tq, expect, atol=1e-5)
-    # the hand is in free air: PD (100 / 10) reaches the targets within 0.02 rad in 0.8 s
+    # the hand is in free air: torque-limited PD (100 / 10, 1 N m) reaches the targets within 0.02 rad
     assert np.abs(world.joint_q.numpy() - expect).max() < 0.02
     # zero wrist residual: the wrist stays where it was (gravity compensated)
     assert np.allclose(world.wrist_pose.numpy()[:, :3], [0, 0, 0.3], atol=5e-3)
