@@ -126,3 +126,43 @@ def test_every_registered_task_makes_resets_steps(name):
     obs = e.reset()
     obs, rew, done, extras = e.step(torch.zeros(2, e.num_actions))
     assert obs.shape == (2, e.num_obs) and torch.isfinite(obs).all() and torch.isfinite(rew).all()
+
+
+def test_starts_use_cached_states_and_fall_back_to_approach_frames(env):
+    """Force every reset to draw frame f (through the start CDF): with a cached state at f the
+    world starts from it (cache_probability 0.8 does not apply: f is not an approach frame);
+    without one it falls back to the last approach frame before f with the palm initialization."""
+    s = 0
+    bank = env.bank
+    f = int(np.flatnonzero(bank.startable[s] == 0)[5])  # a manipulation-phase frame
+    approach = int(np.flatnonzero(bank.startable[s, :f])[-1])
+    cdf = wp.to_torch(env.scopes.cdf)
+    saved = cdf.clone()
+    try:
+        cdf[:] = 1.0
+        cdf[s, :f] = 0.0
+        valid = wp.to_torch(env.cache_valid)
+        valid.zero_()
+        env.world.torch_views()  # warm
+        env.reset()
+        on_s = (env.seq.numpy() == s)
+        assert on_s.any()
+        assert (env.frame.numpy()[on_s] == approach).all()
+        pose = env.world.torch_views()["wrist_pose"].numpy()[on_s]
+        np.testing.assert_allclose(pose[:, :3], np.broadcast_to(bank.root_pose[s, approach, :3], pose[:, :3].shape),
+                                   atol=1e-4)
+        # now cache a state at f: a palm 2 cm above the reference palm
+        cached = bank.root_pose[s, f].copy()
+        cached[2] += 0.02
+        wp.to_torch(env.cache_wrist)[s, f] = torch.as_tensor(cached)
+        wp.to_torch(env.cache_obj)[s, f] = torch.as_tensor(bank.obj_pose[s, f])
+        wp.to_torch(env.cache_fq)[s, f] = wp.to_torch(env.default_fq)
+        valid[s, f] = 1
+        env.reset()
+        on_s = (env.seq.numpy() == s)
+        assert (env.frame.numpy()[on_s] == f).all()
+        pose = env.world.torch_views()["wrist_pose"].numpy()[on_s]
+        np.testing.assert_allclose(pose[:, :3], np.broadcast_to(cached[:3], pose[:, :3].shape), atol=1e-4)
+    finally:
+        cdf.copy_(saved)
+        wp.to_torch(env.cache_valid).zero_()

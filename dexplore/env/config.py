@@ -50,12 +50,18 @@ class EnvConfig:
     energy_floor: float = 0.1
     """Energy-term scale far from the object (1 near it): inversely proportional to w(D)."""
 
-    kappa_init: tuple[float, float, float, float] = (0.25, 0.30, 3.2, 0.20)
+    kappa_init: tuple[float, float, float, float] = (0.25, 0.30, 3.2, 0.25)
     """Initial (widest) envelopes of criteria I-IV."""
-    kappa_min: tuple[float, float, float, float] = (0.03, 0.03, 0.3, 0.02)
-    """Floor of the adaptive envelopes."""
-    kappa_fixed: tuple[float, float, float, float] = (0.08, 0.08, 0.8, 0.06)
+    kappa_min: tuple[float, float, float, float] = (0.06, 0.05, 0.5, 0.06)
+    """Floor of the adaptive envelopes. kappa = kappa_init * N_fail / N_total is the per-visit
+    failure rate scaled by kappa_init, so a frame where rollouts rarely fail sits at this floor:
+    it must lie above what the robot can achieve at all. The keypoint and D floors allow for
+    the embodiment gap (the Inspire's neutral hand is ~3.5 cm RMS from a MANO hand's keypoints
+    with the palms aligned); the object floor allows for the paper's ~4 cm tracking error."""
+    kappa_fixed: tuple[float, float, float, float] = (0.10, 0.08, 1.0, 0.10)
     """Envelopes of the w/o-RSE ablation (fixed for the whole run)."""
+    kappa_cache: tuple[float, float, float, float] = (0.06, 0.04, 0.5, 0.06)
+    """A state is cached as a start only when every error is also below this (absolute) bound."""
     scope_decay: float = 0.99
     """Decay of the failure/visit counts at every scope update (old statistics fade)."""
     scope_min_visits: float = 20.0
@@ -79,7 +85,8 @@ class EnvConfig:
     cache_probability: float = 0.8
     """Probability that a reset at a frame with a cached state starts from it."""
     cache_error_fraction: float = 0.5
-    """A state is cached when every error is below this fraction of its envelope."""
+    """A state is cached when every error is below this fraction of its envelope (and below
+    kappa_cache)."""
     prioritized: bool = True
     """Sample start frames toward frames that fail often (RSE counters)."""
     priority_uniform_mix: float = 0.1
@@ -102,7 +109,7 @@ class EnvConfig:
         need(all(w >= 0 for w in self.reward_weights) and sum(self.reward_weights) > 0,
              "reward_weights must be >= 0 and not all 0")
         need(all(x >= 0 for x in self.reward_lambdas), "reward_lambdas must be >= 0")
-        for name in ("kappa_init", "kappa_min", "kappa_fixed"):
+        for name in ("kappa_init", "kappa_min", "kappa_fixed", "kappa_cache"):
             need(len(getattr(self, name)) == 4 and all(k > 0 for k in getattr(self, name)),
                  f"{name} needs 4 positive values")
         need(all(lo <= hi for lo, hi in zip(self.kappa_min, self.kappa_init)), "kappa_min must be <= kappa_init")

@@ -76,6 +76,8 @@ class ReferenceScopes:
     def load_state_dict(self, state: dict) -> None:
         if list(state["sequence_names"]) != list(self.bank.names):
             raise ValueError("checkpoint scopes belong to another corpus: sequence names differ")
+        if not torch.equal(torch.as_tensor(state["lengths"]).cpu(), torch.as_tensor(self.bank.lengths)):
+            raise ValueError("checkpoint scopes belong to another version of the corpus: sequence lengths differ")
         for key, arr in (("kappa", self.envelope), ("visits", self.visits), ("fails", self.fails),
                          ("visits_delta", self.visits_delta), ("fails_delta", self.fails_delta)):
             wp.to_torch(arr).copy_(state[key].to(wp.to_torch(arr).device))

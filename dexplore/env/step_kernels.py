@@ -32,6 +32,7 @@ def int_to_float_2d(src: wp.array(dtype=wp.int32, ndim=2),
 def cache_good_states(
     done: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), frame: wp.array(dtype=wp.int32),
     errors: wp.array(dtype=float, ndim=2), envelope: wp.array(dtype=float, ndim=3), fraction: float,
+    bound: wp.array(dtype=float),
     wrist: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
     finger_qd: wp.array(dtype=float, ndim=2), obj: wp.array(dtype=float, ndim=2),
     obj_vel: wp.array(dtype=float, ndim=2),
@@ -41,7 +42,8 @@ def cache_good_states(
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
 ):
     """One thread = one world: if the world is alive and every error is below ``fraction`` of its
-    envelope at its (sequence, frame), its state becomes that frame's cached start state. The
+    envelope at its (sequence, frame) and below ``bound`` (4,), its state becomes that frame's
+    cached start state. The
     first world to claim a slot in this step writes it (``claim`` is zeroed every step), so a
     slot never mixes two worlds' states."""
     w = wp.tid()
@@ -50,7 +52,7 @@ def cache_good_states(
     s = seq[w]
     f = frame[w]
     for c in range(4):
-        if not (errors[w, c] < fraction * envelope[s, f, c]):
+        if not (errors[w, c] < wp.min(fraction * envelope[s, f, c], bound[c])):
             return
     if wp.atomic_add(claim, s, f, 1) != 0:
         return

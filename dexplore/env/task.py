@@ -176,6 +176,7 @@ class DexploreEnv:
             self.ref_root = f32(bank.root_pose)
             self.ref_obj = f32(bank.obj_pose)
             self.startable = i32(bank.startable)
+            self.kappa_cache = f32(cfg.kappa_cache)
         tv = lambda a: wp.to_torch(a)
         self._t_obs, self._t_reward = tv(self.obs), tv(self.reward)
         self._t_done, self._t_time_out = tv(self.done), tv(self.time_out)
@@ -203,7 +204,7 @@ class DexploreEnv:
             self.cache_claim.zero_()
             wp.launch(sk.cache_good_states, dim=n, inputs=[
                 self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
-                w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel], outputs=[
+                self.kappa_cache, w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel], outputs=[
                 self.cache_claim, self.cache_valid, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
                 self.cache_objv])
         wp.copy(self.prev_action, w.actions)
