@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dexplore.assets.hand_mano import MANO_TEMPLATE_JOINTS
+
 from dexplore.data.rotations import axis_angle_to_quat, quat_mul, quat_rotate
 
 __all__ = [
@@ -47,27 +49,8 @@ FINGER_KEYPOINTS = {"thumb": (1, 2, 3, 4), "index": (5, 6, 7, 8), "middle": (9, 
 KEYPOINT_FROM_JOINT = (0, 13, 14, 15, -1, 1, 2, 3, -2, 4, 5, 6, -3, 10, 11, 12, -4, 7, 8, 9, -5)
 """For each of the 21 keypoints, its MANO joint (>= 0) or -(1 + tip index in FINGERS order)."""
 
-_TEMPLATE = np.array(
-    [
-        [0.09566994, 0.00638343, 0.0061863],
-        [0.00757268, 0.00118307, 0.0268723],
-        [-0.02510622, 0.00519243, 0.02908936],
-        [-0.04726213, 0.003894, 0.02897524],
-        [0.00100949, 0.00490447, 0.00282876],
-        [-0.03017318, 0.00676579, -0.00276574],
-        [-0.05307782, 0.00551369, -0.00671026],
-        [0.02688296, -0.0035569, -0.03702303],
-        [0.00986855, -0.00349507, -0.04952181],
-        [-0.00599835, -0.00418623, -0.05985371],
-        [0.01393437, 0.00242601, -0.02048689],
-        [-0.0143799, 0.00449301, -0.02558542],
-        [-0.03790042, 0.0028049, -0.03321924],
-        [0.07158022, -0.00913891, 0.03199915],
-        [0.05194698, -0.00824762, 0.0556987],
-        [0.02972924, -0.01368059, 0.07022282],
-    ]
-)
-"""MANO right-hand template joints [m] (FACTS.md 4.4)."""
+_TEMPLATE = MANO_TEMPLATE_JOINTS
+"""MANO right-hand template joints [m] (FACTS.md 4.4), shared with the robot-hand palm fit."""
 
 _TIP_LENGTHS = np.array([0.025, 0.022, 0.024, 0.023, 0.020])
 """Distal joint to fingertip [m], thumb..pinky. FACTS.md has no tip lengths (they need the
