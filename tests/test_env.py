@@ -158,6 +158,12 @@ def test_starts_use_cached_states_and_fall_back_to_approach_frames(env):
         wp.to_torch(env.cache_obj)[s, f] = torch.as_tensor(bank.obj_pose[s, f])
         wp.to_torch(env.cache_fq)[s, f] = wp.to_torch(env.default_fq)
         valid[s, f] = 1
+        # recorded by a world whose object had another (randomized) scale: not usable here
+        wp.to_torch(env.cache_scale)[s, f] = 0.9
+        env.reset()
+        on_s = (env.seq.numpy() == s)
+        assert (env.frame.numpy()[on_s] == approach).all()
+        wp.to_torch(env.cache_scale)[s, f] = 1.0  # randomization is off in this env: scale 1
         env.reset()
         on_s = (env.seq.numpy() == s)
         assert (env.frame.numpy()[on_s] == f).all()

@@ -52,15 +52,15 @@ class EnvConfig:
 
     kappa_init: tuple[float, float, float, float] = (0.25, 0.30, 3.2, 0.25)
     """Initial (widest) envelopes of criteria I-IV."""
-    kappa_min: tuple[float, float, float, float] = (0.06, 0.05, 0.5, 0.06)
+    kappa_min: tuple[float, float, float, float] = (0.08, 0.05, 0.5, 0.08)
     """Floor of the adaptive envelopes. kappa = kappa_init * N_fail / N_total is the per-visit
     failure rate scaled by kappa_init, so a frame where rollouts rarely fail sits at this floor:
     it must lie above what the robot can achieve at all. The keypoint and D floors allow for
     the embodiment gap (the Inspire's neutral hand is ~3.5 cm RMS from a MANO hand's keypoints
     with the palms aligned); the object floor allows for the paper's ~4 cm tracking error."""
-    kappa_fixed: tuple[float, float, float, float] = (0.10, 0.08, 1.0, 0.10)
+    kappa_fixed: tuple[float, float, float, float] = (0.12, 0.08, 1.0, 0.12)
     """Envelopes of the w/o-RSE ablation (fixed for the whole run)."""
-    kappa_cache: tuple[float, float, float, float] = (0.06, 0.04, 0.5, 0.06)
+    kappa_cache: tuple[float, float, float, float] = (0.07, 0.04, 0.5, 0.07)
     """A state is cached as a start only when every error is also below this (absolute) bound."""
     scope_decay: float = 0.99
     """Decay of the failure/visit counts at every scope update (old statistics fade)."""

@@ -35,9 +35,10 @@ def cache_good_states(
     bound: wp.array(dtype=float),
     wrist: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
     finger_qd: wp.array(dtype=float, ndim=2), obj: wp.array(dtype=float, ndim=2),
-    obj_vel: wp.array(dtype=float, ndim=2),
+    obj_vel: wp.array(dtype=float, ndim=2), obj_scale: wp.array(dtype=float),
     # outputs
     claim: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
+    c_scale: wp.array(dtype=float, ndim=2),
     c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
 ):
@@ -64,6 +65,7 @@ def cache_good_states(
     for j in range(finger_q.shape[1]):
         c_fq[s, f, j] = finger_q[w, j]
         c_fqd[s, f, j] = finger_qd[w, j]
+    c_scale[s, f] = obj_scale[w]
     valid[s, f] = 1
 
 
@@ -90,7 +92,8 @@ def resolve_start_states(
     cache_probability: float, use_cache: int,
     startable: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
     ref_root: wp.array(dtype=float, ndim=3), ref_obj: wp.array(dtype=float, ndim=3),
-    default_fq: wp.array(dtype=float),
+    default_fq: wp.array(dtype=float), obj_scale: wp.array(dtype=float), rest_drop: wp.array(dtype=float),
+    c_scale: wp.array(dtype=float, ndim=2),
     c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
     # outputs
@@ -100,19 +103,25 @@ def resolve_start_states(
 ):
     """One thread = one world: turn a masked world's sampled start frame into a start state.
 
-    The frame moves back to the nearest frame that has a cached state or is an approach frame
-    (frame 0 always is). A cached state is used with probability ``cache_probability`` (always
-    when the frame is not an approach frame); otherwise the palm initialization: root at the
-    reference palm pose, fingers at ``default_fq``, the object at its reference pose, at rest.
+    A cached state is usable only in a world whose object has the same (randomized) scale as
+    the world that recorded it. The frame moves back to the nearest frame that has a usable
+    cached state or is an approach frame (frame 0 always is). A cached state is used with
+    probability ``cache_probability`` (always when the frame is not an approach frame);
+    otherwise the palm initialization: root at the reference palm pose, fingers at
+    ``default_fq``, the object at its reference pose lowered by ``rest_drop[w]`` (a scaled-down
+    object rests lower), at rest.
     """
     w = wp.tid()
     if mask[w] == 0:
         return
     s = seq[w]
     f = frame[w]
-    while f > 0 and startable[s, f] == 0 and (use_cache == 0 or valid[s, f] == 0):
+    sc = obj_scale[w]
+    while f > 0 and startable[s, f] == 0 and (
+            use_cache == 0 or valid[s, f] == 0 or wp.abs(c_scale[s, f] - sc) > 1.0e-5):
         f = f - 1
-    cached = use_cache != 0 and valid[s, f] != 0 and (startable[s, f] == 0 or uniforms[w] < cache_probability)
+    usable = use_cache != 0 and valid[s, f] != 0 and wp.abs(c_scale[s, f] - sc) <= 1.0e-5
+    cached = usable and (startable[s, f] == 0 or uniforms[w] < cache_probability)
     frame[w] = f
     episode_len[w] = 0
     if cached:
@@ -128,6 +137,7 @@ def resolve_start_states(
         for i in range(7):
             r_wrist[w, i] = ref_root[s, f, i]
             r_obj[w, i] = ref_obj[s, f, i]
+        r_obj[w, 2] = ref_obj[s, f, 2] - rest_drop[w]
         for i in range(6):
             r_objv[w, i] = 0.0
         for j in range(r_fq.shape[1]):

@@ -167,6 +167,7 @@ class DexploreEnv:
             self.cache_claim, self.cache_valid = wp.zeros((S, F), dtype=wp.int32), wp.zeros((S, F), dtype=wp.int32)
             self.cache_wrist, self.cache_obj = wp.zeros((S, F, 7), dtype=float), wp.zeros((S, F, 7), dtype=float)
             self.cache_objv = wp.zeros((S, F, 6), dtype=float)
+            self.cache_scale = wp.zeros((S, F), dtype=float)
             self.cache_fq, self.cache_fqd = wp.zeros((S, F, J), dtype=float), wp.zeros((S, F, J), dtype=float)
             self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
             self.r_objv = wp.zeros((n, 6), dtype=float)
@@ -177,6 +178,8 @@ class DexploreEnv:
             self.ref_obj = f32(bank.obj_pose)
             self.startable = i32(bank.startable)
             self.kappa_cache = f32(cfg.kappa_cache)
+            rest = np.array([self.objects[o].rest_height for o in world_obj])
+            self.rest_drop = f32((1.0 - w.object_scale.numpy()) * rest)
         tv = lambda a: wp.to_torch(a)
         self._t_obs, self._t_reward = tv(self.obs), tv(self.reward)
         self._t_done, self._t_time_out = tv(self.done), tv(self.time_out)
@@ -204,8 +207,9 @@ class DexploreEnv:
             self.cache_claim.zero_()
             wp.launch(sk.cache_good_states, dim=n, inputs=[
                 self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
-                self.kappa_cache, w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel], outputs=[
-                self.cache_claim, self.cache_valid, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
+                self.kappa_cache, w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel,
+                w.object_scale], outputs=[
+                self.cache_claim, self.cache_valid, self.cache_scale, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
                 self.cache_objv])
         wp.copy(self.prev_action, w.actions)
         wp.copy(self.prev_qd, w.joint_qd)
@@ -236,7 +240,8 @@ class DexploreEnv:
             dk.sample_start_frames(self.seq, self.u_frame, mask, self.scopes.cdf, self.bank.arrays.length, self.frame)
         wp.launch(sk.resolve_start_states, dim=n, inputs=[
             mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache and sample), self.startable,
-            self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, self.cache_wrist, self.cache_fq,
+            self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, w.object_scale, self.rest_drop,
+            self.cache_scale, self.cache_wrist, self.cache_fq,
             self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv])
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
@@ -344,7 +349,7 @@ class DexploreEnv:
     def state_dict(self) -> dict:
         return {"scopes": self.scopes.state_dict(),
                 "cache": {name: wp.to_torch(getattr(self, f"cache_{name}")).cpu().clone()
-                          for name in ("valid", "wrist", "fq", "fqd", "obj", "objv")}}
+                          for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv")}}
 
     def load_state_dict(self, state: dict) -> None:
         with self._on_device():
