@@ -1,24 +1,16 @@
-"""The viser viewer in a real headless browser: a client connects over websocket, the scene
-handles exist, the screenshot is not blank, and the viewer shuts down cleanly."""
+"""The viser viewer without a browser: envelope anchors, playback controls, clean shutdown.
+The real headless-browser test (env-aware path) is in test_viewer_env.py."""
 
 from __future__ import annotations
 
-import os
 import socket
-import threading
 import time
-from pathlib import Path
 
 import numpy as np
-import pytest
 from test_rollout import toy_rollout
 
 from dexplore.viewer.app import RolloutViewer
-from dexplore.viewer.browser import screenshot
 from dexplore.viewer.scene import envelope_anchor
-
-CHROMIUM = "/usr/bin/chromium"
-DOCS_PNG = Path(__file__).resolve().parents[1] / "docs" / "viewer.png"
 
 
 def free_port() -> int:
@@ -59,50 +51,3 @@ def test_playback_controls_without_browser():
         np.testing.assert_allclose(v.scene.handles["/object"].position,
                                    r.object_pose[v.frame, :3], atol=0.02)
     assert not port_open(port)
-
-
-@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} absent (apt-get install chromium)")
-def test_browser_renders_scene(tmp_path):
-    r = toy_rollout(T=40)
-    port = free_port()
-    v = RolloutViewer(port=port)
-    try:
-        v.add_rollouts([r])
-        v.gui_playing.value = False
-        v._seek(30)                          # fingers closed, object lifted, contacts on
-        shot = tmp_path / "viewer.png"
-        # Generous timeouts: CI shares 2 cores and SwiftShader renders WebGL on the CPU.
-        worker = threading.Thread(target=screenshot, args=(v.url, shot),
-                                  kwargs={"timeout_s": 240.0}, daemon=True)
-        worker.start()
-        assert v.wait_for_client(timeout=90.0), "the browser never connected over websocket"
-        worker.join(timeout=250.0)
-        assert not worker.is_alive() and shot.is_file()
-        names = set(v.scene.handles)
-        for name in ("/hand/palm", "/hand/th_dist", "/object", "/reference/skeleton",
-                     "/reference/keypoints", "/reference/object", "/scopes/object_pos/0",
-                     "/scopes/fingertip_pos/4", "/contacts/f0_dist"):
-            assert name in names, name
-        assert not any(n.startswith("/scopes/object_rot") for n in names)   # not a length
-        assert v.scene.handles["/contacts/f0_dist"].visible
-        assert not v.scene.handles["/contacts/palm"].visible
-        np.testing.assert_allclose(v.scene.handles["/scopes/object_pos/0"].scale,
-                                   [r.scope_envelopes[30, 0]] * 3, rtol=1e-5)
-    finally:
-        v.close()
-    import matplotlib.image
-
-    img = matplotlib.image.imread(shot)[..., :3]
-    assert img.shape[:2] == (800, 1280)
-    # Background is near-white: the scene (grey hand, orange box, blue ghost) must cover
-    # a visible share of pixels and make the image far from uniform.
-    background = np.all(img > 0.93, axis=-1)
-    orange = (img[..., 0] > 0.6) & (img[..., 2] < 0.45)
-    assert img.std() > 0.05 and background.mean() < 0.97 and orange.sum() > 200
-    assert not port_open(port)
-    assert not v._thread.is_alive()
-    leftovers = [t for t in threading.enumerate() if not t.daemon and t is not threading.main_thread()]
-    assert leftovers == []
-    if os.environ.get("DEXPLORE_WRITE_DOCS"):
-        DOCS_PNG.parent.mkdir(exist_ok=True)
-        DOCS_PNG.write_bytes(shot.read_bytes())

@@ -130,7 +130,8 @@ def make_eval_env(hand, corpus, env_cfg, sim_cfg, device: str = "cpu"):
 
 def play_policy(env, policy, frames: int | None = None) -> list[Rollout]:
     """Deterministic rollouts of ``policy`` (raw obs (N, num_obs) -> actions (N, A)) in every
-    world of ``env`` from frame 0 of world i's sequence i (``env.reset_for_evaluation``).
+    world of ``env`` from frame 0 of world i's sequence i (modulo the sequence count;
+    ``env.reset_for_evaluation``).
 
     Each rollout has the start state plus one frame per control step, cut to its sequence's
     length (at most ``frames`` + 1 frames). Returns one rollout per world.
@@ -138,9 +139,10 @@ def play_policy(env, policy, frames: int | None = None) -> list[Rollout]:
     import torch
 
     n = env.num_envs
-    lengths = env.bank.lengths[np.arange(n)]
+    seqs = np.arange(n) % len(env.bank.names)
+    lengths = env.bank.lengths[seqs]
     steps = int(lengths.max()) - 1 if frames is None else min(int(frames), int(lengths.max()) - 1)
-    obs = env.reset_for_evaluation(np.arange(n))
+    obs = env.reset_for_evaluation(seqs)
     rec = EnvRecorder(env, range(n))
     rec.record()
     with torch.no_grad():
@@ -159,14 +161,14 @@ def closure_fraction(surf_dist: np.ndarray, open_dist: float = 0.06, closed_dist
 
 
 def corpus_rollouts(env, max_closure: float = 0.6) -> list[Rollout]:
-    """The robot hand of ``env`` (one world per sequence, e.g. :func:`make_eval_env`)
+    """The robot hand of ``env`` (world i on sequence i modulo S, e.g. :func:`make_eval_env`)
     placed kinematically at the reference palm pose ``env.bank.root_pose[s, f]`` in every
     frame f, the object at the reference pose, and the fingers closed by
     :func:`closure_fraction` of the reference fingertip-surface distances: finger joint
     ``q = q0 + c * max_closure * (upper - q0)`` (q0: the open pose, 0 clipped to the limits).
     No physics steps (contacts stay off). One rollout per world, its sequence's length."""
     w, bank, n = env.world, env.bank, env.num_envs
-    seqs = np.arange(n)
+    seqs = np.arange(n) % len(bank.names)
     lengths = bank.lengths[seqs]
     lo = np.asarray(w.layout.finger_lower, np.float64)
     hi = np.asarray(w.layout.finger_upper, np.float64)

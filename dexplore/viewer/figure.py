@@ -24,7 +24,7 @@ __all__ = ["grasp_rollouts", "main"]
 
 
 def grasp_rollouts(env, steps: int = 8, squeeze: float = 0.8, envelopes=None):
-    """One rollout per world of ``env`` (world i on sequence i), ``steps`` + 1 frames.
+    """One rollout per world of ``env`` (world i on sequence i modulo S), ``steps`` + 1 frames.
 
     Args:
         squeeze: added to every finger action channel (actions in [-1, 1]; -1 open).
@@ -36,7 +36,7 @@ def grasp_rollouts(env, steps: int = 8, squeeze: float = 0.8, envelopes=None):
     import warp as wp
 
     n, bank, w = env.num_envs, env.bank, env.world
-    seqs = np.arange(n)
+    seqs = np.arange(n) % len(bank.names)
     if envelopes is not None:
         wp.to_torch(env.scopes.envelope)[:] = torch.as_tensor(np.asarray(envelopes, np.float32))
     # the first frame of the grasp (fingers at 70 % of the sequence's closure): the reference
