@@ -41,7 +41,7 @@ def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     p.add_argument("--device", default="cpu")
     p.add_argument("--world-count", type=int, default=0, help="0: the preset's")
-    p.add_argument("--iterations", type=int, default=2, help="PPO iterations per measurement")
+    p.add_argument("--iterations", type=int, default=3, help="PPO iterations per measurement")
     p.add_argument("--rounds", type=int, default=3, help="interleaved (without, with) pairs")
     p.add_argument("--every", type=int, default=2)
     p.add_argument("--worlds", type=int, default=4)
@@ -65,10 +65,13 @@ def main(argv=None) -> dict:
         state["on"] = on
         wp.synchronize_device(env.device)
         t0 = time.perf_counter()
-        runner.learn(num_iterations=runner.iteration + a.iterations)
+        for _ in range(a.iterations):      # learn()'s loop body, without its checkpoint at the end
+            runner._collect()
+            runner.ppo.update(runner.storage)
         wp.synchronize_device(env.device)
         return a.iterations * steps_per_it / (time.perf_counter() - t0)
 
+    runner.obs.copy_(env.reset())
     try:
         measure(True)                      # warm-up: kernels, viewer recorder, first publish
         live.record_seconds, live.recorded_steps = 0.0, 0
