@@ -73,3 +73,16 @@ def test_info_prints_tables(capsys):
     assert info_cli.main([]) == 0
     out = capsys.readouterr().out
     assert "| train |" in out and "| inspire |" in out and "| allegro |" in out
+
+
+def test_bad_inputs_give_one_line_errors(tmp_path, capsys):
+    assert train_cli.main(["--corpus", str(tmp_path / "nowhere"), "--no-evaluate"]) == 2
+    err = capsys.readouterr().err
+    assert "dexplore-train: error:" in err and "nowhere" in err and "Traceback" not in err
+    bad = tmp_path / "spec.toml"
+    bad.write_text("name = 'x'\n")
+    assert train_cli.main(["--hand", str(bad), "--world-count", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "missing required field" in err and str(bad) in err
+    assert train_cli.main(["--preset", "no-such-preset"]) == 2
+    assert "not found" in capsys.readouterr().err

@@ -64,6 +64,12 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .errors import run_cli
+
+    return run_cli("dexplore-eval", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING

@@ -15,6 +15,12 @@ __all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .errors import run_cli
+
+    return run_cli("dexplore-sweep", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     from dexplore.sweep import collect_results, load_sweep, results_markdown, run_sweep, write_results
 
     p = argparse.ArgumentParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0])

@@ -185,9 +185,14 @@ def run_training(cfg, preset: str | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    cfg, preset = parse_args(argv)
-    run_training(cfg, preset)
-    return 0
+    from .errors import run_cli
+
+    def go() -> int:
+        cfg, preset = parse_args(argv)
+        run_training(cfg, preset)
+        return 0
+
+    return run_cli("dexplore-train", go)
 
 
 if __name__ == "__main__":

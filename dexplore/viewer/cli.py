@@ -101,6 +101,12 @@ def _load_any(path: Path):
 
 
 def main(argv: list[str] | None = None) -> int:
+    from dexplore.cli.errors import run_cli
+
+    return run_cli("dexplore-view", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING

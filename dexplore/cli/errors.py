@@ -1,0 +1,34 @@
+"""What the CLIs report as a user error (a clear one-line message, exit status 2) instead of
+a traceback: every "bad input" error type of the package, each naming the file and the problem."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+__all__ = ["user_errors", "run_cli"]
+
+
+def user_errors() -> tuple[type[BaseException], ...]:
+    from dexplore.assets.hand_spec import HandSpecError
+    from dexplore.assets.meshes import MeshError
+    from dexplore.data.reference import ReferenceError
+    from dexplore.env.config import EnvConfigError
+    from dexplore.learn.errors import CheckpointError, LearnConfigError
+    from dexplore.sim.config import SimConfigError
+    from dexplore.sweep.spec import SweepError
+    from dexplore.viewer.errors import RolloutError
+
+    from .train_config import PresetError
+
+    return (HandSpecError, MeshError, ReferenceError, EnvConfigError, CheckpointError, LearnConfigError,
+            SimConfigError, PresetError, SweepError, RolloutError)
+
+
+def run_cli(prog: str, fn: Callable[[], int]) -> int:
+    """Run ``fn``; a user error becomes ``prog: error: <message>`` on stderr and exit status 2."""
+    try:
+        return fn()
+    except user_errors() as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
