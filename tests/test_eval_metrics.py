@@ -75,3 +75,14 @@ def test_quat_angle_sign_invariant():
 def test_shape_errors():
     with pytest.raises(ValueError, match="object_rot"):
         frame_errors(np.zeros((3, 3)), np.zeros((2, 4)), np.zeros((3, 3)), np.zeros((3, 4)), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)))
+
+
+def test_table1_layout():
+    from dexplore.eval.rollout import table1_markdown
+
+    row = {"R_err_success": 0.474, "R_err_all": 0.452, "T_err_success": 3.77, "T_err_all": 3.65,
+           "E_finger_success": 6.06, "E_finger_all": 6.04, "success_rate": 87.7}
+    md = table1_markdown({"train": row, "test": dict(row, R_err_success=float("nan"))}, "inspire", "Dexplore")
+    lines = md.splitlines()
+    assert lines[2] == "| inspire | train | Dexplore | 0.474 / 0.452 | 3.77 / 3.65 | 6.06 / 6.04 | 87.7 |"
+    assert lines[3].startswith("| inspire | test | Dexplore | - / 0.452 |")

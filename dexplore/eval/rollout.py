@@ -88,11 +88,14 @@ def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
     """The paper's Table 1 layout: each error as "over successful rollouts / over all frames"."""
     head = ("| Embodiment | Split | Method | R_err (rad) | T_err (cm) | E_finger (cm) | Success (%) |\n"
             "|---|---|---|---|---|---|---|")
+    def f(v: float, digits: int) -> str:
+        return "-" if v != v else f"{v:.{digits}f}"  # NaN: no successful rollout to average over
+
     lines = [head]
     for split, o in splits.items():
-        lines.append(f"| {hand} | {split} | {method} | {o['R_err_success']:.3f} / {o['R_err_all']:.3f} | "
-                     f"{o['T_err_success']:.2f} / {o['T_err_all']:.2f} | "
-                     f"{o['E_finger_success']:.2f} / {o['E_finger_all']:.2f} | {o['success_rate']:.1f} |")
+        lines.append(f"| {hand} | {split} | {method} | {f(o['R_err_success'], 3)} / {f(o['R_err_all'], 3)} | "
+                     f"{f(o['T_err_success'], 2)} / {f(o['T_err_all'], 2)} | "
+                     f"{f(o['E_finger_success'], 2)} / {f(o['E_finger_all'], 2)} | {o['success_rate']:.1f} |")
     return "\n".join(lines)
 
 
