@@ -265,13 +265,23 @@ class DexploreEnv:
         Warp (obs, rewards). Events only: no host synchronization."""
         with wp.ScopedDevice(self.device):
             if self._cuda:
-                ts = wp.stream_from_torch(torch.cuda.current_stream(torch.device(self.device)))
-                ws = wp.get_stream(self.device)
-                ws.wait_stream(ts)
+                ts, ws, ev_torch, ev_warp = self._streams()
+                ws.wait_event(ts.record_event(ev_torch))
                 yield
-                ts.wait_stream(ws)
+                ts.wait_event(ws.record_event(ev_warp))
             else:
                 yield
+
+    def _streams(self):
+        """(torch's current stream as a Warp stream, Warp's stream, two reusable events); made
+        once per torch stream, so a step creates no CUDA objects."""
+        cur = torch.cuda.current_stream(torch.device(self.device))
+        cached = getattr(self, "_stream_cache", None)
+        if cached is None or cached[0] != cur.cuda_stream:
+            ts = wp.stream_from_torch(cur)
+            cached = (cur.cuda_stream, ts, wp.get_stream(self.device), wp.Event(self.device), wp.Event(self.device))
+            self._stream_cache = cached
+        return cached[1:]
 
     # ------------------------------------------------------------------ VecEnv
     def reset(self) -> torch.Tensor:
