@@ -16,7 +16,6 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import trimesh
 
 from dexplore.assets.convex import SHIPPED_HULLS_DIR, Hull, convex_decompose

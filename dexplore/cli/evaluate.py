@@ -12,7 +12,25 @@ import dataclasses
 import json
 from pathlib import Path
 
-__all__ = ["load_policy", "evaluate_run", "main"]
+__all__ = ["load_policy", "resolve_run", "evaluate_run", "main"]
+
+
+def resolve_run(target: Path, prog: str):
+    """A run folder (its latest checkpoint) or a checkpoint file -> (run folder, checkpoint
+    path, the run's TrainConfig); exits with ``prog: ...`` when either is missing."""
+    from dexplore.learn.checkpoint import latest_checkpoint
+
+    from .train_config import config_from_json
+
+    target = Path(target)
+    run_dir = target if target.is_dir() else target.parent.parent
+    ckpt = latest_checkpoint(target / "checkpoints") if target.is_dir() else target
+    cfg_path = run_dir / "train_config.json"
+    if ckpt is None or not Path(ckpt).is_file():
+        raise SystemExit(f"{prog}: no checkpoint found at {target}")
+    if not cfg_path.is_file():
+        raise SystemExit(f"{prog}: {cfg_path} not found (needed for the task settings)")
+    return run_dir, Path(ckpt), config_from_json(cfg_path.read_text(), str(cfg_path))
 
 
 def load_policy(checkpoint: Path, device: str):
@@ -75,10 +93,7 @@ def _main(argv: list[str] | None) -> int:
     wp.config.log_level = wp.LOG_WARNING
     from dexplore.assets import load_hand
     from dexplore.env import resolve_device
-    from dexplore.learn.checkpoint import latest_checkpoint
-
     from .train import _load_corpus
-    from .train_config import config_from_json
 
     p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0])
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
@@ -88,18 +103,11 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--max-sequences", type=int, default=0, help="first N sequences of each split (0: all)")
     p.add_argument("--out", type=Path, default=None, help="output run folder (default: the run's)")
     a = p.parse_args(argv)
-    run_dir = a.run if a.run.is_dir() else a.run.parent.parent
-    ckpt = latest_checkpoint(a.run / "checkpoints") if a.run.is_dir() else a.run
-    cfg_path = run_dir / "train_config.json"
-    if ckpt is None or not Path(ckpt).is_file():
-        raise SystemExit(f"dexplore-eval: no checkpoint found at {a.run}")
-    if not cfg_path.is_file():
-        raise SystemExit(f"dexplore-eval: {cfg_path} not found (needed for the task settings)")
-    cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
+    run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval")
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
-    policy, _ = load_policy(Path(ckpt), device)
+    policy, _ = load_policy(ckpt, device)
     evaluate_run(a.out or run_dir, policy, cfg, load_hand(cfg.env.hand), _load_corpus(cfg), device,
                  splits=a.split, max_sequences=a.max_sequences)
     return 0

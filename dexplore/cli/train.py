@@ -114,7 +114,6 @@ def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | Non
 
 
 def run_training(cfg, preset: str | None = None) -> Path:
-    import torch
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING

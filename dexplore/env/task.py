@@ -219,7 +219,7 @@ class DexploreEnv:
 
     def _sense(self) -> None:
         """Root velocity, D and C of every world from the current read-outs."""
-        w, n = self.world, self.cfg.world_count
+        w = self.world
         dk.world_bodies(w.state.body_q, w.state.body_qd, self.body_world_start, w.layout.root_body,
                         self._root_pose_tmp, self.root_vel)
         dk.surface_vectors(w.keypoints, self.obj_index, self.mesh_ids, self.obj_pose, w.object_scale,

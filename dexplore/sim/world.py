@@ -19,7 +19,7 @@ import newton
 
 from . import control as ck
 from . import readout as rk
-from .builder import HandLayout, SimBuildError, apply_material, build_model
+from .builder import apply_material, build_model
 from .config import SimConfig
 from .randomize import Randomization, sample_material, sample_randomization
 from .reset import write_reset_state
@@ -161,7 +161,7 @@ class HandObjectWorld:
             self._simulate()
 
     def _simulate(self) -> None:
-        m, L, cfg, n = self.model, self.layout, self.cfg, self.cfg.world_count
+        L, cfg, n = self.layout, self.cfg, self.cfg.world_count
         wp.launch(ck.actions_to_targets, dim=n, inputs=[
             self.actions, self.state.joint_q, L.coords_per_world, L.wrist_q, self._wrist_X_p,
             self._finger_q, self._finger_lo, self._finger_hi, self._actuated, self._driver, self._mult,

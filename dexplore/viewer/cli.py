@@ -41,23 +41,14 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
     import warp as wp
 
     from dexplore.assets import load_hand
-    from dexplore.cli.evaluate import load_policy
+    from dexplore.cli.evaluate import load_policy, resolve_run
     from dexplore.cli.train import _load_corpus
-    from dexplore.cli.train_config import config_from_json
     from dexplore.env import resolve_device
-    from dexplore.learn.checkpoint import latest_checkpoint
     from dexplore.viewer.env_recorder import make_eval_env, play_policy
 
-    run_dir = target if target.is_dir() else target.parent.parent
-    ckpt = latest_checkpoint(target / "checkpoints") if target.is_dir() else target
-    cfg_path = run_dir / "train_config.json"
-    if ckpt is None or not Path(ckpt).is_file():
-        raise SystemExit(f"dexplore-view: no checkpoint found at {target}")
-    if not cfg_path.is_file():
-        raise SystemExit(f"dexplore-view: {cfg_path} not found (needed for the task settings)")
-    cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
+    _, ckpt, cfg = resolve_run(target, "dexplore-view")
     device = resolve_device(device)
-    policy, ck = load_policy(Path(ckpt), device)
+    policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
     corpus = _load_corpus(cfg)
     split = corpus if sequences else corpus.split(cfg.split)

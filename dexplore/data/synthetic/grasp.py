@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from dexplore.data.rotations import matrix_to_quat, quat_rotate
+from dexplore.data.rotations import matrix_to_quat
 from dexplore.data.synthetic.grasp_quality import MIN_OPPOSITION_DEG, GraspQuality, grasp_quality
 from dexplore.data.synthetic.hand_model import FINGER_KEYPOINTS, FINGERS, RIGHT_HAND, HandModel, hand_fk
 
