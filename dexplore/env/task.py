@@ -185,7 +185,7 @@ class DexploreEnv:
         self._t_done, self._t_time_out = tv(self.done), tv(self.time_out)
         self._t_terms, self._t_criterion = tv(self.reward_terms), tv(self.criterion)
         self._t_actions = w.torch_views()["actions"]
-        self._t_episode_len = tv(self.episode_len)
+        self._t_frame = tv(self.frame)
         self.steps = 0
 
     # ------------------------------------------------------------------ the step
@@ -340,11 +340,12 @@ class DexploreEnv:
         log["success_rate"] = torch.where(n_done > 0, (self._t_time_out.to(torch.float32) * done).sum() / denom,
                                           torch.full_like(n_done, float("nan")))
         log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
-        log["mean_frame"] = self.frame_tensor().to(torch.float32).mean()
+        log["mean_frame"] = self._t_frame.to(torch.float32).mean()
         return log
 
     def frame_tensor(self) -> torch.Tensor:
-        return wp.to_torch(self.frame)
+        """Each world's current reference frame (N,) int32: a zero-copy view, made once."""
+        return self._t_frame
 
     # ------------------------------------------------------------------ RSE hooks
     def scope_counters(self) -> list[torch.Tensor]:

@@ -59,7 +59,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         obj[t] = obj_pose.cpu().numpy()
         tip_pos[t] = kps[:, tips].cpu().numpy()
         diverged |= views["diverged"].cpu().numpy().astype(bool)
-    rows, errs, rollouts = [], [], []
+    rows, results, errs, rollouts = [], [], [], []
     for i, ref in enumerate(refs):
         played = int(lengths[i]) - 1
         f = frames[:played, i]
@@ -70,18 +70,13 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         r = sequence_result(ref.name, e, played, criteria, diverged=bool(diverged[i]))
         rows.append({**asdict(r), "object": ref.object_id, "rotation_err_rad": r.rotation_err,
                      "translation_err_cm": 100 * r.translation_err, "finger_err_cm": 100 * r.finger_err})
+        results.append(r)
         errs.append(e)
         if record:
             rollouts.append({"name": ref.name, "frames": f, "object_pose": obj[:played, i],
                              "fingertips": tip_pos[:played, i]})
-    return {"overall": aggregate([_as_result(r) for r in rows], errs), "sequences": rows, "rollouts": rollouts,
+    return {"overall": aggregate(results, errs), "sequences": rows, "rollouts": rollouts,
             "criteria": asdict(criteria)}
-
-
-def _as_result(row: dict):
-    from .metrics import SequenceResult
-
-    return SequenceResult(**{k: row[k] for k in SequenceResult.__dataclass_fields__})
 
 
 def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
