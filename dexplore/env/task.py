@@ -300,6 +300,7 @@ class DexploreEnv:
         if seqs.shape != (self.num_envs,):
             raise ValueError(f"world_sequences must have shape ({self.num_envs},)")
         self.auto_reset = False
+        self._graph = None  # a graph captured with auto-reset on would go on resetting
         with self._on_device():
             self.seq.assign(seqs)
             self.frame.zero_()
