@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from dexplore.sim import control as ck
 from dexplore.sim.config import SimConfig, SimConfigError
-from dexplore.sim.randomize import (restitution_solref, restitution_to_damping_ratio, sample_randomization,
+from dexplore.sim.randomize import (group_shape_bins, restitution_solref, restitution_to_damping_ratio, sample_randomization,
                                     scale_bin_centres, solref_to_ke_kd)
 
 
@@ -53,6 +53,22 @@ def test_randomization_reproducible_and_in_range():
     assert set(np.unique(a.shape_scale)) <= set(centres)
     off = sample_randomization(SimConfig(world_count=4, randomize=False), np.random.default_rng(0))
     assert np.all(off.density_scale == 1.0) and np.all(off.shape_scale == 1.0)
+
+
+def test_shape_bins_grouped_within_object_runs():
+    cfg = SimConfig(world_count=300, seed=3)
+    rnd = sample_randomization(cfg, np.random.default_rng(cfg.seed))
+    objs = np.repeat([2, 0, 2], [100, 120, 80])  # three runs; object 2 appears twice
+    g = group_shape_bins(rnd, objs)
+    assert np.array_equal(g.friction_scale, rnd.friction_scale) and np.array_equal(g.density_scale, rnd.density_scale)
+    assert np.allclose(scale_bin_centres(cfg)[g.shape_bin], g.shape_scale)
+    for a, b in ((0, 100), (100, 220), (220, 300)):
+        assert np.all(np.diff(g.shape_bin[a:b]) >= 0)  # contiguous bins inside a run
+        assert np.array_equal(np.sort(g.shape_scale[a:b]), np.sort(rnd.shape_scale[a:b]))  # same draws
+    # runs of equal (object, bin): at most bins per object run, instead of about one per world
+    key = objs * cfg.shape_scale_bins + g.shape_bin
+    assert 1 + np.count_nonzero(np.diff(key)) <= 3 * cfg.shape_scale_bins
+    assert 1 + np.count_nonzero(np.diff(objs * cfg.shape_scale_bins + rnd.shape_bin)) > 200
 
 
 def test_restitution_map():

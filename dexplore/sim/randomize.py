@@ -48,6 +48,26 @@ def sample_randomization(cfg: SimConfig, rng: np.random.Generator) -> Randomizat
     return Randomization(friction, restitution, density, scale_bin_centres(cfg)[shape_bin], shape_bin)
 
 
+def group_shape_bins(rnd: Randomization, object_index: np.ndarray) -> Randomization:
+    """Sort the shape-scale draws within each run of consecutive worlds with the same object.
+
+    Worlds of one object and one scale bin then sit next to each other, so the builder merges
+    them with a few batched `replicate` calls instead of one per world (4096 worlds: ~8 calls,
+    not ~3600). Each run keeps its multiset of scales, so the distribution is unchanged and a
+    seed still reproduces every world's values."""
+    object_index = np.asarray(object_index)
+    shape_bin, shape_scale = rnd.shape_bin.copy(), rnd.shape_scale.copy()
+    n, start = len(object_index), 0
+    while start < n:
+        stop = start + 1
+        while stop < n and object_index[stop] == object_index[start]:
+            stop += 1
+        order = start + np.argsort(shape_bin[start:stop], kind="stable")
+        shape_bin[start:stop], shape_scale[start:stop] = shape_bin[order], shape_scale[order]
+        start = stop
+    return Randomization(rnd.friction_scale, rnd.restitution_scale, rnd.density_scale, shape_scale, shape_bin)
+
+
 def sample_material(cfg: SimConfig, rng: np.random.Generator, count: int):
     """(friction, restitution, density) scales, each float64 (count,), from the config ranges."""
     return (

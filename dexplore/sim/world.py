@@ -21,7 +21,7 @@ from . import control as ck
 from . import readout as rk
 from .builder import apply_material, build_model
 from .config import SimConfig
-from .randomize import Randomization, sample_material, sample_randomization
+from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
 from .reset import write_reset_state
 
 
@@ -65,7 +65,7 @@ class HandObjectWorld:
         self.cfg, self.hand, self.objects = cfg, hand, list(objects)
         self.object_index = np.asarray(object_index).copy()
         self.rng = np.random.default_rng(cfg.seed)
-        self.randomization: Randomization = sample_randomization(cfg, self.rng)
+        self.randomization: Randomization = group_shape_bins(sample_randomization(cfg, self.rng), self.object_index)
         t0 = time.perf_counter()
         with wp.ScopedDevice(cfg.device):
             model, layout, times = build_model(hand, self.objects, self.object_index, self.randomization, cfg)
