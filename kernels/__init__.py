@@ -13,7 +13,7 @@ from .frames import (gather_points, keypoints_from_bodies, points_to_root, rotat
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
 from .rewards import ERROR_TERMS, REWARD_TERMS, compute_rewards
-from .scopes import (draw_uniforms, sample_start_frames, scope_record, scope_reset, scope_update,
+from .scopes import (draw_uniforms, sample_start_frames, scope_record, scope_record_rollouts, scope_reset, scope_update,
                      start_weights)
 from .surface import surface_vectors, surface_vectors_frames
 from .terminations import TERMINATION_CRITERIA, compute_terminations
@@ -25,6 +25,6 @@ __all__ = [
     "world_bodies", "keypoints_from_bodies", "points_to_root", "vectors_to_root", "rotations_to_root", "gather_points",
     "REWARD_TERMS", "ERROR_TERMS", "compute_rewards",
     "TERMINATION_CRITERIA", "compute_terminations",
-    "scope_reset", "scope_record", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
+    "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
     "observation_layout", "obs_dim", "build_observations",
 ]

@@ -6,19 +6,27 @@ State (owned by the env, saved in checkpoints):
 - ``visits (S, F)`` float32: decayed number of control steps any world spent at (sequence, frame).
 - ``fails (S, F, 5)`` float32: decayed number of terminations at that frame, per criterion I-V
   (a world terminated by several criteria counts once for each).
+- ``rollouts (S, F, 2)`` float32: decayed number of finished rollouts that visited the frame
+  (``[..., 0]``) and of those that ended in an early termination, by any of criteria I-V
+  (``[..., 1]``): the paper's N_total and N_fail.
 - ``envelope (S, F, 4)`` float32: the allowed errors kappa of criteria I-IV (V has a fixed patience).
 
 :func:`scope_record` (every control step, after the terminations) adds the visits and failures
-with atomics. :func:`scope_update` (e.g. once per PPO iteration) sets, per criterion ``c``,
-``kappa[s,f,c] = clamp(kappa_init[c] * fails[s,f,c] / visits[s,f], kappa_min[c], kappa_init[c])``
-where ``visits >= min_visits``, and ``kappa_init[c]`` on frames with fewer visits (the guard),
-then multiplies all counts by ``decay`` so that old statistics fade. ``freeze=1`` leaves the
-envelopes untouched (the "w/o RSE" ablation; counts still accumulate and decay).
+with atomics; :func:`scope_record_rollouts` (same place) credits each rollout that ended this step
+to every frame it visited (or its last ``window`` frames). :func:`scope_update` (e.g. once per PPO
+iteration) sets, for each criterion ``c``,
+``kappa[s,f,c] = clamp(kappa_init[c] * rollouts[s,f,1] / rollouts[s,f,0], kappa_min[c], kappa_init[c])``
+where ``rollouts[s,f,0] >= min_visits``, and ``kappa_init[c]`` on frames with fewer finished
+rollouts (the guard), then multiplies all counts by ``decay`` so that old statistics fade. This is
+the paper's ``kappa = kappa_init * N_fail / N_total`` with N counted over rollouts: while most
+rollouts through a frame fail, its envelopes stay near their wide initial values, and they tighten
+as rollouts through it succeed. ``freeze=1`` leaves the envelopes untouched (the "w/o RSE"
+ablation; counts still accumulate and decay).
 
 Start sampling (:func:`start_weights`, :func:`sample_start_frames`): over the valid start frames
 ``0..length-2`` (the last frame would time out at once; ``0`` if length is 1), priority
-``p_f = (sum_c fails[s,f,c] + eps) / (visits[s,f] + eps)`` (frames that fail often, and unvisited
-frames, rank high), normalized per sequence and mixed with the uniform distribution:
+``p_f = (sum_c fails[s,f,c] + eps) / (visits[s,f] + eps)`` (frames where rollouts terminate often,
+and unvisited frames, rank high), normalized per sequence and mixed with the uniform distribution:
 ``weight_f = (1 - uniform_mix) * p_f / sum p + uniform_mix / n_valid``.
 """
 
@@ -30,7 +38,7 @@ from .checks import check_array, common_device
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["scope_reset", "scope_record", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms"]
+__all__ = ["scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms"]
 
 
 @wp.kernel
@@ -39,6 +47,7 @@ def _reset_kernel(
     # outputs
     visits: wp.array(dtype=float, ndim=2),
     fails: wp.array(dtype=float, ndim=3),
+    rollouts: wp.array(dtype=float, ndim=3),
     envelope: wp.array(dtype=float, ndim=3),
 ):
     """One thread = (sequence, frame): zero the counts, set the envelopes to ``kappa_init``."""
@@ -46,6 +55,8 @@ def _reset_kernel(
     visits[s, f] = 0.0
     for c in range(fails.shape[2]):
         fails[s, f, c] = 0.0
+    rollouts[s, f, 0] = 0.0
+    rollouts[s, f, 1] = 0.0
     for c in range(envelope.shape[2]):
         envelope[s, f, c] = kappa_init[c]
 
@@ -71,6 +82,40 @@ def _record_kernel(
 
 
 @wp.kernel
+def _rollout_kernel(
+    seq: wp.array(dtype=wp.int32),
+    frame: wp.array(dtype=wp.int32),
+    episode_len: wp.array(dtype=wp.int32),
+    done: wp.array(dtype=wp.int32),
+    criterion: wp.array(dtype=wp.int32, ndim=2),
+    window: int,
+    # outputs
+    rollouts: wp.array(dtype=float, ndim=3),
+):
+    """One thread = one world whose rollout ended this step (``done``; physics divergence is not
+    counted): adds 1 to ``rollouts[seq, f, 0]`` for every frame f it visited, the ``episode_len``
+    frames up to ``frame`` (its last ``window`` only, if ``window > 0``), and also to
+    ``rollouts[seq, f, 1]`` if it ended by one of criteria I-V."""
+    w = wp.tid()
+    if done[w] == 0 or criterion[w, 6] != 0:
+        return
+    s = seq[w]
+    f1 = wp.clamp(frame[w], 0, rollouts.shape[1] - 1)
+    n = wp.max(episode_len[w], 1)
+    if window > 0:
+        n = wp.min(n, window)
+    f0 = wp.max(f1 - n + 1, 0)
+    failed = float(0.0)
+    for c in range(5):
+        if criterion[w, c] != 0:
+            failed = 1.0
+    for f in range(f0, f1 + 1):
+        wp.atomic_add(rollouts, s, f, 0, 1.0)
+        if failed > 0.0:
+            wp.atomic_add(rollouts, s, f, 1, 1.0)
+
+
+@wp.kernel
 def _update_kernel(
     kappa_init: wp.array(dtype=float),
     kappa_min: wp.array(dtype=float),
@@ -81,22 +126,28 @@ def _update_kernel(
     # outputs
     visits: wp.array(dtype=float, ndim=2),
     fails: wp.array(dtype=float, ndim=3),
+    rollouts: wp.array(dtype=float, ndim=3),
     envelope: wp.array(dtype=float, ndim=3),
 ):
-    """One thread = (sequence s, frame f): recomputes ``envelope[s, f, :]`` (4,) from the counts
-    (unless ``freeze``; frames past the sequence keep ``kappa_init``), then decays the counts."""
+    """One thread = (sequence s, frame f): recomputes ``envelope[s, f, :]`` (4,) from the rollout
+    counts (unless ``freeze``; frames past the sequence keep ``kappa_init``), then decays all counts."""
     s, f = wp.tid()
-    n = visits[s, f]
+    n = rollouts[s, f, 0]
     if freeze == 0:
+        ratio = float(1.0)
+        if n > 0.0:
+            ratio = rollouts[s, f, 1] / n
         for c in range(4):
             k0 = kappa_init[c]
             kappa = k0
             if f < ref_length[s] and n >= min_visits and n > 0.0:
-                kappa = wp.clamp(k0 * fails[s, f, c] / n, kappa_min[c], k0)
+                kappa = wp.clamp(k0 * ratio, kappa_min[c], k0)
             envelope[s, f, c] = kappa
-    visits[s, f] = n * decay
+    visits[s, f] = visits[s, f] * decay
     for c in range(5):
         fails[s, f, c] = fails[s, f, c] * decay
+    rollouts[s, f, 0] = n * decay
+    rollouts[s, f, 1] = rollouts[s, f, 1] * decay
 
 
 @wp.kernel
@@ -187,15 +238,17 @@ def _advance_counter_kernel(
     rng_counter[0] = rng_counter[0] + 1
 
 
-def scope_reset(kappa_init, visits, fails, envelope) -> None:
-    """Zero ``visits`` (S, F) and ``fails`` (S, F, 5); set ``envelope`` (S, F, 4) to ``kappa_init`` (4,)."""
+def scope_reset(kappa_init, visits, fails, rollouts, envelope) -> None:
+    """Zero ``visits`` (S, F), ``fails`` (S, F, 5) and ``rollouts`` (S, F, 2); set ``envelope``
+    (S, F, 4) to ``kappa_init`` (4,)."""
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
-    dev = common_device(kappa_init=kappa_init, visits=visits, fails=fails, envelope=envelope)
+    dev = common_device(kappa_init=kappa_init, visits=visits, fails=fails, rollouts=rollouts, envelope=envelope)
     check_array("kappa_init", kappa_init, wp.float32, (4,))
     check_array("fails", fails, wp.float32, (s, f, 5))
+    check_array("rollouts", rollouts, wp.float32, (s, f, 2))
     check_array("envelope", envelope, wp.float32, (s, f, 4))
-    wp.launch(_reset_kernel, dim=(s, f), device=dev, inputs=[kappa_init], outputs=[visits, fails, envelope])
+    wp.launch(_reset_kernel, dim=(s, f), device=dev, inputs=[kappa_init], outputs=[visits, fails, rollouts, envelope])
 
 
 def scope_record(seq, frame, criterion, visits, fails) -> None:
@@ -217,30 +270,59 @@ def scope_record(seq, frame, criterion, visits, fails) -> None:
     wp.launch(_record_kernel, dim=n, device=dev, inputs=[seq, frame, criterion], outputs=[visits, fails])
 
 
-def scope_update(kappa_init, kappa_min, ref_length, visits, fails, envelope, min_visits: float = 20.0,
+def scope_record_rollouts(seq, frame, episode_len, done, criterion, rollouts, window: int = 0) -> None:
+    """Credit the rollouts that ended this control step to the frames they visited.
+
+    Args:
+        seq, frame: (N,) int32, each world's sequence and the frame at which it was judged.
+        episode_len: (N,) int32 control steps since the world's reset (frames visited).
+        done: (N,) int32, nonzero where the rollout ended this step.
+        criterion: (N, 7) int32 from :func:`terminations.compute_terminations` (a diverged rollout,
+            column 6, is not counted; one ended by any of columns 0-4 counts as failed).
+        rollouts: in/out (S, F, 2) float32: [..., 0] += 1 per visited frame, [..., 1] += 1 if failed.
+        window: credit only the last ``window`` visited frames (0: all of them).
+    """
+    check_array("seq", seq, wp.int32, (None,))
+    n = seq.shape[0]
+    check_array("rollouts", rollouts, wp.float32, (None, None, 2))
+    dev = common_device(seq=seq, frame=frame, episode_len=episode_len, done=done, criterion=criterion,
+                        rollouts=rollouts)
+    check_array("frame", frame, wp.int32, (n,))
+    check_array("episode_len", episode_len, wp.int32, (n,))
+    check_array("done", done, wp.int32, (n,))
+    check_array("criterion", criterion, wp.int32, (n, 7))
+    if window < 0:
+        raise ValueError(f"window must be >= 0, got {window}")
+    wp.launch(_rollout_kernel, dim=n, device=dev, inputs=[seq, frame, episode_len, done, criterion, int(window)],
+              outputs=[rollouts])
+
+
+def scope_update(kappa_init, kappa_min, ref_length, visits, fails, rollouts, envelope, min_visits: float = 20.0,
                  decay: float = 0.99, freeze: bool = False) -> None:
-    """Recompute the envelopes from the counts, then decay the counts (see module docstring).
+    """Recompute the envelopes from the rollout counts, then decay all counts (see module docstring).
 
     Args:
         kappa_init, kappa_min: (4,) float32, initial (widest) and floor envelopes of criteria I-IV.
         ref_length: (S,) int32 sequence lengths.
-        visits: in/out (S, F); fails: in/out (S, F, 5); envelope: in/out (S, F, 4), all float32.
-        min_visits: frames with fewer (decayed) visits keep ``kappa_init``.
+        visits: in/out (S, F); fails: in/out (S, F, 5); rollouts: in/out (S, F, 2);
+            envelope: in/out (S, F, 4), all float32.
+        min_visits: frames with fewer (decayed) finished rollouts keep ``kappa_init``.
         decay: factor in (0, 1] applied to the counts after the update.
         freeze: keep the envelopes as they are (ablation "w/o RSE").
     """
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
     dev = common_device(kappa_init=kappa_init, kappa_min=kappa_min, ref_length=ref_length, visits=visits,
-                        fails=fails, envelope=envelope)
+                        fails=fails, rollouts=rollouts, envelope=envelope)
     check_array("kappa_init", kappa_init, wp.float32, (4,))
     check_array("kappa_min", kappa_min, wp.float32, (4,))
     check_array("ref_length", ref_length, wp.int32, (s,))
     check_array("fails", fails, wp.float32, (s, f, 5))
+    check_array("rollouts", rollouts, wp.float32, (s, f, 2))
     check_array("envelope", envelope, wp.float32, (s, f, 4))
     wp.launch(_update_kernel, dim=(s, f), device=dev,
               inputs=[kappa_init, kappa_min, ref_length, float(min_visits), float(decay), int(bool(freeze))],
-              outputs=[visits, fails, envelope])
+              outputs=[visits, fails, rollouts, envelope])
 
 
 def start_weights(visits, fails, ref_length, weights, cdf, eps: float = 1.0, uniform_mix: float = 0.1) -> None:

@@ -46,26 +46,46 @@ def test_make_reset_step(env):
 
 
 def test_scope_envelopes_follow_failures(env):
-    """Frame 5 of sequence 0 fails on every visit, frame 6 never: after one update the
-    envelope at 5 stays at kappa_init (ratio 1) and at 6 drops to the floor."""
-    visits, fails = env.scope_counters()
+    """Every finished rollout through frame 5 of sequence 0 failed, none through frame 6, and
+    half through frame 7: after one update the envelopes at 5 stay at kappa_init (N_fail /
+    N_total = 1), at 6 drop to the floor, and at 7 sit at half of kappa_init (or the floor)."""
+    visits, fails, rollouts = env.scope_counters()
     before = wp.to_torch(env.scopes.envelope).clone()
+    rollouts[0, 5, 0] += 50.0
+    rollouts[0, 5, 1] += 50.0
+    rollouts[0, 6, 0] += 50.0
+    rollouts[0, 7, 0] += 50.0
+    rollouts[0, 7, 1] += 25.0
+    # where rollouts terminate (per-step counts) drives the start priorities
     visits[0, 5] += 50.0
     fails[0, 5, 1] += 50.0  # criterion II (object position) every time
     visits[0, 6] += 50.0
     env.on_scope_counters_synced()
     kappa = wp.to_torch(env.scopes.envelope)
     cfg = env.cfg
-    assert kappa[0, 5, 1] == pytest.approx(cfg.kappa_init[1], rel=1e-5)
-    assert kappa[0, 6, 1] == pytest.approx(cfg.kappa_min[1], rel=1e-5)
-    assert kappa[0, 6, 0] == pytest.approx(cfg.kappa_min[0], rel=1e-5)
-    assert kappa[0, 5, 0] == pytest.approx(cfg.kappa_min[0], rel=1e-5)  # criterion I never failed there
-    assert torch.equal(kappa[1], before[1])  # sequence 1 had too few visits: unchanged
+    k0, kmin = torch.tensor(cfg.kappa_init), torch.tensor(cfg.kappa_min)
+    assert torch.allclose(kappa[0, 5], k0)
+    assert torch.allclose(kappa[0, 6], kmin)
+    assert torch.allclose(kappa[0, 7], torch.maximum(0.5 * k0, kmin))
+    assert torch.equal(kappa[1], before[1])  # sequence 1 had too few finished rollouts: unchanged
     # prioritized starts: the always-failing frame ranks with the unexplored ones (ratio
     # (fails + 1) / (visits + 1) = 1), the never-failing frame far below
     w = wp.to_torch(env.scopes.weights)[0]
     assert float(w[5]) == pytest.approx(float(w.max()), rel=1e-5)
     assert float(w[6]) < 0.2 * float(w[5])
+
+
+def test_scope_counts_rollouts_in_the_step(env):
+    """Rollouts that end inside the step are credited to the frames they visited."""
+    env.reset()
+    for _ in range(3):
+        env.step(torch.zeros(env.num_envs, env.num_actions))
+    _, _, rollouts = env.scope_counters()
+    visits = env.scope_counters()[0]
+    assert float(visits.sum()) == pytest.approx(3 * env.num_envs)
+    assert float(rollouts[..., 1].sum()) <= float(rollouts[..., 0].sum())
+    env.on_scope_counters_synced()
+    assert float(env.scope_counters()[2].abs().sum()) == 0.0  # folded in
 
 
 def test_diverged_world_is_reset_and_counted(env):
@@ -104,8 +124,9 @@ def test_evaluation_reset_starts_every_world_at_frame_zero(env):
 def test_norse_envelopes_stay_fixed():
     e = DexploreEnv(load_hand("inspire"), _small_corpus(("box_000",)), EnvConfig(world_count=2, device="cpu", rse=False),
                     SIM)
-    visits, fails = e.scope_counters()
+    visits, fails, rollouts = e.scope_counters()
     visits[0, 3] += 100.0
+    rollouts[0, 3, 0] += 100.0
     e.on_scope_counters_synced()
     kappa = wp.to_torch(e.scopes.envelope)
     assert torch.allclose(kappa[0, 3], torch.tensor(e.cfg.kappa_fixed))

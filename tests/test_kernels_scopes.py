@@ -17,43 +17,91 @@ def test_record_and_update_with_guard_decay_and_freeze():
     kmin = np.array([0.02, 0.01, 0.1, 0.005], np.float32)
     length = np.array([5, 3], np.int32)
     visits, fails, env = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float), wp.zeros((s, f, 4), dtype=float)
-    dk.scope_reset(wp.array(kinit, dtype=float), visits, fails, env)
+    rollouts = wp.zeros((s, f, 2), dtype=float)
+    dk.scope_reset(wp.array(kinit, dtype=float), visits, fails, rollouts, env)
     np.testing.assert_array_equal(env.numpy(), np.broadcast_to(kinit, (s, f, 4)))
     rng = np.random.default_rng(0)
     n = 4
-    v0, f0 = np.zeros((s, f)), np.zeros((s, f, 5))
+    v0, f0, r0 = np.zeros((s, f)), np.zeros((s, f, 5)), np.zeros((s, f, 2))
     for _ in range(30):
         seq = rng.integers(0, s, n).astype(np.int32)
         frame = rng.integers(0, 3, n).astype(np.int32)
         crit = (rng.uniform(size=(n, 7)) < 0.3).astype(np.int32)
+        eplen = rng.integers(0, 5, n).astype(np.int32)
+        done = (rng.uniform(size=n) < 0.6).astype(np.int32)
         dk.scope_record(wp.array(seq, dtype=wp.int32), wp.array(frame, dtype=wp.int32),
                         wp.array(crit, dtype=wp.int32), visits, fails)
+        dk.scope_record_rollouts(wp.array(seq, dtype=wp.int32), wp.array(frame, dtype=wp.int32),
+                                 wp.array(eplen, dtype=wp.int32), wp.array(done, dtype=wp.int32),
+                                 wp.array(crit, dtype=wp.int32), rollouts)
         for w in range(n):
             v0[seq[w], frame[w]] += 1
             f0[seq[w], frame[w]] += crit[w, :5]
+            if done[w] and not crit[w, 6]:  # diverged rollouts are not counted
+                lo = max(frame[w] - max(eplen[w], 1) + 1, 0)
+                r0[seq[w], lo:frame[w] + 1, 0] += 1
+                r0[seq[w], lo:frame[w] + 1, 1] += float(crit[w, :5].any())
     np.testing.assert_allclose(visits.numpy(), v0)
     np.testing.assert_allclose(fails.numpy(), f0)
+    np.testing.assert_allclose(rollouts.numpy(), r0)
 
     min_visits, decay = 6.0, 0.9
     env_before = env.numpy().copy()
     dk.scope_update(wp.array(kinit, dtype=float), wp.array(kmin, dtype=float), wp.array(length, dtype=wp.int32),
-                    visits, fails, env, min_visits=min_visits, decay=decay, freeze=True)
+                    visits, fails, rollouts, env, min_visits=min_visits, decay=decay, freeze=True)
     np.testing.assert_array_equal(env.numpy(), env_before)        # frozen: envelopes unchanged
     np.testing.assert_allclose(visits.numpy(), v0 * decay, rtol=1e-6)  # counts still decay
-    v0, f0 = v0 * decay, f0 * decay
+    np.testing.assert_allclose(rollouts.numpy(), r0 * decay, rtol=1e-6)
+    v0, f0, r0 = v0 * decay, f0 * decay, r0 * decay
 
     dk.scope_update(wp.array(kinit, dtype=float), wp.array(kmin, dtype=float), wp.array(length, dtype=wp.int32),
-                    visits, fails, env, min_visits=min_visits, decay=decay)
+                    visits, fails, rollouts, env, min_visits=min_visits, decay=decay)
     want = np.empty((s, f, 4))
     for i in range(s):
         for j in range(f):
-            if j < length[i] and v0[i, j] >= min_visits:
-                want[i, j] = np.clip(kinit * f0[i, j, :4] / v0[i, j], kmin, kinit)
+            if j < length[i] and r0[i, j, 0] >= min_visits:
+                want[i, j] = np.clip(kinit * r0[i, j, 1] / r0[i, j, 0], kmin, kinit)
             else:
-                want[i, j] = kinit                                  # visit guard / past the end
+                want[i, j] = kinit                                  # rollout guard / past the end
     np.testing.assert_allclose(env.numpy(), want, rtol=1e-5)
-    assert (v0 < min_visits).any() and (v0 >= min_visits).any()    # both branches exercised
+    assert (r0[..., 0] < min_visits).any() and (r0[..., 0] >= min_visits).any()  # both branches exercised
+    ratio = np.divide(r0[..., 1], r0[..., 0], out=np.ones_like(r0[..., 0]), where=r0[..., 0] > 0)
+    assert ((ratio > 0.05) & (ratio < 0.95) & (r0[..., 0] >= min_visits)).any()  # a ratio strictly inside
     np.testing.assert_allclose(fails.numpy(), f0 * decay, rtol=1e-5)
+
+
+def test_rollout_credit_window_and_guards():
+    """A failed rollout of 4 steps ending at frame 6 credits frames 3..6 (its last 2 with window=2);
+    a success credits N_total only; a diverged one and a running one nothing."""
+    s, f = 1, 10
+    roll = wp.zeros((s, f, 2), dtype=float)
+    seq = np.zeros(4, np.int32)
+    frame = np.array([6, 9, 4, 2], np.int32)
+    eplen = np.array([4, 3, 2, 5], np.int32)
+    done = np.array([1, 1, 1, 0], np.int32)
+    crit = np.zeros((4, 7), np.int32)
+    crit[0, 1] = 1             # object position
+    crit[1, 5] = 1             # time_out: success
+    crit[2, 6] = crit[2, 0] = 1  # diverged
+    crit[3, 4] = 1             # not done: ignored
+    args = [wp.array(a, dtype=wp.int32) for a in (seq, frame, eplen, done, crit)]
+    dk.scope_record_rollouts(*args, roll)
+    got = roll.numpy()
+    want = np.zeros((f, 2))
+    want[3:7, 0] += 1
+    want[3:7, 1] += 1
+    want[7:10, 0] += 1
+    np.testing.assert_array_equal(got[0], want)
+    roll.zero_()
+    dk.scope_record_rollouts(*args, roll, window=2)
+    want = np.zeros((f, 2))
+    want[5:7] += 1
+    want[8:10, 0] += 1
+    np.testing.assert_array_equal(roll.numpy()[0], want)
+    with pytest.raises(ValueError, match="window"):
+        dk.scope_record_rollouts(*args, roll, window=-1)
+    with pytest.raises(dk.KernelArgumentError, match="rollouts"):
+        dk.scope_record_rollouts(*args, wp.zeros((s, f, 3), dtype=float))
 
 
 def test_start_weights_and_sampling():

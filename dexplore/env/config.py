@@ -53,9 +53,9 @@ class EnvConfig:
     kappa_init: tuple[float, float, float, float] = (0.25, 0.30, 3.2, 0.25)
     """Initial (widest) envelopes of criteria I-IV."""
     kappa_min: tuple[float, float, float, float] = (0.08, 0.05, 0.5, 0.08)
-    """Floor of the adaptive envelopes. kappa = kappa_init * N_fail / N_total is the per-visit
-    failure rate scaled by kappa_init, so a frame where rollouts rarely fail sits at this floor:
-    it must lie above what the robot can achieve at all. The keypoint and D floors allow for
+    """Floor of the adaptive envelopes. kappa = kappa_init * N_fail / N_total, N counted over the
+    rollouts that visited a frame, so a frame that rollouts pass without failing sits at this
+    floor: it must lie above what the robot can achieve at all. The keypoint and D floors allow for
     the embodiment gap (the Inspire's neutral hand is ~3.5 cm RMS from a MANO hand's keypoints
     with the palms aligned); the object floor allows for the paper's ~4 cm tracking error."""
     kappa_fixed: tuple[float, float, float, float] = (0.12, 0.08, 1.0, 0.12)
@@ -65,7 +65,10 @@ class EnvConfig:
     scope_decay: float = 0.99
     """Decay of the failure/visit counts at every scope update (old statistics fade)."""
     scope_min_visits: float = 20.0
-    """Frames with fewer (decayed) visits keep kappa_init."""
+    """Frames with fewer (decayed) finished rollouts through them keep kappa_init."""
+    scope_rollout_window: int = 0
+    """A finished rollout counts (as N_total, and N_fail if it failed) at the frames it visited:
+    all of them (0, the paper's reading), or only its last this-many frames."""
     scope_update_interval: int = 24
     """Control steps between envelope updates (once per PPO rollout by default)."""
     contact_patience: int = 10
@@ -115,6 +118,7 @@ class EnvConfig:
         need(all(lo <= hi for lo, hi in zip(self.kappa_min, self.kappa_init)), "kappa_min must be <= kappa_init")
         need(0 < self.scope_decay <= 1, "scope_decay must be in (0, 1]")
         need(self.scope_update_interval >= 1, "scope_update_interval must be >= 1")
+        need(self.scope_rollout_window >= 0, "scope_rollout_window must be >= 0 (0: the whole rollout)")
         need(self.contact_patience >= 1, "contact_patience must be >= 1")
         need(self.dist_scale > 0 and 0 < self.energy_floor <= 1, "dist_scale > 0 and energy_floor in (0, 1]")
         need(0 <= self.cache_probability <= 1 and 0 < self.cache_error_fraction <= 1,

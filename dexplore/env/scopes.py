@@ -1,7 +1,7 @@
 """The env's reference scopes (RSE state): counts, envelopes and start-frame weights.
 
-Counts arrive as per-step increments (``visits_delta``, ``fails_delta``, written by
-``dexplore_kernels.scope_record`` inside the step) so that a distributed run can sum the
+Counts arrive as per-step increments (``visits_delta``, ``fails_delta``, ``rollouts_delta``,
+written by ``dexplore_kernels.scope_record`` and ``scope_record_rollouts`` inside the step) so that a distributed run can sum the
 increments of every rank before they are folded in: all ranks then share one set of scopes.
 ``fold_and_update`` (once per PPO iteration) adds the increments, recomputes the envelopes
 (``dexplore_kernels.scope_update``; frozen at ``kappa_fixed`` without RSE) and the prioritized
@@ -35,9 +35,10 @@ class ReferenceScopes:
             self.kappa_min = wp.array(np.asarray(cfg.kappa_min if cfg.rse else cfg.kappa_fixed, np.float32), dtype=float)
             self.visits, self.fails = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
             self.visits_delta, self.fails_delta = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
+            self.rollouts, self.rollouts_delta = wp.zeros((s, f, 2), dtype=float), wp.zeros((s, f, 2), dtype=float)
             self.envelope = wp.zeros((s, f, 4), dtype=float)
             self.weights, self.cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
-            dk.scope_reset(self.kappa_init, self.visits, self.fails, self.envelope)
+            dk.scope_reset(self.kappa_init, self.visits, self.fails, self.rollouts, self.envelope)
             self._update_weights()
         self.updates = 0
 
@@ -45,19 +46,23 @@ class ReferenceScopes:
     def frozen(self) -> bool:
         return not self.cfg.rse
 
-    def record(self, seq, frame, criterion) -> None:
+    def record(self, seq, frame, criterion, episode_len, done) -> None:
         dk.scope_record(seq, frame, criterion, self.visits_delta, self.fails_delta)
+        dk.scope_record_rollouts(seq, frame, episode_len, done, criterion, self.rollouts_delta,
+                                 window=self.cfg.scope_rollout_window)
 
     def delta_tensors(self) -> list[torch.Tensor]:
-        return [wp.to_torch(self.visits_delta), wp.to_torch(self.fails_delta)]
+        return [wp.to_torch(self.visits_delta), wp.to_torch(self.fails_delta), wp.to_torch(self.rollouts_delta)]
 
     def fold_and_update(self) -> None:
         wp.launch(sk.add_inplace_2d, dim=self.visits.shape, inputs=[self.visits_delta], outputs=[self.visits])
         wp.launch(sk.add_inplace_3d, dim=self.fails.shape, inputs=[self.fails_delta], outputs=[self.fails])
+        wp.launch(sk.add_inplace_3d, dim=self.rollouts.shape, inputs=[self.rollouts_delta], outputs=[self.rollouts])
         self.visits_delta.zero_()
         self.fails_delta.zero_()
+        self.rollouts_delta.zero_()
         dk.scope_update(self.kappa_init, self.kappa_min, self.bank.arrays.length, self.visits, self.fails,
-                        self.envelope, min_visits=self.cfg.scope_min_visits, decay=self.cfg.scope_decay,
+                        self.rollouts, self.envelope, min_visits=self.cfg.scope_min_visits, decay=self.cfg.scope_decay,
                         freeze=self.frozen)
         self._update_weights()
         self.updates += 1
@@ -70,6 +75,7 @@ class ReferenceScopes:
         t = lambda a: wp.to_torch(a).detach().cpu().clone()
         return {"kappa": t(self.envelope), "visits": t(self.visits), "fails": t(self.fails),
                 "visits_delta": t(self.visits_delta), "fails_delta": t(self.fails_delta),
+                "rollouts": t(self.rollouts), "rollouts_delta": t(self.rollouts_delta),
                 "lengths": torch.as_tensor(self.bank.lengths), "sequence_names": list(self.bank.names),
                 "criteria": list(SCOPE_CRITERIA), "updates": int(self.updates), "rse": bool(self.cfg.rse)}
 
@@ -78,8 +84,13 @@ class ReferenceScopes:
             raise ValueError("checkpoint scopes belong to another corpus: sequence names differ")
         if not torch.equal(torch.as_tensor(state["lengths"]).cpu(), torch.as_tensor(self.bank.lengths)):
             raise ValueError("checkpoint scopes belong to another version of the corpus: sequence lengths differ")
-        for key, arr in (("kappa", self.envelope), ("visits", self.visits), ("fails", self.fails),
-                         ("visits_delta", self.visits_delta), ("fails_delta", self.fails_delta)):
+        pairs = (("kappa", self.envelope), ("visits", self.visits), ("fails", self.fails),
+                 ("visits_delta", self.visits_delta), ("fails_delta", self.fails_delta),
+                 ("rollouts", self.rollouts), ("rollouts_delta", self.rollouts_delta))
+        missing = [key for key, _ in pairs if key not in state]
+        if missing:
+            raise ValueError(f"checkpoint scopes lack {missing} (written by an older dexplore?)")
+        for key, arr in pairs:
             wp.to_torch(arr).copy_(state[key].to(wp.to_torch(arr).device))
         self.updates = int(state["updates"])
         self._update_weights()
