@@ -11,6 +11,7 @@ import torch
 from test_learn_toy_env import PointEnv
 from dexplore.learn import CheckpointError, LearnConfigError, OnPolicyRunner, PPOConfig, RunnerConfig
 from dexplore.learn.checkpoint import latest_checkpoint
+from dexplore.learn.logger import eta_s
 
 CFG = PPOConfig(num_steps_per_env=4, num_mini_batches=2, num_learning_epochs=1, actor_hidden_dims=(8,),
                 critic_hidden_dims=(8,))
@@ -22,6 +23,16 @@ def test_time_budget_stops_and_checkpoints(tmp_path: Path):
     r.learn(num_iterations=10_000, time_budget_s=0.3)
     assert 1 <= r.iteration < 100
     assert latest_checkpoint(tmp_path / "checkpoints").name == f"model_{r.iteration:06d}.pt"
+
+
+def test_eta_respects_the_time_budget(tmp_path: Path):
+    # 10 of 110 iterations in 10 s: 100 s left by iterations, but only 20 s of a 30-s budget
+    assert eta_s(10.0, 10, 100, None) == pytest.approx(100.0)
+    assert eta_s(10.0, 10, 100, 30.0) == pytest.approx(20.0)
+    assert eta_s(40.0, 10, 100, 30.0) == 0.0
+    r = OnPolicyRunner(PointEnv(8, step_sleep_s=0.01), CFG, tmp_path, RCFG)
+    r.learn(num_iterations=10_000, time_budget_s=0.5)
+    assert r._logger.eta is not None and r._logger.eta <= 0.5  # not the ~hours the iteration count implies
 
 
 def test_mini_batches_must_divide_the_rollout(tmp_path: Path):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 from dexplore.learn.errors import CheckpointError
@@ -42,8 +43,23 @@ def truncate_lines(path: Path, num_lines: int) -> None:
         os.fsync(f.fileno())
 
 
+def eta_s(elapsed_s: float, done: int, remaining: int, time_budget_s: float | None) -> float:
+    """Seconds left: the remaining iterations at the mean iteration time so far, capped by what
+    is left of the time budget (when there is one)."""
+    eta = remaining * elapsed_s / max(done, 1)
+    if time_budget_s is not None:
+        eta = min(eta, max(time_budget_s - elapsed_s, 0.0))
+    return max(eta, 0.0)
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:02d}:{s % 60:02d}"
+
+
 class RunLogger:
-    """Appends metrics to run_dir/metrics.jsonl and TensorBoard; shows a progress bar."""
+    """Appends metrics to run_dir/metrics.jsonl and TensorBoard; shows a progress bar (its ETA
+    respects a time budget, see :meth:`start_session`)."""
 
     def __init__(self, run_dir: str | Path, total_iterations: int | None, start_iteration: int,
                  tensorboard: bool = True, progress_bar: bool = True, purge_step: int | None = None):
@@ -67,7 +83,15 @@ class RunLogger:
         if progress_bar:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total_iterations, initial=start_iteration, unit="it", dynamic_ncols=True)
+            self._bar = tqdm(total=total_iterations, initial=start_iteration, unit="it", dynamic_ncols=True,
+                             bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
+        self.total_iterations = total_iterations
+        self.start_session(start_iteration)
+
+    def start_session(self, iteration: int, time_budget_s: float | None = None) -> None:
+        """A (re)started learn() call at ``iteration``: the ETA counts from now, within the budget."""
+        self._t0, self._it0, self._budget = time.monotonic(), int(iteration), time_budget_s
+        self.eta = None
 
     def log(self, metrics: dict) -> None:
         """metrics: 'iteration' (int) plus scalar floats; keys with '/' group in TensorBoard."""
@@ -75,6 +99,8 @@ class RunLogger:
         self._file.flush()
         self.lines += 1
         step = int(metrics["iteration"])
+        remaining = 0 if self.total_iterations is None else max(self.total_iterations - step, 0)
+        self.eta = eta_s(time.monotonic() - self._t0, step - self._it0, remaining, self._budget)
         if self._writer is not None:
             for k, v in metrics.items():
                 if k != "iteration" and isinstance(v, (int, float)) and math.isfinite(v):
@@ -84,6 +110,7 @@ class RunLogger:
                     "steps/s": f"{metrics.get('env_steps_per_s', 0.0):.3g}"}
             if "success_rate" in metrics:
                 post = {"success": f"{metrics['success_rate']:.3f}", **post}
+            post["eta"] = _clock(self.eta)
             self._bar.set_postfix(post, refresh=False)
             self._bar.update(1)
 

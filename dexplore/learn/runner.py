@@ -119,6 +119,8 @@ class OnPolicyRunner:
             self._logger = RunLogger(self.run_dir, target, self.iteration, self.runner_cfg.tensorboard,
                                      self.runner_cfg.progress_bar,
                                      purge_step=None if self._resumed_at is None else self._resumed_at + 1)
+        if self._logger is not None:
+            self._logger.start_session(self.iteration, time_budget_s)
         start, metrics, saved_at, ran = time.monotonic(), {}, None, False
         while self.iteration < target:
             t0 = time.perf_counter()
@@ -163,14 +165,7 @@ class OnPolicyRunner:
             stored = rewards if time_outs is None else bootstrap_time_outs(rewards, values, time_outs, cfg.gamma)
             self.storage.add(t, obs_n, actions, log_probs, values, mean, std, stored, dones.to(torch.float32))
             self.episodes.step(rewards, dones)
-            for k, v in extras.get("log", {}).items():
-                # NaN marks "nothing to report this step" (e.g. a success rate when no episode
-                # ended): such steps are left out of the mean, on the device (no host sync)
-                v = torch.as_tensor(v.detach() if isinstance(v, torch.Tensor) else float(v),
-                                    dtype=torch.float64, device=self.device)
-                acc = log_sums.setdefault(k, [0.0, 0.0])
-                acc[0] = acc[0] + torch.nan_to_num(v, nan=0.0)
-                acc[1] = acc[1] + torch.isfinite(v).to(torch.float64)
+            self._accumulate_log(extras.get("log", {}), log_sums)
             self.obs.copy_(obs)
         last_values = ac.evaluate(self.normalizer(self.obs))
         self.storage.compute_returns(last_values, cfg.gamma, cfg.lam)
@@ -178,7 +173,32 @@ class OnPolicyRunner:
             distributed.sync_tensors_(env.scope_counters())
             if hasattr(env, "on_scope_counters_synced"):
                 env.on_scope_counters_synced()
-        return {k: torch.as_tensor(s / c, dtype=torch.float64, device=self.device) for k, (s, c) in log_sums.items()}
+        return {k: s / c for k, (s, c) in self._log_means(log_sums).items()}
+
+    def _accumulate_log(self, log: dict, sums: dict) -> None:
+        """Add one step's extras["log"] to the running sums, on the device (no host sync), as one
+        stacked vector (a handful of kernel launches per step, not a few per key). NaN marks
+        "nothing to report this step" (e.g. a success rate when no episode ended): such steps
+        are left out of the mean."""
+        if not log:
+            return
+        keys = tuple(log)
+        vals = [v.detach().reshape(()) if isinstance(v, torch.Tensor) else torch.tensor(float(v)) for v in log.values()]
+        vec = torch.stack([v.to(self.device) if v.device != self.device else v for v in vals]).to(torch.float64)
+        entry = sums.setdefault(keys, [torch.zeros_like(vec), torch.zeros_like(vec)])
+        entry[0].add_(torch.nan_to_num(vec, nan=0.0))
+        entry[1].add_(torch.isfinite(vec).to(torch.float64))
+
+    @staticmethod
+    def _log_means(sums: dict) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+        """{key: (sum, count)} from the stacked sums (a key set that changed mid-rollout merges)."""
+        out: dict[str, list] = {}
+        for keys, (total, count) in sums.items():
+            for i, k in enumerate(keys):
+                acc = out.setdefault(k, [0.0, 0.0])
+                acc[0] = acc[0] + total[i]
+                acc[1] = acc[1] + count[i]
+        return {k: (a, c) for k, (a, c) in out.items()}
 
     def _metrics(self, env_log: dict[str, torch.Tensor], losses: dict[str, float], collect_s: float,
                  learn_s: float) -> dict[str, Any]:
