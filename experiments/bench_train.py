@@ -4,7 +4,12 @@ For each world count: builds the training env (Inspire by default, the bundled c
 measures, in one run on one device,
 
 - ``bare``: the env's own Newton model stepped by bare ``SolverMuJoCo.step`` substeps in a
-  captured CUDA graph (no kernels of ours, no learner): the simulator's ceiling;
+  captured CUDA graph (no kernels of ours, no learner): the simulator's ceiling. So that both
+  sides simulate the same contacts, bare replays the env's own trajectory: before each of its
+  steps it loads the state (joint positions, velocities, MuJoCo's warm start) and the PD
+  targets the env had after one of its steps, recorded beforehand (a few memcpys per step,
+  counted). ``bare_hold`` (the simulator holding its last targets from the last state, fewer
+  moving contacts) is reported too;
 - ``env``: ``DexploreEnv.step`` with actions from a fixed random tensor (world + all our
   kernels + resets, one graph);
 - ``train``: full PPO iterations (policy inference, env steps, GAE, updates), as
@@ -70,6 +75,54 @@ def bare_rate(env, steps: int) -> float:
     return steps * cfg.world_count / (time.perf_counter() - t0)
 
 
+def record_trajectory(env, steps: int) -> list[tuple]:
+    """(joint_q, joint_qd, qacc_warmstart, joint_target_q) after each of ``steps`` env steps with
+    random actions (the states and targets the bare replay starts its steps from)."""
+    gen = torch.Generator(device=env.device).manual_seed(1)
+    w, traj = env.world, []
+    for _ in range(steps):
+        env.step(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
+        traj.append(tuple(wp.clone(a) for a in (w.state.joint_q, w.state.joint_qd,
+                                                 w.solver.mjw_data.qacc_warmstart, w.control.joint_target_q)))
+    _sync(env.device)
+    return traj
+
+
+def bare_replay_rate(env, traj: list[tuple]) -> float:
+    """Bare solver substeps (one graph) from each recorded state and its targets."""
+    w = env.world
+    cfg = w.cfg
+    s0, s1 = w.state, w._state_1
+    dst = (w.state.joint_q, w.state.joint_qd, w.solver.mjw_data.qacc_warmstart, w.control.joint_target_q)
+
+    def sim():
+        a, b = s0, s1
+        for _ in range(cfg.substeps):
+            w.solver.step(a, b, w.control, None, cfg.physics_dt)
+            a, b = b, a
+
+    graph = None
+    if cfg.device.startswith("cuda"):
+        sim()
+        with wp.ScopedCapture(device=cfg.device) as cap:
+            sim()
+        graph = cap.graph
+
+    def run(i):
+        for d, src in zip(dst, traj[i % len(traj)]):
+            wp.copy(d, src)
+        wp.capture_launch(graph) if graph is not None else sim()
+
+    for i in range(3):
+        run(i)
+    _sync(cfg.device)
+    t0 = time.perf_counter()
+    for i in range(len(traj)):
+        run(i)
+    _sync(cfg.device)
+    return len(traj) * cfg.world_count / (time.perf_counter() - t0)
+
+
 def env_rate(env, steps: int) -> float:
     gen = torch.Generator(device=env.device).manual_seed(0)
     acts = torch.rand(16, env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1
@@ -120,11 +173,16 @@ def main() -> None:
                                                     critic_hidden_dims=(256, 256), num_mini_batches=2)
         r_env = env_rate(env, a.steps)
         print(f"env step: {r_env:,.0f} env-steps/s", flush=True)
+        traj = record_trajectory(env, a.steps)
         r_train, m = train_rate(env, a.iterations, ppo)
         print(f"training: {r_train:,.0f} env-steps/s", flush=True)
-        r_bare = bare_rate(env, a.steps)
+        r_bare = bare_replay_rate(env, traj)
+        del traj
+        r_hold = bare_rate(env, a.steps)
+        print(f"bare replay: {r_bare:,.0f}, bare hold: {r_hold:,.0f} env-steps/s", flush=True)
         row = {"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": n, "substeps": a.substeps,
-               "bare_env_steps_per_s": r_bare, "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
+               "bare_env_steps_per_s": r_bare, "bare_hold_env_steps_per_s": r_hold,
+               "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
                "env_over_bare": r_env / r_bare, "train_over_bare": r_train / r_bare, "build_s": build,
                "obs_dim": env.num_obs, "last_iteration_metrics": {k: v for k, v in m.items()
                                                                   if isinstance(v, (int, float))}}
