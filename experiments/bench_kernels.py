@@ -90,6 +90,8 @@ def build(n, device, meshes_tm, rng):
     d["mismatch"], d["done"] = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros(n, dtype=wp.int32, device=device)
     d["time_out"], d["criterion"] = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros((n, 7), dtype=wp.int32, device=device)
     d["visits"], d["fails"] = wp.zeros((S, F), dtype=float, device=device), wp.zeros((S, F, 5), dtype=float, device=device)
+    d["rollouts"] = wp.zeros((S, F, 2), dtype=float, device=device)
+    d["eplen"] = wp.array(rng.integers(1, 30, n).astype(np.int32), dtype=wp.int32, device=device)
     d["weights_f"], d["cdf"] = wp.zeros((S, F), dtype=float, device=device), wp.zeros((S, F), dtype=float, device=device)
     d["rng"], d["uniforms"] = wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(n, dtype=float, device=device)
     d["horizons"] = arr(HORIZONS, wp.int32)
@@ -113,7 +115,9 @@ def step_items(d):
         ("compute_terminations", lambda: dk.compute_terminations(d["errors"], d["seq"], d["frame"], d["envelope"],
                                                                  d["ref"], d["diverged"], d["enabled"], d["mismatch"],
                                                                  d["done"], d["time_out"], d["criterion"])),
-        ("scope_record", lambda: dk.scope_record(d["seq"], d["frame"], d["criterion"], d["visits"], d["fails"])),
+        ("scope_record", lambda: (dk.scope_record(d["seq"], d["frame"], d["criterion"], d["visits"], d["fails"]),
+                                  dk.scope_record_rollouts(d["seq"], d["frame"], d["eplen"], d["done"], d["criterion"],
+                                                           d["rollouts"]))),
         ("sample_start_frames", lambda: (dk.draw_uniforms(d["rng"], d["uniforms"]),
                                          dk.sample_start_frames(d["seq"], d["uniforms"], d["done"], d["cdf"],
                                                                 d["ref"].length, d["frame"]))),
