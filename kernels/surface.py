@@ -69,6 +69,29 @@ def surface_vectors_kernel(
 
 
 @wp.kernel
+def surface_vectors_masked_kernel(
+    points: wp.array(dtype=wp.vec3, ndim=2),
+    obj_index: wp.array(dtype=wp.int32),
+    mesh_ids: wp.array(dtype=wp.uint64),
+    obj_pose: wp.array(dtype=wp.transform),
+    obj_scale: wp.array(dtype=float),
+    max_dist: float,
+    use_sign: int,
+    mask: wp.array(dtype=wp.int32),
+    # outputs
+    vec: wp.array(dtype=wp.vec3, ndim=2),
+    dist: wp.array(dtype=float, ndim=2),
+):
+    """:func:`surface_vectors_kernel` for the worlds with ``mask[w] != 0``; other rows untouched."""
+    w, k = wp.tid()
+    if mask[w] == 0:
+        return
+    v, d = _nearest(mesh_ids[obj_index[w]], points[w, k], obj_pose[w], obj_scale[w], max_dist, use_sign)
+    vec[w, k] = v
+    dist[w, k] = d
+
+
+@wp.kernel
 def surface_vectors_frames_kernel(
     points: wp.array(dtype=wp.vec3, ndim=2),
     mesh_id: wp.uint64,
@@ -98,6 +121,7 @@ def surface_vectors(
     vec: wp.array,
     dist: wp.array,
     signed: bool = False,
+    mask: wp.array | None = None,
 ) -> None:
     """Nearest-surface vectors for ``N`` worlds x ``K`` query points.
 
@@ -112,6 +136,8 @@ def surface_vectors(
         vec: output (N, K) vec3, nearest surface point minus query point [m, world frame].
         dist: output (N, K) float32, ``|vec|`` [m] (negative inside when ``signed``).
         signed: report negative distances inside closed meshes.
+        mask: optional (N,) int32: only rows with ``mask[w] != 0`` are computed, the others
+            keep their values (e.g. after resetting some worlds).
     """
     check_array("points", points, wp.vec3, (None, None))
     n, k = points.shape
@@ -123,9 +149,12 @@ def surface_vectors(
     check_array("obj_scale", obj_scale, wp.float32, (n,))
     check_array("vec", vec, wp.vec3, (n, k))
     check_array("dist", dist, wp.float32, (n, k))
-    wp.launch(surface_vectors_kernel, dim=(n, k), device=dev,
-              inputs=[points, obj_index, mesh_ids, obj_pose, obj_scale, float(max_dist), int(bool(signed))],
-              outputs=[vec, dist])
+    inputs = [points, obj_index, mesh_ids, obj_pose, obj_scale, float(max_dist), int(bool(signed))]
+    if mask is None:
+        wp.launch(surface_vectors_kernel, dim=(n, k), device=dev, inputs=inputs, outputs=[vec, dist])
+    else:
+        check_array("mask", mask, wp.int32, (n,), device=dev)
+        wp.launch(surface_vectors_masked_kernel, dim=(n, k), device=dev, inputs=[*inputs, mask], outputs=[vec, dist])
 
 
 def surface_vectors_frames(

@@ -10,6 +10,8 @@ import pytest
 import torch
 import warp as wp
 
+import dexplore_kernels as dk
+
 from dexplore.assets import load_hand
 from dexplore.data.corpus import Corpus, load_corpus
 from dexplore.env import DexploreEnv, EnvConfig, make, tasks
@@ -75,9 +77,22 @@ def test_scope_envelopes_follow_failures(env):
     assert float(w[6]) < 0.2 * float(w[5])
 
 
+def test_surface_vectors_after_resets_match_a_full_query(env):
+    """The step recomputes D only for the worlds it reset: every row must equal a full query."""
+    env.reset()
+    for _ in range(4):
+        env.step(torch.rand(env.num_envs, env.num_actions) * 2 - 1)
+        vec, dist = wp.zeros_like(env.surf_vec), wp.zeros_like(env.surf_dist)
+        dk.surface_vectors(env.world.keypoints, env.obj_index, env.mesh_ids, env.obj_pose, env.world.object_scale,
+                           env.cfg.surface_max_dist, vec, dist)
+        np.testing.assert_array_equal(env.surf_vec.numpy(), vec.numpy())
+        np.testing.assert_array_equal(env.surf_dist.numpy(), dist.numpy())
+
+
 def test_scope_counts_rollouts_in_the_step(env):
     """Rollouts that end inside the step are credited to the frames they visited."""
     env.reset()
+    env.on_scope_counters_synced()  # fold what earlier tests left in the increments
     for _ in range(3):
         env.step(torch.zeros(env.num_envs, env.num_actions))
     _, _, rollouts = env.scope_counters()

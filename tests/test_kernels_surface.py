@@ -108,6 +108,28 @@ def test_surface_vectors_random(meshes, n, k, signed):
             assert got_d[w, j] == pytest.approx(sign * d, abs=2e-6)
 
 
+def test_surface_vectors_mask_updates_only_masked_rows(meshes):
+    rng = np.random.default_rng(5)
+    n, k = 4, 3
+    pos, quat = random_poses(rng, n)
+    pts = wp.array(pos[:, None, :] + rng.uniform(-0.08, 0.08, (n, k, 3)), dtype=wp.vec3)
+    args = (pts, wp.array(rng.integers(0, 2, n), dtype=wp.int32), wp.array([m[2].id for m in meshes], dtype=wp.uint64),
+            wp.array(np.concatenate([pos, quat], 1), dtype=wp.transform), wp.ones(n, dtype=float), 0.2)
+    full_v, full_d = wp.zeros((n, k), dtype=wp.vec3), wp.zeros((n, k), dtype=float)
+    dk.surface_vectors(*args, full_v, full_d)
+    vec = wp.array(np.full((n, k, 3), 7.0), dtype=wp.vec3)
+    dist = wp.array(np.full((n, k), 7.0), dtype=float)
+    dk.surface_vectors(*args, vec, dist, mask=wp.array([0, 1, 0, 1], dtype=wp.int32))
+    for w, on in enumerate([0, 1, 0, 1]):
+        if on:
+            np.testing.assert_array_equal(vec.numpy()[w], full_v.numpy()[w])
+            np.testing.assert_array_equal(dist.numpy()[w], full_d.numpy()[w])
+        else:
+            assert np.all(vec.numpy()[w] == 7.0) and np.all(dist.numpy()[w] == 7.0)
+    with pytest.raises(dk.KernelArgumentError, match="mask"):
+        dk.surface_vectors(*args, vec, dist, mask=wp.zeros(n + 1, dtype=wp.int32))
+
+
 def test_surface_edge_cases(meshes):
     """Inside (signed), exactly on a face, beyond max_dist, in one launch on the box."""
     pts = np.array([[[0.0, 0.0, 0.0], [0.05, 0.01, 0.0], [0.3, 0.0, 0.0], [0.0, 0.0, 0.03]]])

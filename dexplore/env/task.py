@@ -151,6 +151,7 @@ class DexploreEnv:
             self.mismatch = wp.zeros(n, dtype=wp.int32)
             self.enabled = i32([1, 1, 1, 1, 1])
             self.all_worlds = i32(np.ones(n))
+            self.no_worlds = i32(np.zeros(n))
             self.horizons = i32(cfg.horizons)
             self.obs_layout = dk.observation_layout(J, A, K, B, K, len(pairs), 21, cfg.horizons)
             self.num_obs = dk.obs_dim(J, A, K, B, K, len(pairs), 21, cfg.horizons)
@@ -215,15 +216,18 @@ class DexploreEnv:
         wp.copy(self.prev_qd, w.joint_qd)
         if self.auto_reset:
             self._reset_masked(self.done)
-        self._observe()
+            self._observe(changed=self.done)  # D of the other worlds is the one just computed
+        else:
+            self._observe(changed=self.no_worlds)
 
-    def _sense(self) -> None:
-        """Root velocity, D and C of every world from the current read-outs."""
+    def _sense(self, changed: wp.array | None = None) -> None:
+        """Root velocity, D and C from the current read-outs (D only for the ``changed`` worlds
+        when given: the BVH query is the costly part)."""
         w = self.world
         dk.world_bodies(w.state.body_q, w.state.body_qd, self.body_world_start, w.layout.root_body,
                         self._root_pose_tmp, self.root_vel)
         dk.surface_vectors(w.keypoints, self.obj_index, self.mesh_ids, self.obj_pose, w.object_scale,
-                           self.cfg.surface_max_dist, self.surf_vec, self.surf_dist)
+                           self.cfg.surface_max_dist, self.surf_vec, self.surf_dist, mask=changed)
         wp.launch(sk.int_to_float_2d, dim=self.contact.shape, inputs=[w.contacts], outputs=[self.contact])
 
     def _reset_masked(self, mask: wp.array, sample: bool = True) -> None:
@@ -247,9 +251,9 @@ class DexploreEnv:
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd], outputs=[self.prev_action, self.prev_qd])
 
-    def _observe(self) -> None:
+    def _observe(self, changed: wp.array | None = None) -> None:
         w = self.world
-        self._sense()
+        self._sense(changed)
         dk.build_observations(w.joint_q, w.joint_qd, self.prev_action, w.keypoints, self.root_pose, self.root_vel,
                               self.obj_pose, self.obj_vel, self.surf_vec, self.contact, self.seq, self.frame,
                               self.bank.arrays, self.kmap, self.horizons, self.obs, heading_only=self.cfg.heading_only)
