@@ -6,6 +6,7 @@ a grasp-like action sequence (fingers close on the object, then the wrist lifts)
     python experiments/bench_sim.py --device cuda:0 --worlds 1024 4096 16384 --substeps 2 4 8 \\
         --hands inspire allegro --out results.json
     python experiments/bench_sim.py --device cpu --worlds 4 --substeps 2      # smoke check
+    python experiments/bench_sim.py --sim iterations=10 multiccd=false        # other solver settings
 
 Prints env-steps/s (control steps x worlds per second) side by side and writes JSON.
 """
@@ -13,6 +14,7 @@ Prints env-steps/s (control steps x worlds per second) side by side and writes J
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 
@@ -148,6 +150,27 @@ def run_config(world, wrist, obj, fq, substeps: int, steps: int) -> dict:
             "worlds_touching_frac": touch, "diverged_worlds": diverged}
 
 
+def sim_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings -> SimConfig fields, values coerced to the field's type."""
+    fields = {f.name: f for f in dataclasses.fields(SimConfig)}
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in fields or key in ("world_count", "device", "substeps", "seed"):
+            raise SystemExit(f"bench_sim.py: --sim {item!r}: expected KEY=VALUE with KEY a SimConfig field "
+                             f"(not world_count/device/substeps/seed)")
+        default = getattr(SimConfig(world_count=1), key)
+        if isinstance(default, bool):
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise SystemExit(f"bench_sim.py: --sim {item!r}: expected true or false")
+            out[key] = value.lower() in ("true", "1")
+        elif isinstance(default, (int, float, str)):
+            out[key] = type(default)(value)
+        else:
+            raise SystemExit(f"bench_sim.py: --sim {item!r}: only scalar fields can be overridden")
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cuda:0")
@@ -156,11 +179,14 @@ def main():
     ap.add_argument("--hands", nargs="+", default=["inspire", "allegro"])
     ap.add_argument("--object", default="mug", help="library object (20 CoACD hulls)")
     ap.add_argument("--steps", type=int, default=None, help="timed control steps (default 60 GPU, 6 CPU)")
-    ap.add_argument("--out", default=None)
+    ap.add_argument("--out", default=None, help="JSON, rewritten after every row")
+    ap.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
     args = ap.parse_args()
+    overrides = sim_overrides(args.sim)
     steps = args.steps or (6 if args.device == "cpu" else 60)
     obj_asset = load_object(args.object, max_hulls=20)
-    print(f"object {args.object}: {len(obj_asset.hulls)} convex hulls; device {wp.get_device(args.device).name}")
+    print(f"object {args.object}: {len(obj_asset.hulls)} convex hulls; device {wp.get_device(args.device).name}"
+          + (f"; solver overrides {overrides}" if overrides else ""))
     radius = float(np.linalg.norm(obj_asset.mesh.extents[:2]) / 2)
     results = []
     print(f"{'hand':8s} {'N':>6s} {'sub':>3s} {'ours env-st/s':>14s} {'bare env-st/s':>14s} {'ovh%':>6s} "
@@ -168,7 +194,7 @@ def main():
     for hand_name in args.hands:
         hand = load_hand(hand_name)
         for n in args.worlds:
-            cfg = SimConfig(world_count=n, device=args.device, substeps=args.substeps[0], seed=0)
+            cfg = SimConfig(world_count=n, device=args.device, substeps=args.substeps[0], seed=0, **overrides)
             t0 = time.perf_counter()
             world = HandObjectWorld.build(hand, [obj_asset], np.zeros(n, np.int64), cfg)
             build_s = time.perf_counter() - t0
@@ -177,16 +203,17 @@ def main():
             fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
             for sub in args.substeps:
                 r = run_config(world, wrist, obj, fq, sub, steps)
-                r.update(hand=hand_name, worlds=n, device=args.device, build_s=build_s,
-                         build_times=world.build_times, hulls=len(obj_asset.hulls))
+                r.update(hand=hand_name, worlds=n, device=args.device, device_name=wp.get_device(args.device).name,
+                         build_s=build_s, build_times=world.build_times, hulls=len(obj_asset.hulls),
+                         sim_overrides=overrides)
                 results.append(r)
+                if args.out:  # after every row, so a call cut short keeps what it measured
+                    with open(args.out, "w") as f:
+                        json.dump(results, f, indent=1)
                 print(f"{hand_name:8s} {n:6d} {sub:3d} {r['ours_env_steps_per_s']:14.0f} "
                       f"{r['bare_env_steps_per_s']:14.0f} {r['overhead_pct']:6.1f} {r['worlds_touching_frac']:5.2f} "
                       f"{build_s:8.1f}", flush=True)
             del world
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(results, f, indent=1)
 
 
 if __name__ == "__main__":

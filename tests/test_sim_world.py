@@ -244,3 +244,31 @@ def test_reset_and_hold_palm_down_and_sideways(world):
     # (measured drift ~1e-6 m / rad)
     assert np.abs(got[:, :3] - wrist[:, :3]).max() < 1e-3
     assert rot_err(got).max() < 1e-3
+
+
+def test_bench_sim_solver_overrides_and_smoke(tmp_path):
+    """The world benchmark's --sim overrides are typed and checked, and a 2-world CPU run writes
+    a row per substep count with ours and bare rates and the overrides it ran with."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(repo / "experiments"))
+    try:
+        import bench_sim
+    finally:
+        sys.path.pop(0)
+    assert bench_sim.sim_overrides(["iterations=10", "multiccd=false", "cone=pyramidal", "friction=0.8"]) == {
+        "iterations": 10, "multiccd": False, "cone": "pyramidal", "friction": 0.8}
+    for bad in (["world_count=3"], ["nonsense=1"], ["multiccd=maybe"], ["iterations"]):
+        with pytest.raises(SystemExit):
+            bench_sim.sim_overrides(bad)
+    out = tmp_path / "sim.json"
+    subprocess.run([sys.executable, str(repo / "experiments" / "bench_sim.py"), "--device", "cpu", "--worlds", "2",
+                    "--substeps", "2", "--steps", "2", "--hands", "inspire", "--sim", "iterations=5",
+                    "--out", str(out)], check=True, capture_output=True, timeout=600)
+    rows = json.loads(out.read_text())
+    assert len(rows) == 1 and rows[0]["sim_overrides"] == {"iterations": 5}
+    assert rows[0]["ours_env_steps_per_s"] > 0 and rows[0]["bare_env_steps_per_s"] > 0
