@@ -47,7 +47,9 @@ def _sync(device):
         torch.cuda.synchronize()
 
 
-def bare_rate(env, steps: int) -> float:
+def bare_stepper(env):
+    """One control step of bare ``SolverMuJoCo.step`` substeps on the env's own model (one graph
+    on CUDA; the result ends in ``world.state`` for an even substep count)."""
     w = env.world
     cfg = w.cfg
     s0, s1 = w.state, w._state_1
@@ -58,21 +60,26 @@ def bare_rate(env, steps: int) -> float:
             w.solver.step(a, b, w.control, None, cfg.physics_dt)
             a, b = b, a
 
-    graph = None
-    if cfg.device.startswith("cuda"):
+    if not cfg.device.startswith("cuda"):
+        return sim
+    sim()
+    with wp.ScopedCapture(device=cfg.device) as cap:
         sim()
-        with wp.ScopedCapture(device=cfg.device) as cap:
-            sim()
-        graph = cap.graph
-    run = (lambda: wp.capture_launch(graph)) if graph is not None else sim
+    graph = cap.graph
+    return lambda: wp.capture_launch(graph)
+
+
+def bare_rate(env, steps: int) -> float:
+    """Bare substeps holding the last PD targets from the last state (the still-hand rate)."""
+    run = bare_stepper(env)
     for _ in range(3):
         run()
-    _sync(cfg.device)
+    _sync(env.device)
     t0 = time.perf_counter()
     for _ in range(steps):
         run()
-    _sync(cfg.device)
-    return steps * cfg.world_count / (time.perf_counter() - t0)
+    _sync(env.device)
+    return steps * env.num_envs / (time.perf_counter() - t0)
 
 
 def record_trajectory(env, steps: int) -> list[tuple]:
@@ -91,36 +98,22 @@ def record_trajectory(env, steps: int) -> list[tuple]:
 def bare_replay_rate(env, traj: list[tuple]) -> float:
     """Bare solver substeps (one graph) from each recorded state and its targets."""
     w = env.world
-    cfg = w.cfg
-    s0, s1 = w.state, w._state_1
     dst = (w.state.joint_q, w.state.joint_qd, w.solver.mjw_data.qacc_warmstart, w.control.joint_target_q)
-
-    def sim():
-        a, b = s0, s1
-        for _ in range(cfg.substeps):
-            w.solver.step(a, b, w.control, None, cfg.physics_dt)
-            a, b = b, a
-
-    graph = None
-    if cfg.device.startswith("cuda"):
-        sim()
-        with wp.ScopedCapture(device=cfg.device) as cap:
-            sim()
-        graph = cap.graph
+    step = bare_stepper(env)
 
     def run(i):
         for d, src in zip(dst, traj[i % len(traj)]):
             wp.copy(d, src)
-        wp.capture_launch(graph) if graph is not None else sim()
+        step()
 
     for i in range(3):
         run(i)
-    _sync(cfg.device)
+    _sync(env.device)
     t0 = time.perf_counter()
     for i in range(len(traj)):
         run(i)
-    _sync(cfg.device)
-    return len(traj) * cfg.world_count / (time.perf_counter() - t0)
+    _sync(env.device)
+    return len(traj) * env.num_envs / (time.perf_counter() - t0)
 
 
 def env_rate(env, steps: int) -> float:

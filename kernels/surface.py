@@ -55,37 +55,20 @@ def surface_vectors_kernel(
     obj_scale: wp.array(dtype=float),
     max_dist: float,
     use_sign: int,
+    use_mask: int,
+    mask: wp.array(dtype=wp.int32),
     # outputs
     vec: wp.array(dtype=wp.vec3, ndim=2),
     dist: wp.array(dtype=float, ndim=2),
 ):
     """One thread = (world w, query point k): reads ``points[w, k]`` [m, world],
     ``mesh_ids[obj_index[w]]``, ``obj_pose[w]``, ``obj_scale[w]``; writes ``vec[w, k]`` [m, world]
-    and ``dist[w, k]`` [m]."""
+    and ``dist[w, k]`` [m] (only where ``mask[w] != 0`` when ``use_mask``; ``mask`` may be None
+    otherwise)."""
     w, k = wp.tid()
-    v, d = _nearest(mesh_ids[obj_index[w]], points[w, k], obj_pose[w], obj_scale[w], max_dist, use_sign)
-    vec[w, k] = v
-    dist[w, k] = d
-
-
-@wp.kernel
-def surface_vectors_masked_kernel(
-    points: wp.array(dtype=wp.vec3, ndim=2),
-    obj_index: wp.array(dtype=wp.int32),
-    mesh_ids: wp.array(dtype=wp.uint64),
-    obj_pose: wp.array(dtype=wp.transform),
-    obj_scale: wp.array(dtype=float),
-    max_dist: float,
-    use_sign: int,
-    mask: wp.array(dtype=wp.int32),
-    # outputs
-    vec: wp.array(dtype=wp.vec3, ndim=2),
-    dist: wp.array(dtype=float, ndim=2),
-):
-    """:func:`surface_vectors_kernel` for the worlds with ``mask[w] != 0``; other rows untouched."""
-    w, k = wp.tid()
-    if mask[w] == 0:
-        return
+    if use_mask != 0:
+        if mask[w] == 0:
+            return
     v, d = _nearest(mesh_ids[obj_index[w]], points[w, k], obj_pose[w], obj_scale[w], max_dist, use_sign)
     vec[w, k] = v
     dist[w, k] = d
@@ -149,12 +132,11 @@ def surface_vectors(
     check_array("obj_scale", obj_scale, wp.float32, (n,))
     check_array("vec", vec, wp.vec3, (n, k))
     check_array("dist", dist, wp.float32, (n, k))
-    inputs = [points, obj_index, mesh_ids, obj_pose, obj_scale, float(max_dist), int(bool(signed))]
-    if mask is None:
-        wp.launch(surface_vectors_kernel, dim=(n, k), device=dev, inputs=inputs, outputs=[vec, dist])
-    else:
+    if mask is not None:
         check_array("mask", mask, wp.int32, (n,), device=dev)
-        wp.launch(surface_vectors_masked_kernel, dim=(n, k), device=dev, inputs=[*inputs, mask], outputs=[vec, dist])
+    wp.launch(surface_vectors_kernel, dim=(n, k), device=dev,
+              inputs=[points, obj_index, mesh_ids, obj_pose, obj_scale, float(max_dist), int(bool(signed)),
+                      int(mask is not None), mask], outputs=[vec, dist])
 
 
 def surface_vectors_frames(
