@@ -62,6 +62,14 @@ def test_train_resume_eval_plot(tmp_path):
     assert plot_cli.main([str(run)]) == 0
     assert (run / "plots/learning_curves.png").stat().st_size > 10_000
     assert (run / "plots/scopes.png").stat().st_size > 5_000
+    # a results folder without checkpoints: metrics plus the exported scope state
+    slim = tmp_path / "slim"
+    slim.mkdir()
+    (slim / "metrics.jsonl").write_text((run / "metrics.jsonl").read_text())
+    plot_cli.export_scopes(run, slim / "scopes.pt")
+    assert (slim / "scopes.pt").stat().st_size < 1_000_000
+    assert plot_cli.main([str(slim)]) == 0
+    assert (slim / "plots/scopes.png").stat().st_size > 5_000
 
 
 def test_resume_of_a_non_run_fails(tmp_path):

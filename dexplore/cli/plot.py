@@ -4,7 +4,8 @@
   each reward term (``Episode_Reward/<term>``) and each termination cause
   (``Episode_Termination/<criterion>``), from ``metrics.jsonl``.
 - ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame),
-  from the newest checkpoint.
+  from the newest checkpoint, or from ``RUN/scopes.pt`` (the env's scope state alone, as
+  ``export_scopes`` writes it) when the run folder has no checkpoints.
 """
 
 from __future__ import annotations
@@ -15,7 +16,23 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "main"]
+__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "export_scopes", "main"]
+
+SCOPES_FILE = "scopes.pt"
+
+
+def export_scopes(run_dir: Path, out: Path) -> Path:
+    """Write the scope state of a run's newest checkpoint alone to ``out`` (kilobytes, where a
+    checkpoint of the paper's networks is tens of megabytes)."""
+    import torch
+
+    from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint
+
+    ckpt = latest_checkpoint(Path(run_dir) / "checkpoints")
+    if ckpt is None:
+        raise FileNotFoundError(f"{run_dir}: no checkpoint to export scopes from")
+    torch.save(load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"], out)
+    return Path(out)
 
 
 def read_metrics(run_dir: Path) -> list[dict]:
@@ -153,10 +170,15 @@ def main(argv: list[str] | None = None) -> int:
     from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint
 
     ckpt = latest_checkpoint(a.run / "checkpoints")
-    if ckpt is None:
-        print(f"no checkpoint in {a.run}: skipped the scope heatmap")
+    if ckpt is not None:
+        scopes = load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"]
+    elif (a.run / SCOPES_FILE).is_file():
+        import torch
+
+        scopes = torch.load(a.run / SCOPES_FILE, map_location="cpu", weights_only=True)
+    else:
+        print(f"no checkpoint or {SCOPES_FILE} in {a.run}: skipped the scope heatmap")
         return 0
-    scopes = load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"]
     kappa = scopes["kappa"].cpu().numpy()
     print(
         plot_scopes(
