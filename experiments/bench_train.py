@@ -47,6 +47,19 @@ def _sync(device):
         torch.cuda.synchronize()
 
 
+def _rate(env, run, steps: int) -> float:
+    """env-steps/s of ``run(i)`` (one control step of every world) over ``steps`` calls, after
+    3 warm-up calls (graph capture, first launches), timed between device syncs."""
+    for i in range(3):
+        run(i)
+    _sync(env.device)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        run(i)
+    _sync(env.device)
+    return steps * env.num_envs / (time.perf_counter() - t0)
+
+
 def bare_stepper(env):
     """One control step of bare ``SolverMuJoCo.step`` substeps on the env's own model (one graph
     on CUDA; the result ends in ``world.state`` for an even substep count)."""
@@ -71,15 +84,8 @@ def bare_stepper(env):
 
 def bare_rate(env, steps: int) -> float:
     """Bare substeps holding the last PD targets from the last state (the still-hand rate)."""
-    run = bare_stepper(env)
-    for _ in range(3):
-        run()
-    _sync(env.device)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        run()
-    _sync(env.device)
-    return steps * env.num_envs / (time.perf_counter() - t0)
+    step = bare_stepper(env)
+    return _rate(env, lambda i: step(), steps)
 
 
 def record_trajectory(env, steps: int) -> list[tuple]:
@@ -106,27 +112,13 @@ def bare_replay_rate(env, traj: list[tuple]) -> float:
             wp.copy(d, src)
         step()
 
-    for i in range(3):
-        run(i)
-    _sync(env.device)
-    t0 = time.perf_counter()
-    for i in range(len(traj)):
-        run(i)
-    _sync(env.device)
-    return len(traj) * env.num_envs / (time.perf_counter() - t0)
+    return _rate(env, run, len(traj))
 
 
 def env_rate(env, steps: int) -> float:
     gen = torch.Generator(device=env.device).manual_seed(0)
     acts = torch.rand(16, env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1
-    for i in range(3):
-        env.step(acts[i])
-    _sync(env.device)
-    t0 = time.perf_counter()
-    for i in range(steps):
-        env.step(acts[i % 16])
-    _sync(env.device)
-    return steps * env.num_envs / (time.perf_counter() - t0)
+    return _rate(env, lambda i: env.step(acts[i % 16]), steps)
 
 
 def train_rate(env, iterations: int, ppo: PPOConfig) -> tuple[float, dict]:

@@ -21,17 +21,24 @@ __all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_
 SCOPES_FILE = "scopes.pt"
 
 
+def _checkpoint_scopes(ckpt: Path) -> dict:
+    """The env's scope state (rank 0) saved in a checkpoint."""
+    from dexplore.learn.checkpoint import load_checkpoint
+
+    return load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"]
+
+
 def export_scopes(run_dir: Path, out: Path) -> Path:
     """Write the scope state of a run's newest checkpoint alone to ``out`` (kilobytes, where a
     checkpoint of the paper's networks is tens of megabytes)."""
     import torch
 
-    from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint
+    from dexplore.learn.checkpoint import latest_checkpoint
 
     ckpt = latest_checkpoint(Path(run_dir) / "checkpoints")
     if ckpt is None:
         raise FileNotFoundError(f"{run_dir}: no checkpoint to export scopes from")
-    torch.save(load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"], out)
+    torch.save(_checkpoint_scopes(ckpt), out)
     return Path(out)
 
 
@@ -167,11 +174,11 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rows = read_metrics(a.run)
     print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))
-    from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint
+    from dexplore.learn.checkpoint import latest_checkpoint
 
     ckpt = latest_checkpoint(a.run / "checkpoints")
     if ckpt is not None:
-        scopes = load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"]
+        scopes = _checkpoint_scopes(ckpt)
     elif (a.run / SCOPES_FILE).is_file():
         import torch
 

@@ -86,6 +86,13 @@ def pick_sequences(mask: wp.array(dtype=wp.int32), uniforms: wp.array(dtype=floa
     seq[w] = group_seqs[group_start[g] + i]
 
 
+@wp.func
+def _cache_usable(use_cache: int, valid: wp.array(dtype=wp.int32, ndim=2), c_scale: wp.array(dtype=float, ndim=2),
+                  s: int, f: int, scale: float) -> bool:
+    """A cached state at (s, f) exists and was recorded with this world's object scale."""
+    return use_cache != 0 and valid[s, f] != 0 and wp.abs(c_scale[s, f] - scale) <= 1.0e-5
+
+
 @wp.kernel
 def resolve_start_states(
     mask: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), uniforms: wp.array(dtype=float),
@@ -117,11 +124,9 @@ def resolve_start_states(
     s = seq[w]
     f = frame[w]
     sc = obj_scale[w]
-    while f > 0 and startable[s, f] == 0 and (
-            use_cache == 0 or valid[s, f] == 0 or wp.abs(c_scale[s, f] - sc) > 1.0e-5):
+    while f > 0 and startable[s, f] == 0 and not _cache_usable(use_cache, valid, c_scale, s, f, sc):
         f = f - 1
-    usable = use_cache != 0 and valid[s, f] != 0 and wp.abs(c_scale[s, f] - sc) <= 1.0e-5
-    cached = usable and (startable[s, f] == 0 or uniforms[w] < cache_probability)
+    cached = _cache_usable(use_cache, valid, c_scale, s, f, sc) and (startable[s, f] == 0 or uniforms[w] < cache_probability)
     frame[w] = f
     episode_len[w] = 0
     if cached:
