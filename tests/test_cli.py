@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 from dexplore.cli import evaluate as eval_cli
 from dexplore.cli import info as info_cli
@@ -70,6 +71,12 @@ def test_train_resume_eval_plot(tmp_path):
     assert (slim / "scopes.pt").stat().st_size < 1_000_000
     assert plot_cli.main([str(slim)]) == 0
     assert (slim / "plots/scopes.png").stat().st_size > 5_000
+    (slim / "scopes.pt").write_bytes(b"not a torch file")
+    with pytest.raises(SystemExit, match="scopes.pt: not a readable scope state"):
+        plot_cli.main([str(slim)])
+    torch.save({"kappa": torch.zeros(1)}, slim / "scopes.pt")
+    with pytest.raises(SystemExit, match=r"missing \['lengths'"):
+        plot_cli.main([str(slim)])
 
 
 def test_resume_of_a_non_run_fails(tmp_path):

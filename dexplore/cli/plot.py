@@ -182,7 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     elif (a.run / SCOPES_FILE).is_file():
         import torch
 
-        scopes = torch.load(a.run / SCOPES_FILE, map_location="cpu", weights_only=True)
+        path = a.run / SCOPES_FILE
+        try:
+            scopes = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # noqa: BLE001 (truncated, not a torch file, unsafe pickle...)
+            raise SystemExit(f"dexplore-plot: {path}: not a readable scope state ({type(e).__name__}: {e})") from e
+        missing = [k for k in ("kappa", "lengths", "sequence_names", "criteria")
+                   if not isinstance(scopes, dict) or k not in scopes]
+        if missing:
+            raise SystemExit(f"dexplore-plot: {path}: not a scope state (missing {missing})")
     else:
         print(f"no checkpoint or {SCOPES_FILE} in {a.run}: skipped the scope heatmap")
         return 0
