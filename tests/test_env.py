@@ -208,3 +208,71 @@ def test_starts_use_cached_states_and_fall_back_to_approach_frames(env):
     finally:
         cdf.copy_(saved)
         wp.to_torch(env.cache_valid).zero_()
+
+
+def _cache_inputs(n, J):
+    rng = np.random.default_rng(3)
+    return dict(wrist=rng.normal(size=(n, 7)).astype(np.float32), fq=rng.normal(size=(n, J)).astype(np.float32),
+                fqd=rng.normal(size=(n, J)).astype(np.float32), obj=rng.normal(size=(n, 7)).astype(np.float32),
+                objv=rng.normal(size=(n, 6)).astype(np.float32))
+
+
+def test_start_cache_keeps_one_slot_per_object_scale_bin():
+    """Worlds of different (randomized) object scales cache the same (sequence, frame) in their
+    own slots, row seq * bins + bin, and reset from their own slot; a world whose scale does not
+    match its slot's recording falls back to the last approach frame (NumPy oracle)."""
+    from dexplore.env import step_kernels as sk
+
+    S, F, J, bins, n = 2, 5, 3, 2, 5
+    seq = np.array([1, 1, 0, 1, 1], np.int32)
+    frame = np.array([2, 2, 1, 3, 2], np.int32)
+    scale_bin = np.array([0, 1, 0, 1, 0], np.int32)
+    scale = np.array([0.6, 0.9, 0.6, 0.9, 0.6], np.float32)
+    done = np.array([0, 0, 0, 1, 0], np.int32)
+    errors = np.full((n, 5), 0.001, np.float32)
+    errors[2, 1] = 0.5  # world 2 tracks badly: not cached
+    x = _cache_inputs(n, J)
+    dev = "cpu"
+    i32 = lambda a: wp.array(np.asarray(a, np.int32), dtype=wp.int32, device=dev)
+    f32 = lambda a: wp.array(np.asarray(a, np.float32), dtype=float, device=dev)
+    zeros = lambda *shape, dtype=float: wp.zeros(shape, dtype=dtype, device=dev)
+    C = S * bins
+    claim, valid, c_scale = zeros(C, F, dtype=wp.int32), zeros(C, F, dtype=wp.int32), zeros(C, F)
+    c_wrist, c_obj, c_objv, c_fq, c_fqd = zeros(C, F, 7), zeros(C, F, 7), zeros(C, F, 6), zeros(C, F, J), zeros(C, F, J)
+    envelope = f32(np.full((S, F, 4), 1.0))
+    wp.launch(sk.cache_good_states, dim=n, device=dev, inputs=[
+        i32(done), i32(seq), i32(frame), f32(errors), envelope, 0.5, f32([1.0] * 4), f32(x["wrist"]), f32(x["fq"]),
+        f32(x["fqd"]), f32(x["obj"]), f32(x["objv"]), f32(scale), i32(scale_bin), bins],
+        outputs=[claim, valid, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv])
+    v = valid.numpy()
+    expect = np.zeros((C, F), np.int32)
+    expect[1 * bins + 0, 2] = 1  # worlds 0 and 4 (bin 0): one of them, whole
+    expect[1 * bins + 1, 2] = 1  # world 1 (bin 1); world 3 is done, world 2 tracks badly
+    np.testing.assert_array_equal(v, expect)
+    np.testing.assert_allclose(c_wrist.numpy()[3, 2], x["wrist"][1])
+    np.testing.assert_allclose(c_fq.numpy()[3, 2], x["fq"][1])
+    np.testing.assert_allclose(c_scale.numpy()[3, 2], 0.9)
+    winner = [w for w in (0, 4) if np.allclose(c_wrist.numpy()[2, 2], x["wrist"][w])]
+    assert len(winner) == 1 and np.allclose(c_obj.numpy()[2, 2], x["obj"][winner[0]])
+    # resets: frames 0-1 are approach frames, 2-4 manipulation frames
+    startable = np.zeros((S, F), np.int32)
+    startable[:, :2] = 1
+    r_seq = np.array([1, 1, 1], np.int32)
+    r_frame = np.array([3, 4, 3], np.int32)
+    r_bin = np.array([1, 0, 0], np.int32)
+    r_scale = np.array([0.9, 0.6, 0.7], np.float32)  # world 2: bin 0 but not slot 2's scale
+    m = 3
+    ref_root, ref_obj = np.random.default_rng(4).normal(size=(2, S, F, 7)).astype(np.float32)
+    outs = [zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, 7), zeros(m, J), zeros(m, J),
+            zeros(m, 7), zeros(m, 6)]
+    outs[0] = i32(r_frame)
+    wp.launch(sk.resolve_start_states, dim=m, device=dev, inputs=[
+        i32([1, 1, 1]), i32(r_seq), f32([0.0] * m), 0.8, 1, i32(startable), valid, f32(ref_root), f32(ref_obj),
+        f32([0.0] * J), f32(r_scale), f32([0.0] * m), i32(r_bin), bins, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv],
+        outputs=outs)
+    fr, _, r_wrist, r_fq = (o.numpy() for o in outs[:4])
+    np.testing.assert_array_equal(fr, [2, 2, 1])
+    np.testing.assert_allclose(r_wrist[0], x["wrist"][1])  # bin 1's slot
+    np.testing.assert_allclose(r_wrist[1], x["wrist"][winner[0]])  # bin 0's slot
+    np.testing.assert_allclose(r_wrist[2], ref_root[1, 1])  # scale mismatch: palm init at frame 1
+    np.testing.assert_allclose(r_fq[2], 0.0)

@@ -36,6 +36,7 @@ def cache_good_states(
     wrist: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
     finger_qd: wp.array(dtype=float, ndim=2), obj: wp.array(dtype=float, ndim=2),
     obj_vel: wp.array(dtype=float, ndim=2), obj_scale: wp.array(dtype=float),
+    scale_bin: wp.array(dtype=wp.int32), bins: int,
     # outputs
     claim: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
     c_scale: wp.array(dtype=float, ndim=2),
@@ -44,9 +45,10 @@ def cache_good_states(
 ):
     """One thread = one world: if the world is alive and every error is below ``fraction`` of its
     envelope at its (sequence, frame) and below ``bound`` (4,), its state becomes that frame's
-    cached start state. The
-    first world to claim a slot in this step writes it (``claim`` is zeroed every step), so a
-    slot never mixes two worlds' states."""
+    cached start state for its object-scale bin: slot ``seq * bins + scale_bin[w]`` of the
+    cache arrays (``S * bins`` rows), so worlds of every randomized scale keep starts of their
+    own. The first world to claim a slot in this step writes it (``claim`` is zeroed every
+    step), so a slot never mixes two worlds' states."""
     w = wp.tid()
     if done[w] != 0:
         return
@@ -55,18 +57,19 @@ def cache_good_states(
     for c in range(4):
         if not (errors[w, c] < wp.min(fraction * envelope[s, f, c], bound[c])):
             return
-    if wp.atomic_add(claim, s, f, 1) != 0:
+    k = s * bins + scale_bin[w]
+    if wp.atomic_add(claim, k, f, 1) != 0:
         return
     for i in range(7):
-        c_wrist[s, f, i] = wrist[w, i]
-        c_obj[s, f, i] = obj[w, i]
+        c_wrist[k, f, i] = wrist[w, i]
+        c_obj[k, f, i] = obj[w, i]
     for i in range(6):
-        c_objv[s, f, i] = obj_vel[w, i]
+        c_objv[k, f, i] = obj_vel[w, i]
     for j in range(finger_q.shape[1]):
-        c_fq[s, f, j] = finger_q[w, j]
-        c_fqd[s, f, j] = finger_qd[w, j]
-    c_scale[s, f] = obj_scale[w]
-    valid[s, f] = 1
+        c_fq[k, f, j] = finger_q[w, j]
+        c_fqd[k, f, j] = finger_qd[w, j]
+    c_scale[k, f] = obj_scale[w]
+    valid[k, f] = 1
 
 
 @wp.kernel
@@ -88,9 +91,9 @@ def pick_sequences(mask: wp.array(dtype=wp.int32), uniforms: wp.array(dtype=floa
 
 @wp.func
 def _cache_usable(use_cache: int, valid: wp.array(dtype=wp.int32, ndim=2), c_scale: wp.array(dtype=float, ndim=2),
-                  s: int, f: int, scale: float) -> bool:
-    """A cached state at (s, f) exists and was recorded with this world's object scale."""
-    return use_cache != 0 and valid[s, f] != 0 and wp.abs(c_scale[s, f] - scale) <= 1.0e-5
+                  k: int, f: int, scale: float) -> bool:
+    """A cached state in slot k at frame f exists and was recorded with this world's object scale."""
+    return use_cache != 0 and valid[k, f] != 0 and wp.abs(c_scale[k, f] - scale) <= 1.0e-5
 
 
 @wp.kernel
@@ -100,7 +103,7 @@ def resolve_start_states(
     startable: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
     ref_root: wp.array(dtype=float, ndim=3), ref_obj: wp.array(dtype=float, ndim=3),
     default_fq: wp.array(dtype=float), obj_scale: wp.array(dtype=float), rest_drop: wp.array(dtype=float),
-    c_scale: wp.array(dtype=float, ndim=2),
+    scale_bin: wp.array(dtype=wp.int32), bins: int, c_scale: wp.array(dtype=float, ndim=2),
     c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
     # outputs
@@ -110,8 +113,9 @@ def resolve_start_states(
 ):
     """One thread = one world: turn a masked world's sampled start frame into a start state.
 
-    A cached state is usable only in a world whose object has the same (randomized) scale as
-    the world that recorded it. The frame moves back to the nearest frame that has a usable
+    A world reads the cache slot of its object-scale bin (``seq * bins + scale_bin[w]``, as
+    `cache_good_states` writes it); a cached state is usable only when it was recorded with the
+    same (randomized) object scale as this world's. The frame moves back to the nearest frame that has a usable
     cached state or is an approach frame (frame 0 always is). A cached state is used with
     probability ``cache_probability`` (always when the frame is not an approach frame);
     otherwise the palm initialization: root at the reference palm pose, fingers at
@@ -124,20 +128,21 @@ def resolve_start_states(
     s = seq[w]
     f = frame[w]
     sc = obj_scale[w]
-    while f > 0 and startable[s, f] == 0 and not _cache_usable(use_cache, valid, c_scale, s, f, sc):
+    k = s * bins + scale_bin[w]
+    while f > 0 and startable[s, f] == 0 and not _cache_usable(use_cache, valid, c_scale, k, f, sc):
         f = f - 1
-    cached = _cache_usable(use_cache, valid, c_scale, s, f, sc) and (startable[s, f] == 0 or uniforms[w] < cache_probability)
+    cached = _cache_usable(use_cache, valid, c_scale, k, f, sc) and (startable[s, f] == 0 or uniforms[w] < cache_probability)
     frame[w] = f
     episode_len[w] = 0
     if cached:
         for i in range(7):
-            r_wrist[w, i] = c_wrist[s, f, i]
-            r_obj[w, i] = c_obj[s, f, i]
+            r_wrist[w, i] = c_wrist[k, f, i]
+            r_obj[w, i] = c_obj[k, f, i]
         for i in range(6):
-            r_objv[w, i] = c_objv[s, f, i]
+            r_objv[w, i] = c_objv[k, f, i]
         for j in range(r_fq.shape[1]):
-            r_fq[w, j] = c_fq[s, f, j]
-            r_fqd[w, j] = c_fqd[s, f, j]
+            r_fq[w, j] = c_fq[k, f, j]
+            r_fqd[w, j] = c_fqd[k, f, j]
     else:
         for i in range(7):
             r_wrist[w, i] = ref_root[s, f, i]

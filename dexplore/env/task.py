@@ -165,11 +165,15 @@ class DexploreEnv:
             self.rng_counter = wp.zeros(1, dtype=wp.int32)
             self.u_seq, self.u_frame, self.u_cache = (wp.zeros(n, dtype=float) for _ in range(3))
             # start-state cache and reset inputs
-            self.cache_claim, self.cache_valid = wp.zeros((S, F), dtype=wp.int32), wp.zeros((S, F), dtype=wp.int32)
-            self.cache_wrist, self.cache_obj = wp.zeros((S, F, 7), dtype=float), wp.zeros((S, F, 7), dtype=float)
-            self.cache_objv = wp.zeros((S, F, 6), dtype=float)
-            self.cache_scale = wp.zeros((S, F), dtype=float)
-            self.cache_fq, self.cache_fqd = wp.zeros((S, F, J), dtype=float), wp.zeros((S, F, J), dtype=float)
+            # one slot per (sequence, object-scale bin): row seq * cache_bins + cache_bin[w]
+            scales, bin_of_world = np.unique(w.object_scale.numpy(), return_inverse=True)
+            self.cache_bins, self.cache_bin = len(scales), i32(bin_of_world.reshape(-1))
+            C = S * self.cache_bins
+            self.cache_claim, self.cache_valid = wp.zeros((C, F), dtype=wp.int32), wp.zeros((C, F), dtype=wp.int32)
+            self.cache_wrist, self.cache_obj = wp.zeros((C, F, 7), dtype=float), wp.zeros((C, F, 7), dtype=float)
+            self.cache_objv = wp.zeros((C, F, 6), dtype=float)
+            self.cache_scale = wp.zeros((C, F), dtype=float)
+            self.cache_fq, self.cache_fqd = wp.zeros((C, F, J), dtype=float), wp.zeros((C, F, J), dtype=float)
             self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
             self.r_objv = wp.zeros((n, 6), dtype=float)
             self.r_fq, self.r_fqd = wp.zeros((n, J), dtype=float), wp.zeros((n, J), dtype=float)
@@ -209,7 +213,7 @@ class DexploreEnv:
             wp.launch(sk.cache_good_states, dim=n, inputs=[
                 self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
                 self.kappa_cache, w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel,
-                w.object_scale], outputs=[
+                w.object_scale, self.cache_bin, self.cache_bins], outputs=[
                 self.cache_claim, self.cache_valid, self.cache_scale, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
                 self.cache_objv])
         wp.copy(self.prev_action, w.actions)
@@ -245,7 +249,7 @@ class DexploreEnv:
         wp.launch(sk.resolve_start_states, dim=n, inputs=[
             mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache and sample), self.startable,
             self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, w.object_scale, self.rest_drop,
-            self.cache_scale, self.cache_wrist, self.cache_fq,
+            self.cache_bin, self.cache_bins, self.cache_scale, self.cache_wrist, self.cache_fq,
             self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv])
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
@@ -374,5 +378,6 @@ class DexploreEnv:
                 dst = wp.to_torch(getattr(self, f"cache_{name}"))
                 if tuple(dst.shape) != tuple(value.shape):
                     raise ValueError(f"checkpoint start cache {name!r} has shape {tuple(value.shape)}, "
-                                     f"this env needs {tuple(dst.shape)} (a different corpus or hand?)")
+                                     f"this env needs {tuple(dst.shape)} (a different corpus, hand or object-scale binning, "
+                                     f"or a checkpoint from before the cache kept one slot per scale bin)")
                 dst.copy_(value.to(dst.device))
