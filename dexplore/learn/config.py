@@ -42,8 +42,13 @@ class PPOConfig:
     """Upper bound of the adaptive learning rate."""
     max_grad_norm: float = 1.0
     """Global gradient-norm clip."""
-    init_noise_std: float = 1.0
-    """Initial action standard deviation (state-independent, learned as log-std)."""
+    init_noise_std: float = 0.5
+    """Initial action standard deviation (state-independent, learned as log-std). Actions live in
+    [-1, 1], so rsl_rl's 1.0 spends most early samples at the clamp; at the KL-limited learning
+    rate of the 1024-wide networks the std barely falls within a run (1.0 -> 0.95 in 365 H100
+    iterations). On the CPU A/B (16 Inspire worlds, 4 sequences, two seeds) 0.5 ended with longer
+    episodes than 1.0 both times: 19.0 vs 17.5 and 19.3 vs 17.4 steps
+    (experiments/results/cpu-2026-12-12-noise-std/)."""
     actor_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
     """Hidden layer widths of the policy MLP."""
     critic_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
