@@ -13,3 +13,7 @@ mon=$!
 wait $p1 $p2
 kill $mon 2>/dev/null
 tail -n 6 "$out/rse.txt" "$out/norse.txt"
+# a device call returns at most 8 files: pack both runs into one archive
+tar czf "$out/pair.tgz" -C "$out" rse norse rse.txt norse.txt gpu_util.txt && \
+  (cd "$out" && rm -rf rse norse rse.txt norse.txt gpu_util.txt)
+ls -la "$out"
