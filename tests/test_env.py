@@ -40,7 +40,7 @@ def test_make_reset_step(env):
     assert rew.shape == (3,) and ((rew >= 0) & (rew <= 1.0 + 1e-5)).all()
     assert done.dtype == torch.bool and extras["time_outs"].shape == (3,)
     log = extras["log"]
-    assert {"success_rate", "diverged_worlds", "Episode_Reward/hand_keypoints",
+    assert {"success_rate", "diverged_worlds", "start_from_cache", "Episode_Reward/hand_keypoints",
             "Episode_Termination/object_position"} <= set(log)
     alive = ~done
     assert (env.frame_tensor()[alive] == f0[alive] + 1).all()
@@ -199,10 +199,12 @@ def test_starts_use_cached_states_and_fall_back_to_approach_frames(env):
         env.reset()
         on_s = (env.seq.numpy() == s)
         assert (env.frame.numpy()[on_s] == approach).all()
+        assert (env.from_cache.numpy()[on_s] == 0).all()
         wp.to_torch(env.cache_scale)[s, f] = 1.0  # randomization is off in this env: scale 1
         env.reset()
         on_s = (env.seq.numpy() == s)
         assert (env.frame.numpy()[on_s] == f).all()
+        assert (env.from_cache.numpy()[on_s] == 1).all()
         pose = env.world.torch_views()["wrist_pose"].numpy()[on_s]
         np.testing.assert_allclose(pose[:, :3], np.broadcast_to(cached[:3], pose[:, :3].shape), atol=1e-4)
     finally:
@@ -264,7 +266,7 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     m = 3
     ref_root, ref_obj = np.random.default_rng(4).normal(size=(2, S, F, 7)).astype(np.float32)
     outs = [zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, 7), zeros(m, J), zeros(m, J),
-            zeros(m, 7), zeros(m, 6)]
+            zeros(m, 7), zeros(m, 6), zeros(m, dtype=wp.int32)]
     outs[0] = i32(r_frame)
     wp.launch(sk.resolve_start_states, dim=m, device=dev, inputs=[
         i32([1, 1, 1]), i32(r_seq), f32([0.0] * m), 0.8, 1, i32(startable), valid, f32(ref_root), f32(ref_obj),
@@ -276,3 +278,4 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     np.testing.assert_allclose(r_wrist[1], x["wrist"][winner[0]])  # bin 0's slot
     np.testing.assert_allclose(r_wrist[2], ref_root[1, 1])  # scale mismatch: palm init at frame 1
     np.testing.assert_allclose(r_fq[2], 0.0)
+    np.testing.assert_array_equal(outs[7].numpy(), [1, 1, 0])  # from_cache

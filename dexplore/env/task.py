@@ -176,6 +176,7 @@ class DexploreEnv:
             self.cache_fq, self.cache_fqd = wp.zeros((C, F, J), dtype=float), wp.zeros((C, F, J), dtype=float)
             self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
             self.r_objv = wp.zeros((n, 6), dtype=float)
+            self.from_cache = wp.zeros(n, dtype=wp.int32)
             self.r_fq, self.r_fqd = wp.zeros((n, J), dtype=float), wp.zeros((n, J), dtype=float)
             lo, hi = w.layout.finger_lower, w.layout.finger_upper
             self.default_fq = f32(np.clip(0.0, lo, hi))
@@ -191,6 +192,7 @@ class DexploreEnv:
         self._t_terms, self._t_criterion = tv(self.reward_terms), tv(self.criterion)
         self._t_actions = w.torch_views()["actions"]
         self._t_frame = tv(self.frame)
+        self._t_from_cache = tv(self.from_cache)
         self.steps = 0
 
     # ------------------------------------------------------------------ the step
@@ -251,7 +253,8 @@ class DexploreEnv:
             self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, w.object_scale, self.rest_drop,
             self.cache_bin, self.cache_bins, self.cache_scale, self.cache_wrist, self.cache_fq,
             self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
-            self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv])
+            self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
+            self.from_cache])
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd], outputs=[self.prev_action, self.prev_qd])
 
@@ -350,6 +353,9 @@ class DexploreEnv:
                                           torch.full_like(n_done, float("nan")))
         log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
+        # share of this step's resets that started from a cached rollout state
+        log["start_from_cache"] = torch.where(n_done > 0, (self._t_from_cache.to(torch.float32) * done).sum() / denom,
+                                              torch.full_like(n_done, float("nan")))
         return log
 
     def frame_tensor(self) -> torch.Tensor:
