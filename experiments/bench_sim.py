@@ -194,7 +194,9 @@ def main():
     for hand_name in args.hands:
         hand = load_hand(hand_name)
         for n in args.worlds:
-            cfg = SimConfig(world_count=n, device=args.device, substeps=args.substeps[0], seed=0, **overrides)
+            # the scripted grasp lifts along world z: world-frame wrist residuals
+            cfg = SimConfig(world_count=n, device=args.device, substeps=args.substeps[0], seed=0,
+                            **{"wrist_frame": "world", **overrides})
             t0 = time.perf_counter()
             world = HandObjectWorld.build(hand, [obj_asset], np.zeros(n, np.int64), cfg)
             build_s = time.perf_counter() - t0

@@ -70,7 +70,7 @@ def main() -> None:
     corpus = load_corpus()
     sub = Corpus(tuple(corpus.get(n) for n in a.sequences)) if a.sequences else corpus.split("train")
     res = evaluate(ScriptedTracker(), load_hand(a.hand), sub, EnvConfig(hand=a.hand, device=a.device),
-                   SimConfig(world_count=1, substeps=a.substeps))
+                   SimConfig(world_count=1, substeps=a.substeps, wrist_frame="world"))
     for r in res["sequences"]:
         print(f"{r['name']:<16} success {r['success']!s:<5} played {r['frames_played']:>4}/{r['frames_total']:<4} "
               f"T_err {r['translation_err_cm']:6.2f} cm  R_err {r['rotation_err_rad']:.3f}  E_finger {r['finger_err_cm']:.2f} cm")

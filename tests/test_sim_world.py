@@ -78,19 +78,46 @@ def test_pd_holds_targets_and_mimic_follows(world):
     assert np.allclose(world.wrist_pose.numpy()[:, :3], [0, 0, 0.3], atol=5e-3)
 
 
-def test_wrist_residual_moves_wrist(world):
-    _home(world)
+def test_wrist_residual_moves_wrist_world_frame(world):
+    world.set_wrist_frame("world")
+    try:
+        _home(world)
+        a = world.actions.numpy().copy()
+        a[:, :6] = 0.0
+        a[0, 2] = 1.0  # +2 cm per step in z
+        a[1, 5] = 1.0  # +0.1 rad per step about world z
+        world.actions.assign(a)
+        for _ in range(5):
+            world.step()
+        wp_ = world.wrist_pose.numpy()
+        assert 0.3 + 0.05 < wp_[0, 2] < 0.3 + 0.11  # at most 5 x 2 cm
+        yaw = 2 * np.arctan2(wp_[1, 5], wp_[1, 6])
+        assert 0.25 < yaw < 0.55
+        assert np.allclose(wp_[2, :3], [0, 0, 0.3], atol=5e-3)
+    finally:
+        world.set_wrist_frame("root")
+
+
+def test_wrist_residual_moves_wrist_root_frame(world):
+    """Default: residuals along and about the wrist's own axes. Palm down is a +90 deg turn
+    about world y, so the wrist's z axis points along world +x."""
+    from scipy.spatial.transform import Rotation
+
+    assert world.cfg.wrist_frame == "root"
+    wrist, _, _ = _home(world)
     a = world.actions.numpy().copy()
     a[:, :6] = 0.0
-    a[0, 2] = 1.0  # +2 cm per step in z
-    a[1, 5] = 1.0  # +0.1 rad per step about world z
+    a[0, 2] = 1.0  # +2 cm per step along the wrist's z = world +x
+    a[1, 5] = 1.0  # +0.1 rad per step about the wrist's z
     world.actions.assign(a)
     for _ in range(5):
         world.step()
     wp_ = world.wrist_pose.numpy()
-    assert 0.3 + 0.05 < wp_[0, 2] < 0.3 + 0.11  # at most 5 x 2 cm
-    yaw = 2 * np.arctan2(wp_[1, 5], wp_[1, 6])
-    assert 0.25 < yaw < 0.55
+    assert 0.05 < wp_[0, 0] < 0.11 and abs(wp_[0, 1]) < 5e-3 and abs(wp_[0, 2] - 0.3) < 5e-3
+    rel = Rotation.from_quat(wrist[1, 3:]).inv() * Rotation.from_quat(wp_[1, 3:])  # in the wrist frame
+    rv = rel.as_rotvec()
+    assert 0.25 < rv[2] < 0.55 and np.abs(rv[:2]).max() < 0.02
+    assert np.allclose(wp_[1, :3], [0, 0, 0.3], atol=5e-3)
     assert np.allclose(wp_[2, :3], [0, 0, 0.3], atol=5e-3)
 
 

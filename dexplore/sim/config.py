@@ -102,6 +102,9 @@ class SimConfig:
     """Wrist position residual [m] per control step at |action| = 1."""
     wrist_rot_scale: float = 0.1
     """Wrist rotation residual [rad] (axis-angle norm per component) at |action| = 1."""
+    wrist_frame: str = "root"
+    """Frame of the wrist residuals: "root" (the wrist's own axes; the policy observes in this
+    frame) or "world" (for scripted controllers in world coordinates). See `dexplore.sim.control`."""
 
     # --- divergence -----------------------------------------------------------------------
     max_abs_q: float = 10.0
@@ -144,6 +147,7 @@ class SimConfig:
             need(0.0 < lo <= hi, f"{name} must satisfy 0 < lo <= hi, got {(lo, hi)}")
         need(self.shape_scale_bins >= 1, "shape_scale_bins must be >= 1")
         need(self.wrist_pos_scale > 0.0 and self.wrist_rot_scale > 0.0, "wrist scales must be > 0")
+        need(self.wrist_frame in ("root", "world"), f"wrist_frame {self.wrist_frame!r} is not root/world")
         need(self.max_abs_q > 0.0 and self.max_abs_qd > 0.0, "divergence bounds must be > 0")
         need(all(h > 0.0 for h in self.table_half_extents), "table_half_extents must be > 0")
         return self

@@ -1,9 +1,15 @@
 """Warp kernels: policy actions -> PD targets (wrist residual, finger targets, mimic joints).
 
 Action layout, one row per world, float32 (N, 6 + A), every entry in [-1, 1] (clamped):
-  [0:3]   wrist position residual, world frame, x `wrist_pos_scale` [m]
-  [3:6]   wrist rotation residual, axis-angle (exponential map) in the world frame,
-          x `wrist_rot_scale` [rad]; target rotation = exp(residual) * current rotation
+  [0:3]   wrist position residual, x `wrist_pos_scale` [m], in the wrist's own (root) frame:
+          target position = current position + R_current * residual (`wrist_frame` "root",
+          the default), or in the world frame (target = current + residual, "world")
+  [3:6]   wrist rotation residual, axis-angle (exponential map), x `wrist_rot_scale` [rad]:
+          target rotation = current rotation * exp(residual) ("root": about the wrist's own
+          axes) or exp(residual) * current rotation ("world")
+The policy observes everything in the root frame (`dexplore_kernels.observations`), where
+the root's world heading is not observable, so a root-frame residual is the one it can map
+from what it sees; scripted controllers that think in world coordinates use "world".
   [6:6+A] actuated finger joints, -1 = lower limit, +1 = upper limit (absolute targets)
 Mimic joints get target = multiplier * driver target + offset, clamped to their range.
 """
@@ -71,6 +77,7 @@ def actions_to_targets(
     mimic_offset: wp.array[float],  # (J,)
     pos_scale: float,  # [m] at |a| = 1
     rot_scale: float,  # [rad] at |a| = 1
+    root_frame: int,  # 1: residuals in the wrist's own frame, 0: in the world frame
     # outputs
     joint_target_q: wp.array[float],  # control.joint_target_q, world-major, nq per world
 ):
@@ -84,16 +91,22 @@ def actions_to_targets(
     for i in range(3):
         dp[i] = wp.clamp(dp[i], -1.0, 1.0) * pos_scale
         dr[i] = wp.clamp(dr[i], -1.0, 1.0) * rot_scale
+    cur = wp.vec3(joint_q[base + 3], joint_q[base + 4], joint_q[base + 5])
+    q_cur = wrist_rotation(q_p, cur[0], cur[1], cur[2])
+    if root_frame != 0:
+        dp = wp.quat_rotate(q_cur, dp)
     # slides live in the parent frame of the wrist joint
     dp_local = wp.quat_rotate_inv(q_p, dp)
     for i in range(3):
         joint_target_q[base + i] = joint_q[base + i] + dp_local[i]
-    cur = wp.vec3(joint_q[base + 3], joint_q[base + 4], joint_q[base + 5])
-    q_cur = wrist_rotation(q_p, cur[0], cur[1], cur[2])
     angle = wp.length(dr)
     q_t = q_cur
     if angle > 1.0e-9:
-        q_t = wp.quat_from_axis_angle(dr / angle, angle) * q_cur
+        q_r = wp.quat_from_axis_angle(dr / angle, angle)
+        if root_frame != 0:
+            q_t = q_cur * q_r
+        else:
+            q_t = q_r * q_cur
     ang = wrist_hinge_angles(q_p, q_t, cur)
     for i in range(3):
         joint_target_q[base + 3 + i] = ang[i]

@@ -105,6 +105,12 @@ class HandObjectWorld:
         self.cfg = dataclasses.replace(self.cfg, substeps=substeps).validate()
         self._capture()
 
+    def set_wrist_frame(self, frame: str) -> None:
+        """Read wrist residuals in the wrist's own frame ("root") or the world frame ("world");
+        see `dexplore.sim.control` (re-captures the graph)."""
+        self.cfg = dataclasses.replace(self.cfg, wrist_frame=frame).validate()
+        self._capture()
+
     # ------------------------------------------------------------------ set-up
     def _allocate(self) -> None:
         m, L, n = self.model, self.layout, self.cfg.world_count
@@ -165,7 +171,8 @@ class HandObjectWorld:
         wp.launch(ck.actions_to_targets, dim=n, inputs=[
             self.actions, self.state.joint_q, L.coords_per_world, L.wrist_q, self._wrist_X_p,
             self._finger_q, self._finger_lo, self._finger_hi, self._actuated, self._driver, self._mult,
-            self._offset, cfg.wrist_pos_scale, cfg.wrist_rot_scale], outputs=[self.control.joint_target_q])
+            self._offset, cfg.wrist_pos_scale, cfg.wrist_rot_scale, int(cfg.wrist_frame == "root")],
+            outputs=[self.control.joint_target_q])
         s0, s1 = self.state, self._state_1
         for _ in range(cfg.substeps):
             self.solver.step(s0, s1, self.control, None, cfg.physics_dt)
