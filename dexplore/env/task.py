@@ -348,14 +348,18 @@ class DexploreEnv:
         log = {f"Episode_Reward/{t}": v for t, v in zip(dk.REWARD_TERMS, self._t_terms.mean(0).unbind())}
         rates = (crit * done[:, None]).sum(0) / denom
         log.update({f"Episode_Termination/{c}": v for c, v in zip(dk.TERMINATION_CRITERIA, rates.unbind())})
+        nan = torch.full_like(n_done, float("nan"))
+
+        def share_of_ended(flag: torch.Tensor) -> torch.Tensor:
+            """Share of the worlds that ended (and were reset) this step with ``flag`` set; NaN if none."""
+            return torch.where(n_done > 0, (flag.to(torch.float32) * done).sum() / denom, nan)
+
         # episodes that reached their sequence's end without failing, among those that ended
-        log["success_rate"] = torch.where(n_done > 0, (self._t_time_out.to(torch.float32) * done).sum() / denom,
-                                          torch.full_like(n_done, float("nan")))
+        log["success_rate"] = share_of_ended(self._t_time_out)
         log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
-        # share of this step's resets that started from a cached rollout state
-        log["start_from_cache"] = torch.where(n_done > 0, (self._t_from_cache.to(torch.float32) * done).sum() / denom,
-                                              torch.full_like(n_done, float("nan")))
+        # resets of this step that started from a cached rollout state
+        log["start_from_cache"] = share_of_ended(self._t_from_cache)
         return log
 
     def frame_tensor(self) -> torch.Tensor:
