@@ -101,3 +101,7 @@ def test_bad_inputs_give_one_line_errors(tmp_path, capsys):
     assert "missing required field" in err and str(bad) in err
     assert train_cli.main(["--preset", "no-such-preset"]) == 2
     assert "not found" in capsys.readouterr().err
+    run = tmp_path / "badsim"
+    assert train_cli.main(["--sim.wrist-frame", "sideways", "--run-dir", str(run)]) == 2
+    assert "wrist_frame 'sideways' is not root/world" in capsys.readouterr().err
+    assert not run.exists()  # rejected before the run folder is written

@@ -70,6 +70,7 @@ class TrainConfig:
 
     def validate(self) -> "TrainConfig":
         self.env.validate()
+        self.sim.validate()  # world_count and device are the env's; the rest is checked before any run folder is written
         self.ppo.validate()
         self.runner.validate()
         if self.split not in ("train", "test", "all"):
