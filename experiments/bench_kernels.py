@@ -85,7 +85,7 @@ def build(n, device, meshes_tm, rng):
     d["weights"], d["lambdas"] = arr(np.ones(9), wp.float32), arr(np.full(9, 5.0), wp.float32)
     d["terms"], d["reward"] = wp.zeros((n, 9), dtype=float, device=device), wp.zeros(n, dtype=float, device=device)
     d["errors"] = wp.zeros((n, 5), dtype=float, device=device)
-    d["envelope"] = wp.full((S, F, 4), 0.1, dtype=float, device=device)
+    d["envelope"] = wp.full((S, F, 5), 0.1, dtype=float, device=device)
     d["diverged"], d["enabled"] = wp.zeros(n, dtype=wp.int32, device=device), wp.ones(5, dtype=wp.int32, device=device)
     d["mismatch"], d["done"] = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros(n, dtype=wp.int32, device=device)
     d["time_out"], d["criterion"] = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros((n, 7), dtype=wp.int32, device=device)

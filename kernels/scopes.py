@@ -9,7 +9,8 @@ State (owned by the env, saved in checkpoints):
 - ``rollouts (S, F, 2)`` float32: decayed number of finished rollouts that visited the frame
   (``[..., 0]``) and of those that ended in an early termination, by any of criteria I-V
   (``[..., 1]``): the paper's N_total and N_fail.
-- ``envelope (S, F, 4)`` float32: the allowed errors kappa of criteria I-IV (V has a fixed patience).
+- ``envelope (S, F, 5)`` float32: the allowed errors kappa of criteria I-V (for V, the number of
+  mismatched contact pairs a step may have; V still fires only after its patience).
 
 :func:`scope_record` (every control step, after the terminations) adds the visits and failures
 with atomics; :func:`scope_record_rollouts` (same place) credits each rollout that ended this step
@@ -129,7 +130,7 @@ def _update_kernel(
     rollouts: wp.array(dtype=float, ndim=3),
     envelope: wp.array(dtype=float, ndim=3),
 ):
-    """One thread = (sequence s, frame f): recomputes ``envelope[s, f, :]`` (4,) from the rollout
+    """One thread = (sequence s, frame f): recomputes ``envelope[s, f, :]`` (5,) from the rollout
     counts (unless ``freeze``; frames past the sequence keep ``kappa_init``), then decays all counts."""
     s, f = wp.tid()
     n = rollouts[s, f, 0]
@@ -137,7 +138,7 @@ def _update_kernel(
         ratio = float(1.0)
         if n > 0.0:
             ratio = rollouts[s, f, 1] / n
-        for c in range(4):
+        for c in range(envelope.shape[2]):
             k0 = kappa_init[c]
             kappa = k0
             if f < ref_length[s] and n >= min_visits and n > 0.0:
@@ -240,14 +241,14 @@ def _advance_counter_kernel(
 
 def scope_reset(kappa_init, visits, fails, rollouts, envelope) -> None:
     """Zero ``visits`` (S, F), ``fails`` (S, F, 5) and ``rollouts`` (S, F, 2); set ``envelope``
-    (S, F, 4) to ``kappa_init`` (4,)."""
+    (S, F, 5) to ``kappa_init`` (5,)."""
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
     dev = common_device(kappa_init=kappa_init, visits=visits, fails=fails, rollouts=rollouts, envelope=envelope)
-    check_array("kappa_init", kappa_init, wp.float32, (4,))
+    check_array("kappa_init", kappa_init, wp.float32, (5,))
     check_array("fails", fails, wp.float32, (s, f, 5))
     check_array("rollouts", rollouts, wp.float32, (s, f, 2))
-    check_array("envelope", envelope, wp.float32, (s, f, 4))
+    check_array("envelope", envelope, wp.float32, (s, f, 5))
     wp.launch(_reset_kernel, dim=(s, f), device=dev, inputs=[kappa_init], outputs=[visits, fails, rollouts, envelope])
 
 
@@ -302,10 +303,10 @@ def scope_update(kappa_init, kappa_min, ref_length, visits, fails, rollouts, env
     """Recompute the envelopes from the rollout counts, then decay all counts (see module docstring).
 
     Args:
-        kappa_init, kappa_min: (4,) float32, initial (widest) and floor envelopes of criteria I-IV.
+        kappa_init, kappa_min: (5,) float32, initial (widest) and floor envelopes of criteria I-V.
         ref_length: (S,) int32 sequence lengths.
         visits: in/out (S, F); fails: in/out (S, F, 5); rollouts: in/out (S, F, 2);
-            envelope: in/out (S, F, 4), all float32.
+            envelope: in/out (S, F, 5), all float32.
         min_visits: frames with fewer (decayed) finished rollouts keep ``kappa_init``.
         decay: factor in (0, 1] applied to the counts after the update.
         freeze: keep the envelopes as they are (ablation "w/o RSE").
@@ -314,12 +315,12 @@ def scope_update(kappa_init, kappa_min, ref_length, visits, fails, rollouts, env
     s, f = visits.shape
     dev = common_device(kappa_init=kappa_init, kappa_min=kappa_min, ref_length=ref_length, visits=visits,
                         fails=fails, rollouts=rollouts, envelope=envelope)
-    check_array("kappa_init", kappa_init, wp.float32, (4,))
-    check_array("kappa_min", kappa_min, wp.float32, (4,))
+    check_array("kappa_init", kappa_init, wp.float32, (5,))
+    check_array("kappa_min", kappa_min, wp.float32, (5,))
     check_array("ref_length", ref_length, wp.int32, (s,))
     check_array("fails", fails, wp.float32, (s, f, 5))
     check_array("rollouts", rollouts, wp.float32, (s, f, 2))
-    check_array("envelope", envelope, wp.float32, (s, f, 4))
+    check_array("envelope", envelope, wp.float32, (s, f, 5))
     wp.launch(_update_kernel, dim=(s, f), device=dev,
               inputs=[kappa_init, kappa_min, ref_length, float(min_visits), float(decay), int(bool(freeze))],
               outputs=[visits, fails, rollouts, envelope])

@@ -7,8 +7,9 @@ Criteria (paper, read as allowed errors; DESIGN.md): a world fails at its refere
 - (II)  object position  ``errors[w, 1] > envelope[s, f, 1]``  [m]
 - (III) object rotation  ``errors[w, 2] > envelope[s, f, 2]``  [rad]
 - (IV)  surface vectors  ``errors[w, 3] > envelope[s, f, 3]``  [m]
-- (V)   contacts: ``errors[w, 4] > contact_tolerance`` mismatched pairs during a manipulation
-        frame (``ref.manip[s, f] != 0``) for ``contact_patience`` (10) consecutive control steps.
+- (V)   contacts: ``errors[w, 4] > envelope[s, f, 4]`` mismatched contact pairs during a
+        manipulation frame (``ref.manip[s, f] != 0``) for ``contact_patience`` (10) consecutive
+        control steps. Its envelope is a number of pairs tolerated, scoped like I-IV.
         The per-world counter counts consecutive mismatching manipulation steps and resets to 0
         on any other step (and when the world is done).
 
@@ -51,7 +52,6 @@ def _termination_kernel(
     ref_length: wp.array(dtype=wp.int32),
     diverged: wp.array(dtype=wp.int32),
     enabled: wp.array(dtype=wp.int32),
-    contact_tolerance: float,
     contact_patience: int,
     # outputs
     mismatch_count: wp.array(dtype=wp.int32),
@@ -60,7 +60,7 @@ def _termination_kernel(
     criterion: wp.array(dtype=wp.int32, ndim=2),
 ):
     """One thread = one world ``w``: reads ``errors[w]`` (5,), its (seq, frame), the envelope row
-    ``envelope[s, f]`` (4,); updates ``mismatch_count[w]``; writes ``done[w]``, ``time_out[w]`` and
+    ``envelope[s, f]`` (5,); updates ``mismatch_count[w]``; writes ``done[w]``, ``time_out[w]`` and
     ``criterion[w, :]`` (7,) as 0/1."""
     w = wp.tid()
     s = seq[w]
@@ -81,7 +81,7 @@ def _termination_kernel(
         criterion[w, c] = fired
 
     count = mismatch_count[w]
-    if ref_manip[s, f] != 0 and errors[w, 4] > contact_tolerance and not bad:
+    if ref_manip[s, f] != 0 and errors[w, 4] > envelope[s, f, 4] and not bad:
         count += 1
     else:
         count = 0
@@ -114,7 +114,6 @@ def compute_terminations(
     done: wp.array,
     time_out: wp.array,
     criterion: wp.array,
-    contact_tolerance: float = 0.0,
     contact_patience: int = 10,
 ) -> None:
     """Terminations for ``N`` worlds (one launch).
@@ -122,14 +121,14 @@ def compute_terminations(
     Args:
         errors: (N, 5) float32 from :func:`rewards.compute_rewards` (columns ``ERROR_TERMS``).
         seq, frame: (N,) int32 reference sequence and frame of each world.
-        envelope: (S, F, 4) float32 allowed errors kappa per (sequence, frame, criterion I-IV).
+        envelope: (S, F, 5) float32 allowed errors kappa per (sequence, frame, criterion I-V); the
+            V column is the number of mismatched contact pairs a step may have and still agree.
         ref: reference arrays (uses ``manip`` and ``length``).
         diverged: (N,) int32, nonzero where the sim flagged the world (NaN, blow-up).
         enabled: (5,) int32, 0 switches criterion I..V off.
         mismatch_count: in/out (N,) int32, consecutive contact-mismatch steps (zero at reset).
         done, time_out: outputs (N,) int32 0/1; criterion: output (N, 7) int32 0/1,
             columns ``TERMINATION_CRITERIA``.
-        contact_tolerance: mismatched contact pairs allowed before a step counts as disagreeing.
         contact_patience: consecutive disagreeing steps that fire criterion V.
     """
     check_array("seq", seq, wp.int32, (None,))
@@ -141,7 +140,7 @@ def compute_terminations(
                         criterion=criterion)
     check_array("errors", errors, wp.float32, (n, 5))
     check_array("frame", frame, wp.int32, (n,))
-    check_array("envelope", envelope, wp.float32, (s, f, 4))
+    check_array("envelope", envelope, wp.float32, (s, f, 5))
     check_array("diverged", diverged, wp.int32, (n,))
     check_array("enabled", enabled, wp.int32, (5,))
     check_array("mismatch_count", mismatch_count, wp.int32, (n,))
@@ -150,5 +149,5 @@ def compute_terminations(
     check_array("criterion", criterion, wp.int32, (n, len(TERMINATION_CRITERIA)))
     wp.launch(_termination_kernel, dim=n, device=dev,
               inputs=[errors, seq, frame, envelope, ref.manip, ref.length, diverged, enabled,
-                      float(contact_tolerance), int(contact_patience)],
+                      int(contact_patience)],
               outputs=[mismatch_count, done, time_out, criterion])

@@ -123,6 +123,11 @@ def test_state_dict_roundtrip_weights_only(env):
     wp.to_torch(env.scopes.envelope).fill_(0.5)
     env.load_state_dict(loaded)
     assert torch.equal(wp.to_torch(env.scopes.envelope).cpu(), sd["scopes"]["kappa"])
+    # scopes of an older layout (criteria I-IV only) fail with a message, and change nothing
+    old = {**sd["scopes"], "kappa": sd["scopes"]["kappa"][..., :4].clone(), "criteria": ["keypoints"] * 4}
+    with pytest.raises(ValueError, match=r"'kappa' have shape .*older dexplore"):
+        env.scopes.load_state_dict(old)
+    assert torch.equal(wp.to_torch(env.scopes.envelope).cpu(), sd["scopes"]["kappa"])
 
 
 def test_evaluation_reset_starts_every_world_at_frame_zero(env):
@@ -241,7 +246,7 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     C = S * bins
     claim, valid, c_scale = zeros(C, F, dtype=wp.int32), zeros(C, F, dtype=wp.int32), zeros(C, F)
     c_wrist, c_obj, c_objv, c_fq, c_fqd = zeros(C, F, 7), zeros(C, F, 7), zeros(C, F, 6), zeros(C, F, J), zeros(C, F, J)
-    envelope = f32(np.full((S, F, 4), 1.0))
+    envelope = f32(np.full((S, F, 5), 1.0))
     wp.launch(sk.cache_good_states, dim=n, device=dev, inputs=[
         i32(done), i32(seq), i32(frame), f32(errors), envelope, 0.5, f32([1.0] * 4), f32(x["wrist"]), f32(x["fq"]),
         f32(x["fqd"]), f32(x["obj"]), f32(x["objv"]), f32(scale), i32(scale_bin), bins],

@@ -13,13 +13,13 @@ wp.config.log_level = wp.LOG_WARNING
 
 def test_record_and_update_with_guard_decay_and_freeze():
     s, f = 2, 5
-    kinit = np.array([0.2, 0.1, 1.0, 0.05], np.float32)
-    kmin = np.array([0.02, 0.01, 0.1, 0.005], np.float32)
+    kinit = np.array([0.2, 0.1, 1.0, 0.05, 4.0], np.float32)
+    kmin = np.array([0.02, 0.01, 0.1, 0.005, 1.0], np.float32)
     length = np.array([5, 3], np.int32)
-    visits, fails, env = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float), wp.zeros((s, f, 4), dtype=float)
+    visits, fails, env = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float), wp.zeros((s, f, 5), dtype=float)
     rollouts = wp.zeros((s, f, 2), dtype=float)
     dk.scope_reset(wp.array(kinit, dtype=float), visits, fails, rollouts, env)
-    np.testing.assert_array_equal(env.numpy(), np.broadcast_to(kinit, (s, f, 4)))
+    np.testing.assert_array_equal(env.numpy(), np.broadcast_to(kinit, (s, f, 5)))
     rng = np.random.default_rng(0)
     n = 4
     v0, f0, r0 = np.zeros((s, f)), np.zeros((s, f, 5)), np.zeros((s, f, 2))
@@ -56,7 +56,7 @@ def test_record_and_update_with_guard_decay_and_freeze():
 
     dk.scope_update(wp.array(kinit, dtype=float), wp.array(kmin, dtype=float), wp.array(length, dtype=wp.int32),
                     visits, fails, rollouts, env, min_visits=min_visits, decay=decay)
-    want = np.empty((s, f, 4))
+    want = np.empty((s, f, 5))
     for i in range(s):
         for j in range(f):
             if j < length[i] and r0[i, j, 0] >= min_visits:

@@ -21,7 +21,7 @@ def _ref(manip, length):
                               length=wp.array(length, dtype=wp.int32))
 
 
-def oracle(errors, seq, frame, env, manip, length, diverged, enabled, count, tol, patience):
+def oracle(errors, seq, frame, env, manip, length, diverged, enabled, count, patience):
     n = seq.shape[0]
     done, tout, crit = np.zeros(n, int), np.zeros(n, int), np.zeros((n, 7), int)
     count = count.copy()
@@ -31,7 +31,7 @@ def oracle(errors, seq, frame, env, manip, length, diverged, enabled, count, tol
         bad = diverged[w] != 0 or not np.all(np.isfinite(errors[w]))
         for c in range(4):
             crit[w, c] = int(not bad and enabled[c] and errors[w, c] > env[s, f, c])
-        count[w] = count[w] + 1 if (manip[s, f] and errors[w, 4] > tol and not bad) else 0
+        count[w] = count[w] + 1 if (manip[s, f] and errors[w, 4] > env[s, f, 4] and not bad) else 0
         crit[w, 4] = int(enabled[4] and count[w] >= patience)
         fail = crit[w, :5].any()
         crit[w, 5] = tout[w] = int(not bad and not fail and frame[w] >= length[s] - 1)
@@ -48,7 +48,8 @@ def test_terminations_over_steps(seed):
     n, s, f = 4, 2, 12
     manip = (rng.uniform(size=(s, f)) < 0.8).astype(np.int32)
     length = np.array([f, 7], np.int32)
-    env = rng.uniform(0.05, 0.2, (s, f, 4)).astype(np.float32)
+    env = rng.uniform(0.05, 0.2, (s, f, 5)).astype(np.float32)
+    env[..., 4] = rng.integers(0, 3, (s, f))  # contact pairs tolerated, scoped per frame
     seq = rng.integers(0, s, n).astype(np.int32)
     frame = np.zeros(n, np.int32)
     enabled = np.array([1, 1, 0, 1, 1], np.int32)
@@ -66,8 +67,8 @@ def test_terminations_over_steps(seed):
         dk.compute_terminations(wp.array(errors, dtype=float), wp.array(seq, dtype=wp.int32),
                                 wp.array(frame, dtype=wp.int32), wp.array(env, dtype=float), ref,
                                 wp.array(diverged, dtype=wp.int32), wp.array(enabled, dtype=wp.int32), count_wp,
-                                done, tout, crit, contact_tolerance=0.0, contact_patience=3)
-        d0, t0, c0, count = oracle(errors, seq, frame, env, manip, length, diverged, enabled, count, 0.0, 3)
+                                done, tout, crit, contact_patience=3)
+        d0, t0, c0, count = oracle(errors, seq, frame, env, manip, length, diverged, enabled, count, 3)
         np.testing.assert_array_equal(done.numpy(), d0)
         np.testing.assert_array_equal(tout.numpy(), t0)
         np.testing.assert_array_equal(crit.numpy(), c0)
@@ -82,7 +83,7 @@ def test_contact_patience_and_all_worlds_done():
     """Ten consecutive mismatching manipulation steps fire V at the 10th; a time-out everywhere at the end."""
     n = 3
     ref = _ref(np.ones((1, 30), np.int32), np.array([30], np.int32))
-    env = wp.full((1, 30, 4), 1.0, dtype=float)
+    env = wp.full((1, 30, 5), 0.5, dtype=float)  # V tolerates 0.5 pairs: one mismatched pair disagrees
     count = wp.zeros(n, dtype=wp.int32)
     done, tout, crit = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32), wp.zeros((n, 7), dtype=wp.int32)
     errors = np.zeros((n, 5), np.float32)

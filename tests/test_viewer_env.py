@@ -55,7 +55,7 @@ def test_env_recorder_reads_ghost_scopes_rewards(env):
     np.testing.assert_allclose(r.object_pose[-1], env.world.object_pose.numpy()[1])
     assert r.scope_names == SCOPE_NAMES and r.sequence_name == "box_000" and r.world_index == 1
     # the scene draws the length envelopes where they belong, rotations as text only
-    assert [envelope_anchor(n) for n in SCOPE_NAMES] == ["fingertips", "object", None, None]
+    assert [envelope_anchor(n) for n in SCOPE_NAMES] == ["fingertips", "object", None, None, None]
 
 
 def test_runner_step_hook_sees_every_step():
@@ -127,7 +127,7 @@ def test_view_checkpoint_mode_from_a_trained_run(tmp_path):
     source = checkpoint_source(run, worlds=1, frames=5, device="cpu")
     (r,) = source()
     assert r.frame_count == 6 and r.hand_name == "inspire" and r.world_index == 0
-    assert len(r.reward_names) == 9 and r.scope_envelopes.shape == (6, 4)
+    assert len(r.reward_names) == 9 and r.scope_envelopes.shape == (6, 5)
     # frame 0 is the evaluation start: the reference's first frame, object at its first pose
     from dexplore.cli.train import _load_corpus
     from dexplore.cli.train_config import config_from_json

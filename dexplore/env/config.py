@@ -22,8 +22,10 @@ class EnvConfig:
     joint_velocity, joint_acceleration (``dexplore_kernels.REWARD_TERMS``). Each term is
     ``exp(-s * lambda * x)`` with x the squared error (see ``dexplore_kernels.rewards``).
 
-    Envelope order (``kappa_*``): allowed errors of criteria I-IV: mapped-keypoint RMS [m],
-    object position [m], object rotation [rad], surface-vector RMS [m].
+    Envelope order (``kappa_*``): allowed errors of criteria I-V: mapped-keypoint RMS [m],
+    object position [m], object rotation [rad], surface-vector RMS [m], mismatched contact pairs
+    [count] (V fires after ``contact_patience`` consecutive steps with more mismatches than this).
+    ``kappa_cache`` has the first four only.
     """
 
     hand: str = "inspire"
@@ -50,18 +52,21 @@ class EnvConfig:
     energy_floor: float = 0.1
     """Energy-term scale far from the object (1 near it): inversely proportional to w(D)."""
 
-    kappa_init: tuple[float, float, float, float] = (0.25, 0.30, 3.2, 0.25)
-    """Initial (widest) envelopes of criteria I-IV."""
-    kappa_min: tuple[float, float, float, float] = (0.08, 0.05, 0.5, 0.08)
+    kappa_init: tuple[float, float, float, float, float] = (0.25, 0.30, 3.2, 0.25, 4.0)
+    """Initial (widest) envelopes of criteria I-V."""
+    kappa_min: tuple[float, float, float, float, float] = (0.08, 0.05, 0.5, 0.08, 1.0)
     """Floor of the adaptive envelopes. kappa = kappa_init * N_fail / N_total, N counted over the
     rollouts that visited a frame, so a frame that rollouts pass without failing sits at this
     floor: it must lie above what the robot can achieve at all. The keypoint and D floors allow for
     the embodiment gap (the Inspire's neutral hand is ~3.5 cm RMS from a MANO hand's keypoints
-    with the palms aligned); the object floor allows for the paper's ~4 cm tracking error."""
-    kappa_fixed: tuple[float, float, float, float] = (0.12, 0.08, 1.0, 0.12)
+    with the palms aligned); the object floor allows for the paper's ~4 cm tracking error. The
+    contact floor tolerates one mismatched pair (robot and human contact patterns never agree
+    exactly)."""
+    kappa_fixed: tuple[float, float, float, float, float] = (0.12, 0.08, 1.0, 0.12, 1.0)
     """Envelopes of the w/o-RSE ablation (fixed for the whole run)."""
     kappa_cache: tuple[float, float, float, float] = (0.07, 0.04, 0.5, 0.07)
-    """A state is cached as a start only when every error is also below this (absolute) bound."""
+    """A state is cached as a start only when each error of criteria I-IV is also below this
+    (absolute) bound."""
     scope_decay: float = 0.99
     """Decay of the failure/visit counts at every scope update (old statistics fade)."""
     scope_min_visits: float = 20.0
@@ -73,9 +78,6 @@ class EnvConfig:
     """Control steps between envelope updates (once per PPO rollout by default)."""
     contact_patience: int = 10
     """Criterion V fires after this many consecutive control steps of contact mismatch."""
-    contact_tolerance: float = 1.0
-    """Mismatched (robot body, reference keypoint) contact pairs tolerated before a step counts
-    as disagreeing (robot and human contact patterns never agree exactly)."""
     ref_contact_dist: float = 0.015
     """A reference keypoint is in contact (C_hat) within this distance of the surface [m]."""
     contact_force_threshold: float = 0.0
@@ -112,9 +114,9 @@ class EnvConfig:
         need(all(w >= 0 for w in self.reward_weights) and sum(self.reward_weights) > 0,
              "reward_weights must be >= 0 and not all 0")
         need(all(x >= 0 for x in self.reward_lambdas), "reward_lambdas must be >= 0")
-        for name in ("kappa_init", "kappa_min", "kappa_fixed", "kappa_cache"):
-            need(len(getattr(self, name)) == 4 and all(k > 0 for k in getattr(self, name)),
-                 f"{name} needs 4 positive values")
+        for name, count in (("kappa_init", 5), ("kappa_min", 5), ("kappa_fixed", 5), ("kappa_cache", 4)):
+            need(len(getattr(self, name)) == count and all(k > 0 for k in getattr(self, name)),
+                 f"{name} needs {count} positive values, got {tuple(getattr(self, name))}")
         need(all(lo <= hi for lo, hi in zip(self.kappa_min, self.kappa_init)), "kappa_min must be <= kappa_init")
         need(0 < self.scope_decay <= 1, "scope_decay must be in (0, 1]")
         need(self.scope_update_interval >= 1, "scope_update_interval must be >= 1")

@@ -21,8 +21,8 @@ from .config import EnvConfig
 
 __all__ = ["ReferenceScopes", "SCOPE_CRITERIA"]
 
-SCOPE_CRITERIA = ("keypoints", "object_position", "object_rotation", "surface_vectors")
-"""Envelope columns: criteria I-IV."""
+SCOPE_CRITERIA = ("keypoints", "object_position", "object_rotation", "surface_vectors", "contacts")
+"""Envelope columns: criteria I-V."""
 
 
 class ReferenceScopes:
@@ -36,7 +36,7 @@ class ReferenceScopes:
             self.visits, self.fails = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
             self.visits_delta, self.fails_delta = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
             self.rollouts, self.rollouts_delta = wp.zeros((s, f, 2), dtype=float), wp.zeros((s, f, 2), dtype=float)
-            self.envelope = wp.zeros((s, f, 4), dtype=float)
+            self.envelope = wp.zeros((s, f, len(SCOPE_CRITERIA)), dtype=float)
             self.weights, self.cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
             dk.scope_reset(self.kappa_init, self.visits, self.fails, self.rollouts, self.envelope)
             self._update_weights()
@@ -90,6 +90,11 @@ class ReferenceScopes:
         missing = [key for key, _ in pairs if key not in state]
         if missing:
             raise ValueError(f"checkpoint scopes lack {missing} (written by an older dexplore?)")
+        for key, arr in pairs:
+            if tuple(state[key].shape) != tuple(arr.shape):
+                raise ValueError(f"checkpoint scopes {key!r} have shape {tuple(state[key].shape)}, this env needs "
+                                 f"{tuple(arr.shape)} (criteria {list(state.get('criteria', []))} vs "
+                                 f"{list(SCOPE_CRITERIA)}: written by an older dexplore?)")
         for key, arr in pairs:
             wp.to_torch(arr).copy_(state[key].to(wp.to_torch(arr).device))
         self.updates = int(state["updates"])

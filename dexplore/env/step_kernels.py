@@ -43,7 +43,7 @@ def cache_good_states(
     c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
 ):
-    """One thread = one world: if the world is alive and every error is below ``fraction`` of its
+    """One thread = one world: if the world is alive and each error of criteria I-IV is below ``fraction`` of its
     envelope at its (sequence, frame) and below ``bound`` (4,), its state becomes that frame's
     cached start state for its object-scale bin: slot ``seq * bins + scale_bin[w]`` of the
     cache arrays (``S * bins`` rows), so worlds of every randomized scale keep starts of their

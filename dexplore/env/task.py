@@ -208,7 +208,7 @@ class DexploreEnv:
                            self.reward, self.errors, dist_scale=dist_scale, energy_floor=cfg.energy_floor)
         dk.compute_terminations(self.errors, self.seq, self.frame, self.scopes.envelope, bank.arrays, w.diverged,
                                 self.enabled, self.mismatch, self.done, self.time_out, self.criterion,
-                                contact_tolerance=cfg.contact_tolerance, contact_patience=cfg.contact_patience)
+                                contact_patience=cfg.contact_patience)
         self.scopes.record(self.seq, self.frame, self.criterion, self.episode_len, self.done)
         if cfg.start_cache:
             self.cache_claim.zero_()

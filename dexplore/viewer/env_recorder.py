@@ -8,7 +8,7 @@ robot hand placed at the reference palm pose) and by ``dexplore-train --viewer``
 (:class:`dexplore.viewer.live.LiveViewer` records through :class:`EnvRecorder`).
 
 Cost of one :meth:`EnvRecorder.capture` (K recorded worlds): on the device a gather of the
-K rows of ``seq``, ``frame``, ``reward_terms`` and of the K envelope rows (S, F, 4)[seq,
+K rows of ``seq``, ``frame``, ``reward_terms`` and of the K envelope rows (S, F, 5)[seq,
 frame], then one small device-to-host copy each; plus :meth:`RolloutRecorder.capture`'s K
 body/joint/object copies. The reference ghost is read from the bank's host copies (NumPy).
 """
@@ -25,11 +25,11 @@ from dexplore.viewer.rollout import Rollout
 
 __all__ = ["EnvRecorder", "SCOPE_NAMES", "corpus_rollouts", "play_policy", "spread_worlds"]
 
-SCOPE_NAMES = ("keypoints", "object_position", "object_rotation", "surface_vectors")
+SCOPE_NAMES = ("keypoints", "object_position", "object_rotation", "surface_vectors", "contacts")
 """Scope names as recorded: the env's ``SCOPE_CRITERIA`` (envelope columns). The scene's
 ``envelope_anchor`` draws ``keypoints`` [m] around the reference fingertips and
-``object_position`` [m] around the reference object; rotation [rad] and surface-vector
-envelopes are shown as text only."""
+``object_position`` [m] around the reference object; rotation [rad], surface-vector and contact
+(mismatched pairs) envelopes are shown as text only."""
 
 
 def spread_worlds(num_envs: int, count: int) -> list[int]:
@@ -45,7 +45,7 @@ class EnvRecorder:
     Args:
         env: the env; its ``world``, ``seq``/``frame`` (N,) int32, ``bank`` (host
             ``keypoints`` (S, F, 21, 3), ``obj_pose`` (S, F, 7), ``names``),
-            ``scopes.envelope`` (S, F, 4) and ``reward_terms`` (N, R) are read.
+            ``scopes.envelope`` (S, F, 5) and ``reward_terms`` (N, R) are read.
         world_ids: worlds to record (a few).
         rewards, scopes: record the reward terms / scope envelopes (off for a kinematic
             corpus replay, where neither means anything).
