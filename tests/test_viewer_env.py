@@ -33,7 +33,8 @@ def env():
 
 
 def test_env_recorder_reads_ghost_scopes_rewards(env):
-    from dexplore.viewer.env_recorder import SCOPE_NAMES, EnvRecorder
+    from dexplore.env.scopes import SCOPE_CRITERIA as SCOPE_NAMES
+    from dexplore.viewer.env_recorder import EnvRecorder
     from dexplore.viewer.scene import envelope_anchor
 
     env.reset()

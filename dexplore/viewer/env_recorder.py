@@ -23,13 +23,7 @@ import numpy as np
 from dexplore.viewer.recorder import RolloutRecorder
 from dexplore.viewer.rollout import Rollout
 
-__all__ = ["EnvRecorder", "SCOPE_NAMES", "corpus_rollouts", "play_policy", "spread_worlds"]
-
-SCOPE_NAMES = ("keypoints", "object_position", "object_rotation", "surface_vectors", "contacts")
-"""Scope names as recorded: the env's ``SCOPE_CRITERIA`` (envelope columns). The scene's
-``envelope_anchor`` draws ``keypoints`` [m] around the reference fingertips and
-``object_position`` [m] around the reference object; rotation [rad], surface-vector and contact
-(mismatched pairs) envelopes are shown as text only."""
+__all__ = ["EnvRecorder", "corpus_rollouts", "play_policy", "spread_worlds"]
 
 
 def spread_worlds(num_envs: int, count: int) -> list[int]:
@@ -48,20 +42,25 @@ class EnvRecorder:
             ``scopes.envelope`` (S, F, 5) and ``reward_terms`` (N, R) are read.
         world_ids: worlds to record (a few).
         rewards, scopes: record the reward terms / scope envelopes (off for a kinematic
-            corpus replay, where neither means anything).
+            corpus replay, where neither means anything). Scopes are named by the env's
+            ``SCOPE_CRITERIA`` (envelope columns); the scene's ``envelope_anchor`` draws
+            ``keypoints`` [m] around the reference fingertips and ``object_position`` [m] around
+            the reference object; rotation [rad], surface-vector and contact (mismatched pairs)
+            envelopes are shown as text only.
     """
 
     def __init__(self, env, world_ids: Sequence[int], rewards: bool = True, scopes: bool = True):
         import torch
         import warp as wp
         import dexplore_kernels as dk
+        from dexplore.env.scopes import SCOPE_CRITERIA
 
         self.env = env
         self.world_ids = [int(w) for w in world_ids]
         self.recorder = RolloutRecorder(env.world, self.world_ids, hand_name=getattr(env.hand, "name", ""),
                                         fps=1.0 / env.control_dt)
         self.reward_names = tuple(dk.REWARD_TERMS) if rewards else ()
-        self.scope_names = SCOPE_NAMES if scopes else ()
+        self.scope_names = tuple(SCOPE_CRITERIA) if scopes else ()
         dev = env.world.cfg.device
         self._ids = torch.as_tensor(self.world_ids, dtype=torch.long, device=wp.device_to_torch(dev))
         self._seq, self._frame = wp.to_torch(env.seq), wp.to_torch(env.frame)

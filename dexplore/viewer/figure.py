@@ -28,8 +28,8 @@ def grasp_rollouts(env, steps: int = 8, squeeze: float = 0.8, envelopes=None):
 
     Args:
         squeeze: added to every finger action channel (actions in [-1, 1]; -1 open).
-        envelopes: optional 5 envelope values (``SCOPE_NAMES`` order) written into every
-            (sequence, frame) of ``env.scopes.envelope`` first, e.g. ``EnvConfig.kappa_min``
+        envelopes: optional 5 envelope values (``dexplore.env.scopes.SCOPE_CRITERIA`` order)
+            written into every (sequence, frame) of ``env.scopes.envelope`` first, e.g. ``EnvConfig.kappa_min``
             (the scale RSE shrinks towards) for a figure of a trained run.
     """
     import torch
