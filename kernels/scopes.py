@@ -158,12 +158,14 @@ def _weights_kernel(
     ref_length: wp.array(dtype=wp.int32),
     eps: float,
     uniform_mix: float,
+    first_frame: float,
     # outputs
     weights: wp.array(dtype=float, ndim=2),
     cdf: wp.array(dtype=float, ndim=2),
 ):
     """One thread = one sequence ``s``: loops over its F frames, writes ``weights[s, :]`` (sum 1
-    over the valid start frames, 0 elsewhere) and their running sum ``cdf[s, :]`` (1 past the end)."""
+    over the valid start frames, 0 elsewhere) and their running sum ``cdf[s, :]`` (1 past the end).
+    A share ``first_frame`` of the mass sits on frame 0, the rest is the mixed distribution."""
     s = wp.tid()
     nf = visits.shape[1]
     n_valid = wp.max(ref_length[s] - 1, 1)
@@ -181,7 +183,9 @@ def _weights_kernel(
             for c in range(5):
                 fsum += fails[s, f, c]
             p = (fsum + eps) / (visits[s, f] + eps)
-            wgt = (1.0 - uniform_mix) * p / total + uniform_mix / float(n_valid)
+            wgt = (1.0 - first_frame) * ((1.0 - uniform_mix) * p / total + uniform_mix / float(n_valid))
+            if f == 0:
+                wgt += first_frame
         weights[s, f] = wgt
         run += wgt
         if f >= n_valid - 1:
@@ -326,15 +330,21 @@ def scope_update(kappa_init, kappa_min, ref_length, visits, fails, rollouts, env
               outputs=[visits, fails, rollouts, envelope])
 
 
-def start_weights(visits, fails, ref_length, weights, cdf, eps: float = 1.0, uniform_mix: float = 0.1) -> None:
-    """Prioritized start-frame distribution per sequence.
+def start_weights(visits, fails, ref_length, weights, cdf, eps: float = 1.0, uniform_mix: float = 0.1,
+                  first_frame: float = 0.0) -> None:
+    """Prioritized start-frame distribution per sequence:
+    ``w_f = (1 - first_frame) * ((1 - uniform_mix) * p_f / sum(p) + uniform_mix / F_valid) + first_frame * [f == 0]``
+    with ``p_f = (sum_c fails[f, c] + eps) / (visits[f] + eps)`` over the valid start frames.
 
     Args:
         visits: (S, F) float32; fails: (S, F, 5) float32; ref_length: (S,) int32.
         weights: output (S, F) float32, sums to 1 per sequence over the valid start frames.
         cdf: output (S, F) float32, running sum of ``weights`` (1.0 from the last valid frame on).
-        eps: pseudo-count [visits] in the priority ratio; uniform_mix: share of the uniform distribution.
+        eps: pseudo-count [visits] in the priority ratio; uniform_mix: share of the uniform distribution;
+        first_frame: share of starts put on frame 0 (where evaluation starts), in [0, 1].
     """
+    if not 0.0 <= uniform_mix <= 1.0 or not 0.0 <= first_frame <= 1.0:
+        raise ValueError(f"start_weights: uniform_mix and first_frame must be in [0, 1], got {uniform_mix}, {first_frame}")
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
     dev = common_device(visits=visits, fails=fails, ref_length=ref_length, weights=weights, cdf=cdf)
@@ -342,7 +352,8 @@ def start_weights(visits, fails, ref_length, weights, cdf, eps: float = 1.0, uni
     check_array("ref_length", ref_length, wp.int32, (s,))
     check_array("weights", weights, wp.float32, (s, f))
     check_array("cdf", cdf, wp.float32, (s, f))
-    wp.launch(_weights_kernel, dim=s, device=dev, inputs=[visits, fails, ref_length, float(eps), float(uniform_mix)],
+    wp.launch(_weights_kernel, dim=s, device=dev,
+              inputs=[visits, fails, ref_length, float(eps), float(uniform_mix), float(first_frame)],
               outputs=[weights, cdf])
 
 

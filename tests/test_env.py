@@ -73,8 +73,11 @@ def test_scope_envelopes_follow_failures(env):
     # prioritized starts: the always-failing frame ranks with the unexplored ones (ratio
     # (fails + 1) / (visits + 1) = 1), the never-failing frame far below
     w = wp.to_torch(env.scopes.weights)[0]
-    assert float(w[5]) == pytest.approx(float(w.max()), rel=1e-5)
+    assert float(w[5]) == pytest.approx(float(w[1:].max()), rel=1e-5)
     assert float(w[6]) < 0.2 * float(w[5])
+    # frame 0 (where evaluation starts) also holds the first_frame_starts share
+    assert float(w[0]) >= cfg.first_frame_starts
+    assert float(w.sum()) == pytest.approx(1.0, rel=1e-5)
 
 
 def test_surface_vectors_after_resets_match_a_full_query(env):
@@ -150,7 +153,12 @@ def test_norse_envelopes_stay_fixed():
     e.on_scope_counters_synced()
     kappa = wp.to_torch(e.scopes.envelope)
     assert torch.allclose(kappa[0, 3], torch.tensor(e.cfg.kappa_fixed))
-    assert torch.allclose(wp.to_torch(e.scopes.weights)[0, :3], wp.to_torch(e.scopes.weights)[0, 1])
+    # uniform start frames (frame 0 plus its first_frame_starts share), whatever the counts
+    w = wp.to_torch(e.scopes.weights)[0]
+    n_valid = int(e.bank.lengths[0]) - 1
+    share = e.cfg.first_frame_starts
+    assert torch.allclose(w[1:n_valid], torch.tensor((1 - share) / n_valid))
+    assert float(w[0]) == pytest.approx(share + (1 - share) / n_valid, rel=1e-5)
 
 
 def test_bad_world_sequences():

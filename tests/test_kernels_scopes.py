@@ -104,7 +104,18 @@ def test_rollout_credit_window_and_guards():
         dk.scope_record_rollouts(*args, wp.zeros((s, f, 3), dtype=float))
 
 
-def test_start_weights_and_sampling():
+def _start_weights_oracle(visits, fails, length, eps, mix, first):
+    want = np.zeros(visits.shape)
+    for i in range(len(length)):
+        nv = max(length[i] - 1, 1)
+        p = (fails[i, :nv].sum(-1) + eps) / (visits[i, :nv] + eps)
+        want[i, :nv] = (1 - first) * ((1 - mix) * p / p.sum() + mix / nv)
+        want[i, 0] += first
+    return want
+
+
+@pytest.mark.parametrize("first", [0.0, 0.3])
+def test_start_weights_and_sampling(first):
     s, f = 2, 6
     rng = np.random.default_rng(1)
     visits = rng.uniform(0, 10, (s, f)).astype(np.float32)
@@ -114,17 +125,17 @@ def test_start_weights_and_sampling():
     eps, mix = 1.0, 0.2
     wts, cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
     dk.start_weights(wp.array(visits, dtype=float), wp.array(fails, dtype=float), wp.array(length, dtype=wp.int32),
-                     wts, cdf, eps=eps, uniform_mix=mix)
-    want = np.zeros((s, f))
-    for i in range(s):
-        nv = max(length[i] - 1, 1)
-        p = (fails[i, :nv].sum(-1) + eps) / (visits[i, :nv] + eps)
-        want[i, :nv] = (1 - mix) * p / p.sum() + mix / nv
+                     wts, cdf, eps=eps, uniform_mix=mix, first_frame=first)
+    want = _start_weights_oracle(visits, fails, length, eps, mix, first)
     np.testing.assert_allclose(wts.numpy(), want, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(wts.numpy().sum(-1), 1.0, rtol=1e-5)
     c = cdf.numpy()
     np.testing.assert_allclose(c[0, :4], np.cumsum(want[0])[:4], rtol=1e-5)
     np.testing.assert_array_equal(c[0, 4:], 1.0)
     np.testing.assert_array_equal(c[1], 1.0)
+    with pytest.raises(ValueError, match="first_frame"):
+        dk.start_weights(wp.array(visits, dtype=float), wp.array(fails, dtype=float),
+                         wp.array(length, dtype=wp.int32), wts, cdf, first_frame=1.5)
 
     n = 8
     u = np.linspace(0.0, 0.999, n).astype(np.float32)

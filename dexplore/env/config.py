@@ -96,6 +96,9 @@ class EnvConfig:
     """Sample start frames toward frames that fail often (RSE counters)."""
     priority_uniform_mix: float = 0.1
     """Share of the uniform distribution mixed into the prioritized start distribution."""
+    first_frame_starts: float = 0.3
+    """Share of resets that start at frame 0 with the palm initialization, where evaluation starts
+    (with or without RSE); the rest follow the (prioritized or uniform) start distribution."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
 
@@ -126,5 +129,6 @@ class EnvConfig:
         need(0 <= self.cache_probability <= 1 and 0 < self.cache_error_fraction <= 1,
              "cache_probability in [0, 1] and cache_error_fraction in (0, 1]")
         need(0 <= self.priority_uniform_mix <= 1, "priority_uniform_mix must be in [0, 1]")
+        need(0 <= self.first_frame_starts <= 1, "first_frame_starts must be in [0, 1]")
         need(self.surface_max_dist > 0 and self.ref_contact_dist > 0, "distances must be > 0")
         return self

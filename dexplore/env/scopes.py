@@ -69,7 +69,8 @@ class ReferenceScopes:
 
     def _update_weights(self) -> None:
         mix = self.cfg.priority_uniform_mix if (self.cfg.rse and self.cfg.prioritized) else 1.0
-        dk.start_weights(self.visits, self.fails, self.bank.arrays.length, self.weights, self.cdf, uniform_mix=mix)
+        dk.start_weights(self.visits, self.fails, self.bank.arrays.length, self.weights, self.cdf, uniform_mix=mix,
+                         first_frame=self.cfg.first_frame_starts)
 
     def state_dict(self) -> dict:
         t = lambda a: wp.to_torch(a).detach().cpu().clone()
