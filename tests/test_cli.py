@@ -52,6 +52,10 @@ def test_train_resume_eval_plot(tmp_path):
         assert (run / f).exists(), f
     prov = json.loads((run / "provenance.json").read_text())
     assert len(prov["corpus_hash"]) == 64 and prov["versions"]["newton"] == "1.8.0"
+    assert prov["versions"]["dexplore"]
+    src = train_cli.source_revision()
+    if src is not None:  # a git checkout (CI's clone is one): the run names its commit
+        assert prov["source"] == src and len(src["commit"]) == 40
     assert len((run / "metrics.jsonl").read_text().splitlines()) == 2
     summary = json.loads((run / "eval/summary.json").read_text())
     assert 0.0 <= summary["splits"]["train"]["success_rate"] <= 100.0
@@ -105,3 +109,8 @@ def test_bad_inputs_give_one_line_errors(tmp_path, capsys):
     assert train_cli.main(["--sim.wrist-frame", "sideways", "--run-dir", str(run)]) == 2
     assert "wrist_frame 'sideways' is not root/world" in capsys.readouterr().err
     assert not run.exists()  # rejected before the run folder is written
+
+
+def test_source_revision_outside_a_checkout(tmp_path):
+    assert train_cli.source_revision(tmp_path) is None
+

@@ -89,13 +89,35 @@ def make_env(cfg, corpus, hand, rank: int = 0, world_size: int = 1):
 def _versions() -> dict:
     import importlib.metadata as md
 
+    from dexplore import __version__
+
     out = {"python": platform.python_version()}
     for pkg in ("dexplore", "warp-lang", "newton", "mujoco", "mujoco-warp", "torch", "numpy", "trimesh", "coacd"):
         try:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:
             out[pkg] = None
+    if out["dexplore"] is None:  # run from a source tree on PYTHONPATH, not installed
+        out["dexplore"] = __version__
     return out
+
+
+def source_revision(path: Path | None = None) -> dict | None:
+    """The git commit of the checkout the package runs from (``path``: default this file's
+    folder) and whether its tracked files differ from it; None outside a git checkout or
+    without git (an installed wheel, a copied tree)."""
+    import subprocess
+
+    where = str(path or Path(__file__).resolve().parent)
+    try:
+        run = lambda *a: subprocess.run(["git", "-C", where, *a], capture_output=True, text=True, timeout=10)
+        head = run("rev-parse", "HEAD")
+        if head.returncode != 0:
+            return None
+        dirty = run("status", "--porcelain", "--untracked-files=no")
+        return {"commit": head.stdout.strip(), "dirty": bool(dirty.stdout.strip()) if dirty.returncode == 0 else None}
+    except (OSError, subprocess.SubprocessError):
+        return None
 
 
 def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | None) -> None:
@@ -109,6 +131,7 @@ def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | Non
     prov = {"command": sys.argv, "preset": preset, "corpus_hash": corpus.content_hash(),
             "corpus_sequences": list(corpus.names), "device": device,
             "device_name": wp.get_device(device).name, "versions": _versions(),
+            "source": source_revision(),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "host": platform.node()}
     atomic_write(run_dir / "provenance.json", lambda f: f.write(json.dumps(prov, indent=2).encode()))
 
