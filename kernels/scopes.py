@@ -344,7 +344,8 @@ def start_weights(visits, fails, ref_length, weights, cdf, eps: float = 1.0, uni
         first_frame: share of starts put on frame 0 (where evaluation starts), in [0, 1].
     """
     if not 0.0 <= uniform_mix <= 1.0 or not 0.0 <= first_frame <= 1.0:
-        raise ValueError(f"start_weights: uniform_mix and first_frame must be in [0, 1], got {uniform_mix}, {first_frame}")
+        raise ValueError(f"start_weights: uniform_mix and first_frame must be in [0, 1], "
+                         f"got {uniform_mix}, {first_frame}")
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
     dev = common_device(visits=visits, fails=fails, ref_length=ref_length, weights=weights, cdf=cdf)
