@@ -40,11 +40,26 @@ def test_make_reset_step(env):
     assert rew.shape == (3,) and ((rew >= 0) & (rew <= 1.0 + 1e-5)).all()
     assert done.dtype == torch.bool and extras["time_outs"].shape == (3,)
     log = extras["log"]
-    assert {"success_rate", "diverged_worlds", "start_from_cache", "Episode_Reward/hand_keypoints",
-            "Episode_Termination/object_position"} <= set(log)
+    assert {"success_rate", "success_from_frame_0", "diverged_worlds", "start_from_cache",
+            "Episode_Reward/hand_keypoints", "Episode_Termination/object_position"} <= set(log)
     alive = ~done
     assert (env.frame_tensor()[alive] == f0[alive] + 1).all()
     assert torch.isfinite(obs2).all()
+
+
+def test_success_from_frame_0_counts_the_episodes_that_started_there(env):
+    env.reset()
+    assert torch.equal(wp.to_torch(env.start_frame), env.frame_tensor())  # each episode's start frame
+    env.step(torch.zeros(3, env.num_actions))
+    # three episodes end: two reach their end, one of those started at frame 5
+    env._t_done.copy_(torch.tensor([1, 1, 1], dtype=torch.int32))
+    env._t_time_out.copy_(torch.tensor([1, 0, 1], dtype=torch.int32))
+    env._t_ended_start.copy_(torch.tensor([0, 0, 5], dtype=torch.int32))
+    log = env._log()
+    assert float(log["success_rate"]) == pytest.approx(2 / 3)
+    assert float(log["success_from_frame_0"]) == pytest.approx(1 / 2)
+    env._t_ended_start.copy_(torch.tensor([3, 4, 5], dtype=torch.int32))
+    assert torch.isnan(env._log()["success_from_frame_0"])  # none started at frame 0
 
 
 def test_scope_envelopes_follow_failures(env):
@@ -279,7 +294,7 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     m = 3
     ref_root, ref_obj = np.random.default_rng(4).normal(size=(2, S, F, 7)).astype(np.float32)
     outs = [zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, 7), zeros(m, J), zeros(m, J),
-            zeros(m, 7), zeros(m, 6), zeros(m, dtype=wp.int32)]
+            zeros(m, 7), zeros(m, 6), zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32)]
     outs[0] = i32(r_frame)
     wp.launch(sk.resolve_start_states, dim=m, device=dev, inputs=[
         i32([1, 1, 1]), i32(r_seq), f32([0.0] * m), 0.8, 1, i32(startable), valid, f32(ref_root), f32(ref_obj),
@@ -292,3 +307,4 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     np.testing.assert_allclose(r_wrist[2], ref_root[1, 1])  # scale mismatch: palm init at frame 1
     np.testing.assert_allclose(r_fq[2], 0.0)
     np.testing.assert_array_equal(outs[7].numpy(), [1, 1, 0])  # from_cache
+    np.testing.assert_array_equal(outs[8].numpy(), fr)  # start_frame: the frame each episode starts at

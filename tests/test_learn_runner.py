@@ -72,7 +72,8 @@ def test_nan_log_values_are_left_out_of_the_iteration_mean(tmp_path):
             obs, rew, done, extras = super().step(actions)
             Sparse.calls += 1
             value = float("nan") if Sparse.calls % 2 else 0.2 + 0.4 * ((Sparse.calls // 2 + 1) % 2)
-            extras["log"] = {"success_rate": torch.tensor(value)}
+            # a second key naming success sorts first; the run's success rate stays success_rate
+            extras["log"] = {"success_from_frame_0": torch.tensor(0.9), "success_rate": torch.tensor(value)}
             return obs, rew, done, extras
 
     env = Sparse(num_envs=4)
@@ -81,3 +82,4 @@ def test_nan_log_values_are_left_out_of_the_iteration_mean(tmp_path):
     m = runner.learn(num_iterations=1)
     runner.close()
     assert m["success_rate"] == pytest.approx(0.4)
+    assert m["env/success_from_frame_0"] == pytest.approx(0.9)

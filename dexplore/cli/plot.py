@@ -81,7 +81,8 @@ def plot_learning_curves(rows: list[dict], out: Path, title: str = "") -> Path:
     term_causes = [k for k in keys if "Episode_Termination/" in k]
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     panels = [
-        (axes[0, 0], [_find(rows, "success_rate", "env/success_rate")], "success rate (episodes reaching the end)"),
+        (axes[0, 0], [_find(rows, "success_rate", "env/success_rate"), _find(rows, "env/success_from_frame_0")],
+         "success rate (episodes reaching the end)"),
         (axes[0, 1], [_find(rows, "mean_episode_return", "mean_reward")], "mean episode return"),
         (axes[1, 0], reward_terms, "reward terms (per step)"),
         (axes[1, 1], term_causes, "termination causes (rate)"),
@@ -107,7 +108,8 @@ def plot_learning_curves(rows: list[dict], out: Path, title: str = "") -> Path:
 
 def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
     """Success rate (episodes reaching the end of their reference) against wall time, one line
-    per run (e.g. RSE vs w/o RSE)."""
+    per run (e.g. RSE vs w/o RSE), and dashed the same for the episodes that started at frame 0
+    where a run logged it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -117,7 +119,12 @@ def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
     for label, rows in runs.items():
         t = [r["time_s"] / 60.0 for r in rows if "time_s" in r]
         y = [np.nan if r.get("success_rate") is None else r["success_rate"] for r in rows if "time_s" in r]
-        ax.plot(t, y, label=label)
+        line = ax.plot(t, y, label=label)[0]
+        if any(r.get("env/success_from_frame_0") is not None for r in rows):
+            # episodes that started at frame 0, as the evaluation's rollouts do (dashed, same colour)
+            y0 = [np.nan if r.get("env/success_from_frame_0") is None else r["env/success_from_frame_0"]
+                  for r in rows if "time_s" in r]
+            ax.plot(t, y0, linestyle="--", color=line.get_color(), label=f"{label}, from frame 0")
     ax.set_xlabel("training time [min]")
     ax.set_ylabel("success rate")
     ax.set_ylim(0, 1)

@@ -110,7 +110,7 @@ def resolve_start_states(
     frame: wp.array(dtype=wp.int32), episode_len: wp.array(dtype=wp.int32),
     r_wrist: wp.array(dtype=float, ndim=2), r_fq: wp.array(dtype=float, ndim=2),
     r_fqd: wp.array(dtype=float, ndim=2), r_obj: wp.array(dtype=float, ndim=2), r_objv: wp.array(dtype=float, ndim=2),
-    from_cache: wp.array(dtype=wp.int32),
+    from_cache: wp.array(dtype=wp.int32), start_frame: wp.array(dtype=wp.int32),
 ):
     """One thread = one world: turn a masked world's sampled start frame into a start state.
 
@@ -119,7 +119,8 @@ def resolve_start_states(
     same (randomized) object scale as this world's. The frame moves back to the nearest frame that has a usable
     cached state or is an approach frame (frame 0 always is). A cached state is used with
     probability ``cache_probability`` (always when the frame is not an approach frame);
-    otherwise the palm initialization (``from_cache[w]`` says which one it got): root at the reference palm pose, fingers at
+    otherwise the palm initialization (``from_cache[w]`` says which one it got; ``start_frame[w]``
+    keeps the frame the episode starts at): root at the reference palm pose, fingers at
     ``default_fq``, the object at its reference pose lowered by ``rest_drop[w]`` (a scaled-down
     object rests lower), at rest.
     """
@@ -134,6 +135,7 @@ def resolve_start_states(
         f = f - 1
     cached = _cache_usable(use_cache, valid, c_scale, k, f, sc) and (startable[s, f] == 0 or uniforms[w] < cache_probability)
     frame[w] = f
+    start_frame[w] = f
     episode_len[w] = 0
     from_cache[w] = wp.where(cached, 1, 0)
     if cached:

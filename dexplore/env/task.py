@@ -177,6 +177,9 @@ class DexploreEnv:
             self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
             self.r_objv = wp.zeros((n, 6), dtype=float)
             self.from_cache = wp.zeros(n, dtype=wp.int32)
+            # each episode's start frame, and a copy taken before the resets of a step (the log
+            # reads the start frames of the episodes that just ended)
+            self.start_frame, self.ended_start_frame = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
             self.r_fq, self.r_fqd = wp.zeros((n, J), dtype=float), wp.zeros((n, J), dtype=float)
             lo, hi = w.layout.finger_lower, w.layout.finger_upper
             self.default_fq = f32(np.clip(0.0, lo, hi))
@@ -193,6 +196,7 @@ class DexploreEnv:
         self._t_actions = w.torch_views()["actions"]
         self._t_frame = tv(self.frame)
         self._t_from_cache = tv(self.from_cache)
+        self._t_ended_start = tv(self.ended_start_frame)
         self.steps = 0
 
     # ------------------------------------------------------------------ the step
@@ -220,6 +224,7 @@ class DexploreEnv:
                 self.cache_objv])
         wp.copy(self.prev_action, w.actions)
         wp.copy(self.prev_qd, w.joint_qd)
+        wp.copy(self.ended_start_frame, self.start_frame)
         if self.auto_reset:
             self._reset_masked(self.done)
             self._observe(changed=self.done)  # D of the other worlds is the one just computed
@@ -254,7 +259,7 @@ class DexploreEnv:
             self.cache_bin, self.cache_bins, self.cache_scale, self.cache_wrist, self.cache_fq,
             self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
-            self.from_cache])
+            self.from_cache, self.start_frame])
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd], outputs=[self.prev_action, self.prev_qd])
 
@@ -356,6 +361,11 @@ class DexploreEnv:
 
         # episodes that reached their sequence's end without failing, among those that ended
         log["success_rate"] = share_of_ended(self._t_time_out)
+        # the same among the episodes that started at frame 0, as dexplore-eval's rollouts do
+        from_first = done * (self._t_ended_start == 0).to(torch.float32)
+        n_first = from_first.sum()
+        log["success_from_frame_0"] = torch.where(
+            n_first > 0, (self._t_time_out.to(torch.float32) * from_first).sum() / n_first.clamp(min=1.0), nan)
         log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
         # resets of this step that started from a cached rollout state

@@ -217,9 +217,10 @@ class OnPolicyRunner:
                              "collection_time_s": collect_s, "learn_time_s": learn_s,
                              "env_steps_per_s": steps / max(collect_s + learn_s, 1e-9), **losses,
                              "action_std": float(self.actor_critic.action_std.detach().mean()), **self.episodes.summary()}
-        success = [v for k, v in zip(keys, env_values) if "success" in k.lower()]
+        # the env's "success_rate" (else its first key naming success) is the run's success rate
+        success = sorted(((k != "success_rate", k), v) for k, v in zip(keys, env_values) if "success" in k.lower())
         if success:
-            m["success_rate"] = success[0]
+            m["success_rate"] = success[0][1]
         m.update({f"env/{k}": v for k, v in zip(keys, env_values)})
         return m
 
