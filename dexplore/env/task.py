@@ -6,7 +6,8 @@ built, and at every reset it draws a new sequence among those of its object). It
 rsl_rl's ``VecEnv`` contract: ``step(actions) -> (obs, reward, done, extras)`` with
 ``extras["time_outs"]`` and ``extras["log"]`` (per-term rewards ``Episode_Reward/<term>``,
 per-criterion termination rates ``Episode_Termination/<criterion>``, ``success_rate``,
-``diverged_worlds``).
+``success_from_frame_0`` (the same among episodes that started at frame 0, as evaluation's
+do), ``diverged_worlds``, ``mean_frame``, ``start_from_cache``).
 
 One step, all on the device and (on CUDA) one captured graph: the world's control step
 (actions -> PD targets, substeps, read-outs), the frame advance, D and C, the fused reward,
