@@ -117,14 +117,14 @@ def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, rows in runs.items():
-        t = [r["time_s"] / 60.0 for r in rows if "time_s" in r]
-        y = [np.nan if r.get("success_rate") is None else r["success_rate"] for r in rows if "time_s" in r]
-        line = ax.plot(t, y, label=label)[0]
+        timed = [r for r in rows if "time_s" in r]
+        column = lambda key: [np.nan if r.get(key) is None else r[key] for r in timed]
+        t = [r["time_s"] / 60.0 for r in timed]
+        line = ax.plot(t, column("success_rate"), label=label)[0]
         if any(r.get("env/success_from_frame_0") is not None for r in rows):
             # episodes that started at frame 0, as the evaluation's rollouts do (dashed, same colour)
-            y0 = [np.nan if r.get("env/success_from_frame_0") is None else r["env/success_from_frame_0"]
-                  for r in rows if "time_s" in r]
-            ax.plot(t, y0, linestyle="--", color=line.get_color(), label=f"{label}, from frame 0")
+            ax.plot(t, column("env/success_from_frame_0"), linestyle="--", color=line.get_color(),
+                    label=f"{label}, from frame 0")
     ax.set_xlabel("training time [min]")
     ax.set_ylabel("success rate")
     ax.set_ylim(0, 1)

@@ -356,17 +356,17 @@ class DexploreEnv:
         log.update({f"Episode_Termination/{c}": v for c, v in zip(dk.TERMINATION_CRITERIA, rates.unbind())})
         nan = torch.full_like(n_done, float("nan"))
 
-        def share_of_ended(flag: torch.Tensor) -> torch.Tensor:
-            """Share of the worlds that ended (and were reset) this step with ``flag`` set; NaN if none."""
-            return torch.where(n_done > 0, (flag.to(torch.float32) * done).sum() / denom, nan)
+        def share_of_ended(flag: torch.Tensor, among: torch.Tensor = done) -> torch.Tensor:
+            """Share of the worlds that ended (and were reset) this step, or of those of them in
+            ``among``, with ``flag`` set; NaN if there are none."""
+            count = among.sum()
+            return torch.where(count > 0, (flag.to(torch.float32) * among).sum() / count.clamp(min=1.0), nan)
 
         # episodes that reached their sequence's end without failing, among those that ended
         log["success_rate"] = share_of_ended(self._t_time_out)
         # the same among the episodes that started at frame 0, as dexplore-eval's rollouts do
-        from_first = done * (self._t_ended_start == 0).to(torch.float32)
-        n_first = from_first.sum()
-        log["success_from_frame_0"] = torch.where(
-            n_first > 0, (self._t_time_out.to(torch.float32) * from_first).sum() / n_first.clamp(min=1.0), nan)
+        log["success_from_frame_0"] = share_of_ended(self._t_time_out,
+                                                     among=done * (self._t_ended_start == 0).to(torch.float32))
         log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
         # resets of this step that started from a cached rollout state

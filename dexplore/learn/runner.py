@@ -218,9 +218,9 @@ class OnPolicyRunner:
                              "env_steps_per_s": steps / max(collect_s + learn_s, 1e-9), **losses,
                              "action_std": float(self.actor_critic.action_std.detach().mean()), **self.episodes.summary()}
         # the env's "success_rate" (else its first key naming success) is the run's success rate
-        success = sorted(((k != "success_rate", k), v) for k, v in zip(keys, env_values) if "success" in k.lower())
-        if success:
-            m["success_rate"] = success[0][1]
+        named = [k for k in keys if "success" in k.lower()]
+        if named:
+            m["success_rate"] = env_values[keys.index("success_rate" if "success_rate" in named else named[0])]
         m.update({f"env/{k}": v for k, v in zip(keys, env_values)})
         return m
 
