@@ -67,6 +67,18 @@ def test_train_resume_eval_plot(tmp_path):
     assert plot_cli.main([str(run)]) == 0
     assert (run / "plots/learning_curves.png").stat().st_size > 10_000
     assert (run / "plots/scopes.png").stat().st_size > 5_000
+    # a fresh run into a folder holding one is refused before anything is written ...
+    before = (run / "metrics.jsonl").read_text()
+    with pytest.raises(SystemExit, match=r"already holds a run \(metrics.jsonl.*--resume.*--overwrite"):
+        train_cli.main(TINY + ["--iterations", "1", "--run-dir", str(run), "--no-evaluate"])
+    assert (run / "metrics.jsonl").read_text() == before
+    # ... and --overwrite replaces it: nothing of the old run is left beside the new one
+    (run / "notes.txt").write_text("the user's own file")
+    assert train_cli.main(TINY + ["--iterations", "1", "--run-dir", str(run), "--no-evaluate", "--overwrite"]) == 0
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1]
+    assert sorted(p.name for p in (run / "checkpoints").glob("model_*.pt")) == ["model_000001.pt"]
+    assert not (run / "eval").exists() and not (run / "plots").exists()
+    assert (run / "notes.txt").read_text() == "the user's own file"
     # a results folder without checkpoints: metrics plus the exported scope state
     slim = tmp_path / "slim"
     slim.mkdir()

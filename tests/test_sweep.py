@@ -59,3 +59,20 @@ def test_collect_and_dry_run(tmp_path, capsys):
     assert rows[0]["status"] == "done" and rows[0]["train/success_rate"] == 80.0
     assert all(r["status"] == "missing" for r in rows[1:])
     assert "train/success_rate" in results_markdown(rows)
+
+
+def test_unfinished_runs_resume_or_start_over(tmp_path, capsys):
+    """An interrupted sweep: a run with a checkpoint resumes, one that wrote files but no
+    checkpoint starts over (--overwrite), an untouched one starts plainly."""
+    spec = load_sweep("rse_ablation")
+    resumed, restarted, fresh = spec.runs()[:3]
+    (tmp_path / resumed.name / "checkpoints").mkdir(parents=True)
+    (tmp_path / resumed.name / "checkpoints" / "latest").write_text("model_000050.pt")
+    (tmp_path / restarted.name).mkdir()
+    (tmp_path / restarted.name / "metrics.jsonl").write_text("{}\n")
+    run_sweep(spec, tmp_path, dry_run=True)
+    lines = capsys.readouterr().out.splitlines()
+    cmd = {r.name: next(line for line in lines if f"{tmp_path / r.name}" in line.split()) for r in (resumed, restarted, fresh)}
+    assert f"--resume {tmp_path / resumed.name}" in cmd[resumed.name] and "--run-dir" not in cmd[resumed.name]
+    assert cmd[restarted.name].endswith(f"--run-dir {tmp_path / restarted.name} --overwrite")
+    assert cmd[fresh.name].endswith(f"--run-dir {tmp_path / fresh.name}") and "--resume" not in cmd[fresh.name]

@@ -120,6 +120,40 @@ def source_revision(path: Path | None = None) -> dict | None:
         return None
 
 
+RUN_FILES = ("metrics.jsonl", "train_config.json", "provenance.json", "config.json")
+"""Files of a run folder (beside the folders RUN_FOLDERS) that ``--overwrite`` deletes."""
+RUN_FOLDERS = ("checkpoints", "eval", "plots", "tensorboard")
+
+
+def held_run(run_dir: Path) -> list[str]:
+    """What of a previous run ``run_dir`` holds (its metrics, checkpoints, configs): [] if none."""
+    found = [name for name in RUN_FILES if (run_dir / name).is_file()]
+    ckpt = run_dir / "checkpoints"
+    if ckpt.is_dir() and any(ckpt.glob("model_*.pt")):
+        found.append(f"{len(list(ckpt.glob('model_*.pt')))} checkpoint(s)")
+    return found
+
+
+def _claim_run_dir(run_dir: Path, overwrite: bool, rank: int) -> None:
+    """Refuse a fresh run in a folder that holds one (unless ``overwrite``: then rank 0 deletes
+    that run's files, and only those)."""
+    import shutil
+
+    found = held_run(run_dir)
+    if not found:
+        return
+    if not overwrite:
+        raise SystemExit(f"dexplore-train: {run_dir} already holds a run ({', '.join(found)}): pass "
+                         f"--resume {run_dir} to continue it, --overwrite to replace it, or another --run-dir")
+    if rank == 0:
+        for name in RUN_FILES:
+            (run_dir / name).unlink(missing_ok=True)
+        for name in RUN_FOLDERS:
+            if (run_dir / name).is_dir():
+                shutil.rmtree(run_dir / name)
+        print(f"dexplore-train: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
+
+
 def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | None) -> None:
     from dexplore.learn.checkpoint import atomic_write
 
@@ -164,6 +198,8 @@ def run_training(cfg, preset: str | None = None) -> Path:
     cfg = dataclasses.replace(cfg, env=env_cfg).validate()
     run_dir = cfg.run_dir or Path("runs") / f"{Path(str(cfg.env.hand)).stem}-{'rse' if cfg.env.rse else 'norse'}-seed{cfg.env.seed}"
     run_dir = Path(run_dir)
+    if cfg.resume is None:
+        _claim_run_dir(run_dir, cfg.overwrite, rank)
     hand = load_hand(cfg.env.hand)
     corpus = _load_corpus(cfg)
     train = _subset(corpus, cfg.split, cfg.max_sequences)

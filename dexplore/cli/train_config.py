@@ -53,6 +53,10 @@ class TrainConfig:
     """Run folder (default: runs/<hand>-<rse|norse>-seed<seed>)."""
     resume: Path | None = None
     """Continue the run in this folder from its latest checkpoint (its saved config is used)."""
+    overwrite: bool = False
+    """Start afresh in a run folder that already holds a run, deleting that run's files first
+    (metrics, checkpoints, evaluation, plots, TensorBoard events, configs). Without it such a
+    folder is refused: a fresh run would otherwise mix its metrics into the old run's."""
     evaluate: bool = True
     """Evaluate the final policy on eval_splits (writes RUN/eval/)."""
     eval_splits: tuple[str, ...] = ("train", "test")

@@ -1,9 +1,9 @@
 """Execute a sweep's runs as ``dexplore-train`` subprocesses and collect their results.
 
 Runs go several at once (``jobs``), each pinned to one device from ``devices``
-round-robin. A run whose folder already holds its evaluation summary is not run again,
-so an interrupted sweep continues where it stopped. Each run's output goes to
-``<run>/stdout.log``.
+round-robin. An interrupted sweep continues where it stopped: a run whose folder holds its
+evaluation summary is not run again, an unfinished one resumes from its latest checkpoint
+(or starts over if it wrote none). Each run's output goes to ``<run>/stdout.log``.
 """
 
 from __future__ import annotations
@@ -34,7 +34,17 @@ class RunOutcome:
 
 
 def _command(run: SweepRun, run_dir: Path, device: str | None) -> list[str]:
-    cmd = [sys.executable, "-m", "dexplore.cli.train", *run.args, "--run-dir", str(run_dir)]
+    """The run's ``dexplore-train`` command. A folder left by an unfinished attempt (no summary)
+    is resumed from its latest checkpoint, or started over (``--overwrite``) if it has none."""
+    from dexplore.cli.train import held_run
+
+    if (run_dir / "checkpoints" / "latest").is_file():
+        where = ["--resume", str(run_dir)]
+    elif held_run(run_dir):
+        where = ["--run-dir", str(run_dir), "--overwrite"]
+    else:
+        where = ["--run-dir", str(run_dir)]
+    cmd = [sys.executable, "-m", "dexplore.cli.train", *run.args, *where]
     if device:
         cmd += ["--device", device]
     return cmd

@@ -7,7 +7,7 @@ out=${OUT:-out}; mode=${MODE:-rse}; budget=${BUDGET:-400}; hand=${HAND:-inspire}
 mkdir -p "$out/$mode" /root/runs
 flag=""; [ "$mode" = norse ] && flag="--no-rse"
 timeout $((budget + 170)) python3 -m dexplore.cli.train --preset gpu $flag --hand "$hand" \
-  --time-budget-s "$budget" --run-dir "/root/runs/$mode" $EXTRA 2>&1 | tee "$out/$mode/train.log" | tail -15
+  --time-budget-s "$budget" --run-dir "/root/runs/$mode" --overwrite $EXTRA 2>&1 | tee "$out/$mode/train.log" | tail -15
 python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('/root/runs/$mode', '$out/$mode/scopes.pt')"
 cp /root/runs/$mode/metrics.jsonl /root/runs/$mode/eval/summary.json /root/runs/$mode/eval/table1.md \
    /root/runs/$mode/eval/*.csv /root/runs/$mode/provenance.json "$out/$mode/" 2>/dev/null
