@@ -198,11 +198,11 @@ def run_training(cfg, preset: str | None = None) -> Path:
     cfg = dataclasses.replace(cfg, env=env_cfg).validate()
     run_dir = cfg.run_dir or Path("runs") / f"{Path(str(cfg.env.hand)).stem}-{'rse' if cfg.env.rse else 'norse'}-seed{cfg.env.seed}"
     run_dir = Path(run_dir)
-    if cfg.resume is None:
-        _claim_run_dir(run_dir, cfg.overwrite, rank)
     hand = load_hand(cfg.env.hand)
     corpus = _load_corpus(cfg)
     train = _subset(corpus, cfg.split, cfg.max_sequences)
+    if cfg.resume is None:  # after the inputs are checked, before anything is written
+        _claim_run_dir(run_dir, cfg.overwrite, rank)
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
         if cfg.resume is None:
