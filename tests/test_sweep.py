@@ -76,3 +76,19 @@ def test_unfinished_runs_resume_or_start_over(tmp_path, capsys):
     assert f"--resume {tmp_path / resumed.name}" in cmd[resumed.name] and "--run-dir" not in cmd[resumed.name]
     assert cmd[restarted.name].endswith(f"--run-dir {tmp_path / restarted.name} --overwrite")
     assert cmd[fresh.name].endswith(f"--run-dir {tmp_path / fresh.name}") and "--resume" not in cmd[fresh.name]
+
+
+def test_cli_options_after_the_name_stay_the_sweeps(tmp_path, capsys):
+    """`dexplore-sweep NAME --out DIR --dry-run -- ARGS`: the options after the name are the
+    sweep's own, only what follows -- goes to every dexplore-train run."""
+    from dexplore.cli import sweep as sweep_cli
+
+    assert sweep_cli.main(["rse_ablation", "--out", str(tmp_path), "--jobs", "2", "--dry-run", "--",
+                           "--world-count", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(load_sweep("rse_ablation").runs())
+    for line in lines:
+        assert "--world-count 2" in line and "--jobs" not in line and "--dry-run" not in line
+        assert f"--run-dir {tmp_path / 'rse_ablation'}" in line
+    with pytest.raises(SystemExit):
+        sweep_cli._main(["rse_ablation", "stray", "--dry-run"])

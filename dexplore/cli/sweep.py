@@ -9,6 +9,7 @@ written as ``results.{md,csv,json}`` and printed.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 __all__ = ["main"]
@@ -30,10 +31,16 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--devices", nargs="*", default=None, help="devices dealt round-robin (e.g. cuda:0 cuda:1)")
     p.add_argument("--dry-run", action="store_true", help="print the commands only")
     p.add_argument("--collect-only", action="store_true", help="only collect existing results")
-    p.add_argument("extra", nargs=argparse.REMAINDER, help="after --: extra dexplore-train arguments for every run")
-    a = p.parse_args(argv)
+    p.add_argument("extra", nargs="*", help="after --: extra dexplore-train arguments for every run")
+    # split at "--" by hand: a REMAINDER positional would swallow the options written after the
+    # experiment's name (`dexplore-sweep rse_ablation --jobs 2`) and hand them to dexplore-train
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--") if "--" in argv else len(argv)
+    a = p.parse_args(argv[:cut])
+    if a.extra:
+        p.error(f"unexpected arguments {a.extra}: put dexplore-train arguments after --")
     spec = load_sweep(a.experiment)
-    extra = [x for x in a.extra if x != "--"]
+    extra = argv[cut + 1:]
     if extra:
         from dataclasses import replace
 
