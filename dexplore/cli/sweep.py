@@ -24,21 +24,19 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     from dexplore.sweep import collect_results, load_sweep, results_markdown, run_sweep, write_results
 
-    p = argparse.ArgumentParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0])
+    p = argparse.ArgumentParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0],
+                                usage="dexplore-sweep [options] experiment [-- dexplore-train arguments for every run]")
     p.add_argument("experiment", help="sweep name in experiments/sweeps, or a .toml path")
     p.add_argument("--out", type=Path, default=Path("runs") / "sweeps", help="parent folder of the sweep's runs")
     p.add_argument("--jobs", type=int, default=1, help="runs at once")
     p.add_argument("--devices", nargs="*", default=None, help="devices dealt round-robin (e.g. cuda:0 cuda:1)")
     p.add_argument("--dry-run", action="store_true", help="print the commands only")
     p.add_argument("--collect-only", action="store_true", help="only collect existing results")
-    p.add_argument("extra", nargs="*", help="after --: extra dexplore-train arguments for every run")
     # split at "--" by hand: a REMAINDER positional would swallow the options written after the
     # experiment's name (`dexplore-sweep rse_ablation --jobs 2`) and hand them to dexplore-train
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--") if "--" in argv else len(argv)
     a = p.parse_args(argv[:cut])
-    if a.extra:
-        p.error(f"unexpected arguments {a.extra}: put dexplore-train arguments after --")
     spec = load_sweep(a.experiment)
     extra = argv[cut + 1:]
     if extra:

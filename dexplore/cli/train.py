@@ -128,9 +128,9 @@ RUN_FOLDERS = ("checkpoints", "eval", "plots", "tensorboard")
 def held_run(run_dir: Path) -> list[str]:
     """What of a previous run ``run_dir`` holds (its metrics, checkpoints, configs): [] if none."""
     found = [name for name in RUN_FILES if (run_dir / name).is_file()]
-    ckpt = run_dir / "checkpoints"
-    if ckpt.is_dir() and any(ckpt.glob("model_*.pt")):
-        found.append(f"{len(list(ckpt.glob('model_*.pt')))} checkpoint(s)")
+    checkpoints = len(list((run_dir / "checkpoints").glob("model_*.pt")))
+    if checkpoints:
+        found.append(f"{checkpoints} checkpoint(s)")
     return found
 
 
