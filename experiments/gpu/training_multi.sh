@@ -1,0 +1,25 @@
+# Several training.sh runs side by side on one GPU, each with its own 4096 worlds and run
+# folder, for an A/B/C under identical conditions in one device call (each run gets a share
+# of the card, so this compares recipes; it is not a solo-card time budget).
+# RUNS: ';'-separated entries "LABEL [dexplore-train flags...]" (LABEL norse adds --no-rse).
+#   source experiments/gpu/setup.sh && BUDGET=360 \
+#     RUNS="base;noshape --sim.shape-scale 1 1;kl --ppo.desired-kl 0.02" bash experiments/gpu/training_multi.sh
+out=${OUT:-out}; mkdir -p "$out"
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$out/gpu.txt"
+IFS=';' read -ra specs <<< "${RUNS:?set RUNS}"
+labels=(); pids=()
+for s in "${specs[@]}"; do
+  s=$(echo "$s" | sed 's/^ *//; s/ *$//'); label=${s%% *}; flags=""; [ "$s" != "$label" ] && flags=${s#* }
+  labels+=("$label")
+  MODE=$label EXTRA="$flags" bash experiments/gpu/training.sh > "$out/$label.txt" 2>&1 &
+  pids+=($!)
+done
+( while sleep 60; do nvidia-smi --query-gpu=utilization.gpu,memory.used --format=csv,noheader; done ) > "$out/gpu_util.txt" 2>&1 &
+mon=$!
+wait "${pids[@]}"
+kill $mon 2>/dev/null
+for l in "${labels[@]}"; do echo "== $l"; tail -n 4 "$out/$l.txt"; cat "$out/$l/table1.md" 2>/dev/null | head -8; done
+# a device call returns at most 8 files: pack the runs into one archive
+(cd "$out" && tar czf multi.tgz "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt && \
+  rm -rf "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt)
+ls -la "$out"
