@@ -37,7 +37,7 @@ def test_wrist_euler_roundtrip_matches_scipy():
 
 
 def test_randomization_reproducible_and_in_range():
-    cfg = SimConfig(world_count=500, seed=7)
+    cfg = SimConfig(world_count=500, seed=7, shape_scale=(0.8**3, 1.0))  # the paper's full range
     a = sample_randomization(cfg, np.random.default_rng(cfg.seed))
     b = sample_randomization(cfg, np.random.default_rng(cfg.seed))
     c = sample_randomization(cfg, np.random.default_rng(8))
@@ -53,10 +53,13 @@ def test_randomization_reproducible_and_in_range():
     assert set(np.unique(a.shape_scale)) <= set(centres)
     off = sample_randomization(SimConfig(world_count=4, randomize=False), np.random.default_rng(0))
     assert np.all(off.density_scale == 1.0) and np.all(off.shape_scale == 1.0)
+    # the default keeps the object at its nominal size (ADR's start) and randomizes its material
+    dflt = sample_randomization(SimConfig(world_count=50), np.random.default_rng(0))
+    assert np.all(dflt.shape_scale == 1.0) and np.all(dflt.shape_bin == 0) and dflt.density_scale.std() > 0
 
 
 def test_shape_bins_grouped_within_object_runs():
-    cfg = SimConfig(world_count=300, seed=3)
+    cfg = SimConfig(world_count=300, seed=3, shape_scale=(0.8**3, 1.0))
     rnd = sample_randomization(cfg, np.random.default_rng(cfg.seed))
     objs = np.repeat([2, 0, 2], [100, 120, 80])  # three runs; object 2 appears twice
     g = group_shape_bins(rnd, objs)

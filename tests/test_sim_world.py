@@ -21,7 +21,7 @@ PALM_DOWN = np.array([0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)])
 def world():
     hand = load_hand("inspire")
     objects = [load_object("box"), load_object("sphere")]
-    cfg = SimConfig(world_count=N, substeps=4, seed=3)
+    cfg = SimConfig(world_count=N, substeps=4, seed=3, shape_scale=(0.8**3, 1.0))  # randomized scales
     return HandObjectWorld.build(hand, objects, np.array([0, 1, 1]), cfg)
 
 

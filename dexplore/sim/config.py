@@ -89,9 +89,16 @@ class SimConfig:
     friction_scale: tuple[float, float] = (0.7, 1.1)
     restitution_scale: tuple[float, float] = (0.7, 1.1)
     density_scale: tuple[float, float] = (0.5, 2.0)
-    shape_scale: tuple[float, float] = (0.8**3, 1.0)
+    shape_scale: tuple[float, float] = (1.0, 1.0)
     """Uniform linear scale of the object's hulls, applied at build (shape scale is frozen
-    at finalize). We read the paper's U(0.8^3, 1) as a linear factor."""
+    at finalize). The paper's U(0.8^3, 1) (read as a linear factor: ``(0.512, 1.0)``) is
+    the range its *automatic* domain randomization reaches "during learning progression";
+    ADR starts at the nominal value, and a frozen scale cannot widen within a run, so the
+    default is ADR's start, the scale 1 that ``dexplore-eval`` plays. Sampling the whole range
+    from the first iteration (our default until session 7: bin centres 0.54-0.97, so no world
+    trained on the evaluated object) did worse on one H100 at equal time: 0.1 % against 2.0 %
+    training success after 180 s, and 0 % against 11.1 % train-split evaluation
+    (experiments/results/h100-2026-12-12-s7/)."""
     shape_scale_bins: int = 8
     """Sampled shape scales are snapped to this many bin centres over `shape_scale`. Each
     distinct (object, scale) is one set of MuJoCo meshes, so unbinned scales at 16384 worlds
