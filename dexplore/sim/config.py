@@ -97,8 +97,8 @@ class SimConfig:
     default is ADR's start, the scale 1 that ``dexplore-eval`` plays. Sampling the whole range
     from the first iteration (our default until session 7: bin centres 0.54-0.97, so no world
     trained on the evaluated object) did worse on one H100 at equal time: 0.1 % against 2.0 %
-    training success after 180 s, and 0 % against 11.1 % train-split evaluation
-    (experiments/results/h100-2026-12-12-s7/)."""
+    training success after 180 s. Given 420 s, the scale-1 run evaluated at 11.1 % on the
+    train split (experiments/results/h100-2026-12-12-s7/)."""
     shape_scale_bins: int = 8
     """Sampled shape scales are snapped to this many bin centres over `shape_scale`. Each
     distinct (object, scale) is one set of MuJoCo meshes, so unbinned scales at 16384 worlds
