@@ -73,3 +73,35 @@ def test_latest_pointer(tmp_path: Path):
     (tmp_path / "model_2.pt").unlink()
     with pytest.raises(CheckpointError, match="model_2.pt"):
         latest_checkpoint(tmp_path)
+
+
+def test_policy_export_acts_like_the_checkpoint_and_drops_the_critic(tmp_path: Path):
+    from dexplore.cli.evaluate import export_policy, load_policy
+    from dexplore.learn import ActorCritic, EmpiricalNormalizer, PPOConfig
+    from dexplore.learn.config import config_to_dict
+
+    cfg = PPOConfig(actor_hidden_dims=(16, 8), critic_hidden_dims=(32, 32))
+    torch.manual_seed(0)
+    ac = ActorCritic(5, 3, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.activation)
+    with torch.no_grad():
+        for p in ac.actor.parameters():
+            p.normal_(0.0, 0.5)  # not the near-zero output layer of a fresh policy
+    norm = EmpiricalNormalizer(5)
+    norm.train()
+    norm.update(torch.randn(64, 5) * 3.0 + 1.0)
+    full = tmp_path / "run/checkpoints/model_000007.pt"
+    save_checkpoint(full, {"format_version": 1, "iteration": 7, "model": ac.state_dict(), "normalizer": norm.state_dict(),
+                           "ppo": {"optimizer": {"big": torch.zeros(1000)}}, "config": {"ppo": config_to_dict(cfg)}})
+    slim = export_policy(full, tmp_path / "export/policy.pt")
+    ck = load_checkpoint(slim)
+    assert ck["policy_only"] and ck["iteration"] == 7 and "ppo" not in ck
+    assert not any(k.startswith("critic.") for k in ck["model"]) and "log_std" in ck["model"]
+    obs = torch.randn(10, 5) * 3.0
+    a_full = load_policy(full, "cpu")[0](obs)
+    a_slim = load_policy(slim, "cpu")[0](obs)
+    assert a_full.abs().max() > 0.05 and torch.equal(a_full, a_slim)
+    # a policy-only file whose actor does not fit its config names the file
+    ck["model"].pop("actor.0.bias")
+    save_checkpoint(slim, ck)
+    with pytest.raises(CheckpointError, match=r"policy.pt: policy-only file does not match.*actor.0.bias"):
+        load_policy(slim, "cpu")

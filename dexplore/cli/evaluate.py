@@ -12,7 +12,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-__all__ = ["load_policy", "resolve_run", "evaluate_run", "main"]
+__all__ = ["load_policy", "export_policy", "resolve_run", "evaluate_run", "main"]
 
 
 def resolve_run(target: Path, prog: str):
@@ -34,21 +34,44 @@ def resolve_run(target: Path, prog: str):
 
 
 def load_policy(checkpoint: Path, device: str):
-    """The deterministic policy (raw obs -> action) stored in a checkpoint."""
+    """The deterministic policy (raw obs -> action) stored in a checkpoint, a full training
+    checkpoint or a policy-only file written by :func:`export_policy`."""
     import torch
 
-    from dexplore.learn import ActorCritic, EmpiricalNormalizer, InferencePolicy, load_checkpoint
+    from dexplore.learn import ActorCritic, CheckpointError, EmpiricalNormalizer, InferencePolicy, load_checkpoint
 
     ck = load_checkpoint(checkpoint, map_location=device)
     ppo = ck["config"]["ppo"]
     sd = ck["model"]
     num_obs, num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
     ac = ActorCritic(num_obs, num_actions, ppo["actor_hidden_dims"], ppo["critic_hidden_dims"], ppo["activation"])
-    ac.load_state_dict(sd)
+    if ck.get("policy_only"):
+        missing, unexpected = ac.load_state_dict(sd, strict=False)
+        if unexpected or any(not k.startswith("critic.") for k in missing):
+            raise CheckpointError(f"{checkpoint}: policy-only file does not match its network "
+                                  f"(missing {[k for k in missing if not k.startswith('critic.')]}, "
+                                  f"unexpected {list(unexpected)})")
+    else:
+        ac.load_state_dict(sd)
     norm = EmpiricalNormalizer(num_obs, enabled=ppo["normalize_observations"])
     norm.load_state_dict(ck["normalizer"])
     policy = InferencePolicy(norm, ac).to(device).eval()
     return torch.no_grad()(policy), ck
+
+
+def export_policy(checkpoint: Path, out: Path) -> Path:
+    """Write the policy of a training checkpoint alone (actor, action std, observation
+    normalizer, configs, iteration; no critic, optimizer or RNG state) to ``out``, atomically.
+    ``load_policy`` and so ``dexplore-eval`` read it like a checkpoint: put it at
+    ``RUN/checkpoints/<name>.pt`` beside the run's ``train_config.json``. The paper's 1024-wide
+    actor is ~13 MB in fp32, half of actor plus critic."""
+    from dexplore.learn import load_checkpoint, save_checkpoint
+
+    ck = load_checkpoint(checkpoint)
+    model = {k: v for k, v in ck["model"].items() if not k.startswith("critic.")}
+    payload = {"format_version": ck.get("format_version", 1), "policy_only": True, "iteration": ck.get("iteration"),
+               "model": model, "normalizer": ck["normalizer"], "config": ck["config"]}
+    return save_checkpoint(out, payload)
 
 
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None) -> dict:

@@ -10,5 +10,16 @@ timeout $((budget + 170)) python3 -m dexplore.cli.train --preset gpu $flag --han
   --time-budget-s "$budget" --run-dir "/root/runs/$mode" --overwrite $EXTRA 2>&1 | tee "$out/$mode/train.log" | tail -15
 python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('/root/runs/$mode', '$out/$mode/scopes.pt')"
 cp /root/runs/$mode/metrics.jsonl /root/runs/$mode/eval/summary.json /root/runs/$mode/eval/table1.md \
-   /root/runs/$mode/eval/*.csv /root/runs/$mode/provenance.json "$out/$mode/" 2>/dev/null
-ls -la "$out/$mode"
+   /root/runs/$mode/eval/*.csv "$out/$mode/" 2>/dev/null
+# run.tgz: a run folder dexplore-eval and dexplore-view read on any machine (the final policy
+# alone, ~13 MB, since a call brings back files of at most 16 MiB; its config; provenance)
+slim=/root/slim/$mode; rm -rf "$slim"; mkdir -p "$slim/checkpoints"
+python3 -c "
+from pathlib import Path
+from dexplore.cli.evaluate import export_policy
+from dexplore.learn.checkpoint import latest_checkpoint, write_latest
+ck = latest_checkpoint(Path('/root/runs/$mode/checkpoints'))
+export_policy(ck, Path('$slim/checkpoints/policy.pt')); write_latest(Path('$slim/checkpoints'), 'policy.pt')" &&
+  cp /root/runs/$mode/train_config.json /root/runs/$mode/provenance.json "$slim/" &&
+  tar czf "$out/$mode/run.tgz" -C "$slim" .
+ls -la "$out/$mode"  # 8 files: metrics.jsonl scopes.pt summary.json table1.md train.csv test.csv train.log run.tgz

@@ -19,7 +19,9 @@ mon=$!
 wait "${pids[@]}"
 kill $mon 2>/dev/null
 for l in "${labels[@]}"; do echo "== $l"; tail -n 4 "$out/$l.txt"; cat "$out/$l/table1.md" 2>/dev/null | head -8; done
-# a device call returns at most 8 files: pack the runs into one archive
+# a device call returns at most 8 files of at most 16 MiB: pack the runs into one archive,
+# beside each run's policy archive (~13 MB each; so at most 6 runs)
+for l in "${labels[@]}"; do [ -f "$out/$l/run.tgz" ] && mv "$out/$l/run.tgz" "$out/${l}_run.tgz"; done
 (cd "$out" && tar czf multi.tgz "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt && \
   rm -rf "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt)
 ls -la "$out"

@@ -13,7 +13,9 @@ mon=$!
 wait $p1 $p2
 kill $mon 2>/dev/null
 tail -n 6 "$out/rse.txt" "$out/norse.txt"
-# a device call returns at most 8 files: pack both runs into one archive
+# a device call returns at most 8 files of at most 16 MiB: pack both runs into one archive,
+# beside each run's policy archive (~13 MB each)
+for m in rse norse; do [ -f "$out/$m/run.tgz" ] && mv "$out/$m/run.tgz" "$out/${m}_run.tgz"; done
 tar czf "$out/pair.tgz" -C "$out" rse norse rse.txt norse.txt gpu_util.txt && \
   (cd "$out" && rm -rf rse norse rse.txt norse.txt gpu_util.txt)
 ls -la "$out"
