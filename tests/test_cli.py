@@ -126,3 +126,11 @@ def test_bad_inputs_give_one_line_errors(tmp_path, capsys):
 def test_source_revision_outside_a_checkout(tmp_path):
     assert train_cli.source_revision(tmp_path) is None
 
+
+
+def test_success_axis_zooms_on_small_rates():
+    top = plot_cli.success_axis_top
+    assert top(0.0) == 0.05 and top(0.03) == 0.05  # at least 0.05
+    assert top(0.075) == pytest.approx(0.10)  # 0.094 rounded up to 0.05
+    assert top(0.2) == pytest.approx(0.25) and top(0.4) == pytest.approx(0.5)
+    assert top(0.41) == 1.0 and top(0.95) == 1.0  # near the target the whole range

@@ -106,6 +106,14 @@ def plot_learning_curves(rows: list[dict], out: Path, title: str = "") -> Path:
     return out
 
 
+def success_axis_top(peak: float) -> float:
+    """Top of the success axis: 1 once a curve passes 0.4, else the peak plus a quarter rounded
+    up to 0.05 (at least 0.05), so that runs at a few percent stay readable."""
+    if peak > 0.4:
+        return 1.0
+    return max(0.05, float(np.ceil(peak * 1.25 * 20.0 - 1e-9)) / 20.0)
+
+
 def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
     """Success rate (episodes reaching the end of their reference) against wall time, one line
     per run (e.g. RSE vs w/o RSE), and dashed the same for the episodes that started at frame 0
@@ -116,18 +124,23 @@ def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    peak = 0.0
     for label, rows in runs.items():
         timed = [r for r in rows if "time_s" in r]
         column = lambda key: [np.nan if r.get(key) is None else r[key] for r in timed]
         t = [r["time_s"] / 60.0 for r in timed]
-        line = ax.plot(t, column("success_rate"), label=label)[0]
+        ys = [column("success_rate")]
+        line = ax.plot(t, ys[0], label=label)[0]
         if any(r.get("env/success_from_frame_0") is not None for r in rows):
             # episodes that started at frame 0, as the evaluation's rollouts do (dashed, same colour)
-            ax.plot(t, column("env/success_from_frame_0"), linestyle="--", color=line.get_color(),
-                    label=f"{label}, from frame 0")
+            ys.append(column("env/success_from_frame_0"))
+            ax.plot(t, ys[1], linestyle="--", color=line.get_color(), label=f"{label}, from frame 0")
+        for y in ys:
+            if np.isfinite(y).any():
+                peak = max(peak, float(np.nanmax(y)))
     ax.set_xlabel("training time [min]")
     ax.set_ylabel("success rate")
-    ax.set_ylim(0, 1)
+    ax.set_ylim(0, success_axis_top(peak))
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
