@@ -4,8 +4,11 @@ contacts and each fingertip's distance to the surface [cm].
 
     python experiments/results/cpu-2026-12-12-scripted-grasp/trace_scripted.py box_000 T=60 [yaw=1] [flex=0.3] [effort=0.3] [close=2]
 
-yaw / flex override the thumb-yaw channel / the other finger channels while closing; effort replaces the
-hand's finger torque limit [N m]; close is how many frames before the reference contact the fingers close.
+T: control steps to play (90). yaw overrides the thumb-yaw channel on every step; flex / pitch override the
+closing value of the other finger channels / of the thumb-pitch channel; effort replaces the hand's finger
+torque limit [N m]; close is how many frames before the reference contact the fingers close (6); lead how many
+frames ahead the wrist aims (1); sim.FIELD=VALUE sets a SimConfig field; steps after `dense` print every
+step (otherwise every third after step 24).
 """
 import sys, pathlib, numpy as np, torch, warp as wp
 wp.config.log_level = wp.LOG_WARNING
@@ -41,4 +44,3 @@ for t in range(int(kw.get('T', 90))):
         for i in range(len(names)):
             print(f"{names[i]} t{t:3d} f{f[i]:3d} objz {op[i,2]*100:6.2f} ref {ro[i,2]*100:6.2f} dxy {np.linalg.norm(op[i,:2]-ro[i,:2])*100:5.2f} "
                   f"wrist_err {np.linalg.norm(wr[i,:3]-rw[i,:3])*100:5.2f} contacts {int(c[i].sum()):2d} tipdist {' '.join('%4.1f'%(x*100) for x in sd[i,tips])} close {tr.close[seq[i], min(f[i]+1, bank.lengths[seq[i]]-1)]:.0f}")
-    if t > 60 and t % 3: pass
