@@ -1,0 +1,66 @@
+"""Where the failed rollouts of a `dexplore-eval` split stop, by the corpus' phase labels.
+
+    python experiments/eval_phases.py RUN/eval/train.csv [MORE.csv ...] [--corpus FOLDER]
+
+Each CSV is a per-sequence table of `dexplore-eval` (`name`, `success`, `frames_played`). A
+failed rollout is counted in the phase (approach, close, lift, move, place, release, retreat)
+that holds its last played frame; "past lift" counts the rollouts whose last frame lies after
+the lift phase (successes included). Phase labels come from each reference's ``meta["phases"]``
+(the bundled synthetic corpus has them); a sequence without labels counts as "unlabelled".
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import csv
+import sys
+from pathlib import Path
+
+from dexplore.data.corpus import load_corpus
+from dexplore.data.synthetic.motion import PHASES
+
+
+def phase_counts(rows: list[dict], phases: dict[str, dict]) -> tuple[dict[str, int], int]:
+    """(count per phase or "success", number of rollouts carried past the lift)."""
+    count: collections.Counter = collections.Counter()
+    past_lift = 0
+    for r in rows:
+        name, last = r["name"], int(r["frames_played"]) - 1
+        if name not in phases:
+            raise KeyError(f"sequence {name!r} is not in the corpus")
+        ph = phases[name]
+        if r["success"] == "True":
+            where = "success"
+        elif not ph:
+            where = "unlabelled"
+        else:
+            where = next((p for p, (a, b) in ph.items() if a <= last <= b), "after the last phase")
+        count[where] += 1
+        if "lift" in ph and last > ph["lift"][1]:
+            past_lift += 1
+    order = ["success", *PHASES, "after the last phase", "unlabelled"]
+    return {k: count[k] for k in order if count[k]}, past_lift
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("csv", nargs="+", type=Path)
+    ap.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
+    args = ap.parse_args(argv)
+    corpus = load_corpus(args.corpus)
+    phases = {r.name: (r.meta.get("phases", {}) if isinstance(r.meta, dict) else {}) for r in corpus.references}
+    for path in args.csv:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        missing = {"name", "success", "frames_played"} - set(rows[0] if rows else ())
+        if missing:
+            sys.exit(f"{path}: not a dexplore-eval per-sequence CSV (no column {', '.join(sorted(missing))})")
+        counts, past = phase_counts(rows, phases)
+        print(f"{path}: {len(rows)} rollouts; " + ", ".join(f"{k} {v}" for k, v in counts.items())
+              + f"; past the lift {past}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
