@@ -4,15 +4,18 @@ their last played frame, and "past the lift" counts every rollout that ended aft
 from __future__ import annotations
 
 import csv
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from experiments.eval_phases import phase_counts
-
 REPO = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("eval_phases", REPO / "experiments" / "eval_phases.py")
+eval_phases = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(eval_phases)
+phase_counts = eval_phases.phase_counts
 PHASES = {"approach": (0, 9), "close": (10, 19), "lift": (20, 29), "move": (30, 39), "retreat": (40, 49)}
 
 
