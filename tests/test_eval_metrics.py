@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from dexplore.eval.metrics import SuccessCriteria, aggregate, frame_errors, quat_angle, sequence_result
+from dexplore.eval.metrics import (
+    SuccessCriteria,
+    aggregate,
+    frame_errors,
+    quat_angle,
+    sequence_result,
+)
 
 
 def _quat_z(angle):
@@ -29,7 +35,7 @@ def test_known_errors_and_success():
     np.testing.assert_allclose(e.rotation, 0.4, atol=1e-9)
     np.testing.assert_allclose(e.finger, 0.05, atol=1e-12)
     r = sequence_result("a", e, T, SuccessCriteria())
-    assert r.success and r.frames_played == T
+    assert r.success and r.frames_played == T and r.ended_by == ""
     assert r.translation_err == pytest.approx(0.03)
 
 
@@ -39,15 +45,29 @@ def test_failure_cuts_at_first_violation():
     dz[6:] = 0.5  # object dropped away from the reference at frame 6
     e = _rollout(T, dz, np.zeros(T), np.zeros(T))
     r = sequence_result("b", e, T, SuccessCriteria())
-    assert not r.success and r.frames_played == 7
+    assert not r.success and r.frames_played == 7 and r.ended_by == "object_position"
     # mean over frames 0..6: six frames at 2 cm and one at 50 cm
     assert r.translation_err == pytest.approx((6 * 0.02 + 0.5) / 7)
 
 
 def test_short_or_diverged_rollout_fails():
     e = _rollout(5, np.zeros(5), np.zeros(5), np.zeros(5))
-    assert not sequence_result("c", e, 8, SuccessCriteria()).success
-    assert not sequence_result("d", e, 5, SuccessCriteria(), diverged=True).success
+    short, blown = sequence_result("c", e, 8, SuccessCriteria()), sequence_result("d", e, 5, SuccessCriteria(), diverged=True)
+    assert not short.success and short.ended_by == "short"
+    assert not blown.success and blown.ended_by == "diverged"
+
+
+def test_ended_by_names_every_limit_of_the_first_violating_frame():
+    T = 8
+    dtheta, dtip, dz = np.zeros(T), np.zeros(T), np.zeros(T)
+    dtheta[3:] = 1.5  # rotation beyond 1.2 rad from frame 3
+    dtip[3:] = 0.2  # fingertips 20 cm off from frame 3 too
+    dz[5:] = 0.5  # the object position only from frame 5: not the first violation
+    r = sequence_result("e", _rollout(T, dz, dtheta, dtip), T, SuccessCriteria())
+    assert r.frames_played == 4 and r.ended_by == "object_rotation+fingers"
+    dtheta[:] = 0.0
+    r = sequence_result("f", _rollout(T, dz, dtheta, np.zeros(T)), T, SuccessCriteria())
+    assert r.frames_played == 6 and r.ended_by == "object_position"
 
 
 def test_aggregate_table_row():

@@ -3,16 +3,19 @@
 Deterministic rollouts (the policy mean) of every sequence of each split from its first
 frame; writes ``<run>/eval/<split>.json`` and ``.csv`` (per sequence), ``summary.json``
 and ``table1.md`` (the paper's layout: errors over successful rollouts / over all frames).
+The per-sequence tables name, for each failed rollout, the limit its first violating frame
+exceeded (``ended_by``), and the command prints their counts.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import json
 from pathlib import Path
 
-__all__ = ["load_policy", "export_policy", "resolve_run", "evaluate_run", "main"]
+__all__ = ["evaluate_run", "export_policy", "load_policy", "main", "resolve_run"]
 
 
 def resolve_run(target: Path, prog: str):
@@ -38,7 +41,13 @@ def load_policy(checkpoint: Path, device: str):
     checkpoint or a policy-only file written by :func:`export_policy`."""
     import torch
 
-    from dexplore.learn import ActorCritic, CheckpointError, EmpiricalNormalizer, InferencePolicy, load_checkpoint
+    from dexplore.learn import (
+        ActorCritic,
+        CheckpointError,
+        EmpiricalNormalizer,
+        InferencePolicy,
+        load_checkpoint,
+    )
 
     ck = load_checkpoint(checkpoint, map_location=device)
     ppo = ck["config"]["ppo"]
@@ -98,6 +107,10 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}% over {o['sequences']} sequences, "
               f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm",
               flush=True)
+        ended = collections.Counter(r["ended_by"] for r in result["sequences"] if not r["success"])
+        if ended:
+            print(f"dexplore-eval: {split}: failed rollouts ended by "
+                  + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
     method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
     (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -116,6 +129,7 @@ def _main(argv: list[str] | None) -> int:
     wp.config.log_level = wp.LOG_WARNING
     from dexplore.assets import load_hand
     from dexplore.env import resolve_device
+
     from .train import _load_corpus
 
     p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0])

@@ -28,14 +28,15 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "SuccessCriteria",
+    "LIMIT_NAMES",
     "FrameErrors",
     "SequenceResult",
-    "frame_errors",
-    "first_violation",
-    "sequence_result",
+    "SuccessCriteria",
     "aggregate",
+    "first_violation",
+    "frame_errors",
     "quat_angle",
+    "sequence_result",
 ]
 
 
@@ -82,6 +83,15 @@ class SequenceResult:
     """Mean over played frames [m]."""
     finger_err: float
     """Mean over played frames [m]."""
+    ended_by: str = ""
+    """Why a failed rollout failed: the limits its first violating frame exceeds, of
+    "object_position", "object_rotation", "fingers" (joined by "+" when several), or
+    "diverged" / "short" (the physics blew up / fewer frames than the sequence, with no limit
+    exceeded); "" for a success."""
+
+
+LIMIT_NAMES = ("object_position", "object_rotation", "fingers")
+"""Names of the three success limits in :attr:`SequenceResult.ended_by`, in that order."""
 
 
 def quat_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
@@ -125,14 +135,18 @@ def frame_errors(
     )
 
 
+def _violations(errors: FrameErrors, criteria: SuccessCriteria) -> np.ndarray:
+    """(T, 3) bool: frame t exceeds limit k (order of :data:`LIMIT_NAMES`)."""
+    return np.stack([
+        errors.translation > criteria.max_translation_err,
+        errors.rotation > criteria.max_rotation_err,
+        errors.finger > criteria.max_finger_err,
+    ], axis=-1)
+
+
 def first_violation(errors: FrameErrors, criteria: SuccessCriteria) -> int | None:
     """Index of the first frame outside the criteria, or None when every frame is inside."""
-    bad = (
-        (errors.translation > criteria.max_translation_err)
-        | (errors.rotation > criteria.max_rotation_err)
-        | (errors.finger > criteria.max_finger_err)
-    )
-    idx = np.flatnonzero(bad)
+    idx = np.flatnonzero(_violations(errors, criteria).any(axis=-1))
     return int(idx[0]) if idx.size else None
 
 
@@ -151,6 +165,13 @@ def sequence_result(
     bad = first_violation(errors, criteria)
     played = n if bad is None else bad + 1
     success = bad is None and n >= frames_total and not diverged
+    if bad is not None:
+        hit = _violations(errors, criteria)[bad]
+        ended_by = "+".join(name for name, h in zip(LIMIT_NAMES, hit) if h)
+    elif diverged:
+        ended_by = "diverged"
+    else:
+        ended_by = "" if success else "short"
     return SequenceResult(
         name=name,
         success=bool(success),
@@ -159,6 +180,7 @@ def sequence_result(
         rotation_err=float(errors.rotation[:played].mean()),
         translation_err=float(errors.translation[:played].mean()),
         finger_err=float(errors.finger[:played].mean()),
+        ended_by=ended_by,
     )
 
 
