@@ -308,3 +308,16 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     np.testing.assert_allclose(r_fq[2], 0.0)
     np.testing.assert_array_equal(outs[7].numpy(), [1, 1, 0])  # from_cache
     np.testing.assert_array_equal(outs[8].numpy(), fr)  # start_frame: the frame each episode starts at
+
+
+def test_default_envelopes_start_no_wider_than_evaluation_limits():
+    """Where evaluation judges an error (fingertips, object position, object rotation), no
+    default envelope, with or without RSE, lets training pass what evaluation fails."""
+    from dexplore.eval.metrics import SuccessCriteria
+
+    cfg, crit = EnvConfig(), SuccessCriteria()
+    limits = (crit.max_finger_err, crit.max_translation_err, crit.max_rotation_err)
+    for name in ("kappa_init", "kappa_fixed"):
+        kappa = getattr(cfg, name)
+        assert all(k <= lim for k, lim in zip(kappa[:3], limits)), (name, kappa[:3], limits)
+    assert cfg.kappa_init[0] == pytest.approx(crit.max_finger_err)

@@ -52,15 +52,21 @@ class EnvConfig:
     energy_floor: float = 0.1
     """Energy-term scale far from the object (1 near it): inversely proportional to w(D)."""
 
-    kappa_init: tuple[float, float, float, float, float] = (0.25, 0.10, 1.2, 0.25, 4.0)
-    """Initial (widest) envelopes of criteria I-V. The hand's (I, IV, V) are wide: that is where
-    the policy may leave the reference. The object's (II, III) are capped at evaluation's success
-    limits (10 cm, 1.2 rad; ``dexplore.eval.SuccessCriteria``): an envelope wider than those lets
-    training count a rollout as a success that evaluation fails. With 0.30 m and 3.2 rad, about
-    76 % of rollouts failing kept the object envelope at 22-25 cm on most frames, wider than the
-    references lift (10-20 cm), and a 420-s H100 run reached 32 % training success while the
-    evaluation rollouts left the objects on the table (2.8 %;
-    experiments/results/h100-2026-12-12-s6/)."""
+    kappa_init: tuple[float, float, float, float, float] = (0.12, 0.10, 1.2, 0.25, 4.0)
+    """Initial (widest) envelopes of criteria I-V. Each is capped where evaluation has a limit
+    (``dexplore.eval.SuccessCriteria``): an envelope wider than that lets training count a rollout
+    as a success that evaluation fails. So the keypoints (I) start at evaluation's fingertip limit,
+    12 cm; the object (II, III) at 10 cm and 1.2 rad; D (IV) and contacts (V), which evaluation does
+    not judge, are wide (25 cm, four pairs): that is where the policy may leave the reference.
+    With the object at 0.30 m and 3.2 rad, about 76 % of rollouts failing kept its envelope at
+    22-25 cm, wider than the references lift (10-20 cm): a 420-s H100 run reached 32 % training
+    success while evaluation left the objects on the table (2.8 %;
+    experiments/results/h100-2026-12-12-s6/). With the keypoints at 0.25 m (until session 8), 31 of
+    68 failed train-split evaluation rollouts of two RSE policies ended on the fingertip limit
+    (alone or with another), against 3 of 31 for the w/o-RSE policy, whose fixed envelope is 12 cm
+    (experiments/results/h100-2026-12-12-s8/, replayed on the CPU). RSE's kinematic weight w(D)
+    is under 0.05 on two thirds of the corpus' frames (near the object), so there only this
+    envelope keeps the fingers near the human's."""
     kappa_min: tuple[float, float, float, float, float] = (0.08, 0.05, 0.5, 0.08, 1.0)
     """Floor of the adaptive envelopes. kappa = kappa_init * N_fail / N_total, N counted over the
     rollouts that visited a frame, so a frame that rollouts pass without failing sits at this
