@@ -7,6 +7,8 @@ failed rollout is counted in the phase (approach, close, lift, move, place, rele
 that holds its last played frame; "past lift" counts the rollouts whose last frame lies after
 the lift phase (successes included). Phase labels come from each reference's ``meta["phases"]``
 (the bundled synthetic corpus has them); a sequence without labels counts as "unlabelled".
+Where the CSV has `dexplore-eval`'s ``ended_by`` column, a second line splits each phase's
+failures by the limit that ended them.
 """
 
 from __future__ import annotations
@@ -21,21 +23,30 @@ from dexplore.data.corpus import load_corpus
 from dexplore.data.synthetic.motion import PHASES
 
 
+def phase_of(row: dict, phases: dict[str, dict]) -> str:
+    """The phase holding a rollout's last played frame, "success", or "unlabelled"."""
+    name, last = row["name"], int(row["frames_played"]) - 1
+    if name not in phases:
+        raise KeyError(f"sequence {name!r} is not in the corpus")
+    if row["success"] == "True":
+        return "success"
+    if not phases[name]:
+        return "unlabelled"
+    return next((p for p, (a, b) in phases[name].items() if a <= last <= b), "after the last phase")
+
+
+def ended_by_phase(rows: list[dict], phases: dict[str, dict]) -> dict[tuple[str, str], int]:
+    """(phase, ended_by) -> count over the failed rollouts, most frequent first."""
+    count = collections.Counter((phase_of(r, phases), r["ended_by"]) for r in rows if r["success"] != "True")
+    return dict(count.most_common())
+
+
 def phase_counts(rows: list[dict], phases: dict[str, dict]) -> tuple[dict[str, int], int]:
     """(count per phase or "success", number of rollouts carried past the lift)."""
     count: collections.Counter = collections.Counter()
     past_lift = 0
     for r in rows:
-        name, last = r["name"], int(r["frames_played"]) - 1
-        if name not in phases:
-            raise KeyError(f"sequence {name!r} is not in the corpus")
-        ph = phases[name]
-        if r["success"] == "True":
-            where = "success"
-        elif not ph:
-            where = "unlabelled"
-        else:
-            where = next((p for p, (a, b) in ph.items() if a <= last <= b), "after the last phase")
+        where, ph, last = phase_of(r, phases), phases[r["name"]], int(r["frames_played"]) - 1
         count[where] += 1
         if "lift" in ph and last > ph["lift"][1]:
             past_lift += 1
@@ -59,6 +70,9 @@ def main(argv: list[str] | None = None) -> int:
         counts, past = phase_counts(rows, phases)
         print(f"{path}: {len(rows)} rollouts; " + ", ".join(f"{k} {v}" for k, v in counts.items())
               + f"; past the lift {past}")
+        if "ended_by" in rows[0]:
+            split = ended_by_phase(rows, phases)
+            print("  failed, by phase and limit: " + (", ".join(f"{p}/{e} {v}" for (p, e), v in split.items()) or "none"))
     return 0
 
 

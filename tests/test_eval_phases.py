@@ -63,3 +63,10 @@ def test_cli_rejects_a_csv_without_its_columns(tmp_path):
     res = subprocess.run([sys.executable, str(REPO / "experiments" / "eval_phases.py"), str(bad)],
                          check=False, capture_output=True, text=True, cwd=REPO)
     assert res.returncode != 0 and "frames_played" in res.stderr and "bad.csv" in res.stderr
+
+
+def test_ended_by_split_per_phase():
+    rows = [{**row("a", False, 25), "ended_by": "fingers"}, {**row("b", False, 26), "ended_by": "fingers"},
+            {**row("c", False, 35), "ended_by": "object_position"}, {**row("d", True, 50), "ended_by": ""}]
+    split = eval_phases.ended_by_phase(rows, {k: PHASES for k in "abcd"})
+    assert split == {("lift", "fingers"): 2, ("move", "object_position"): 1}
