@@ -17,13 +17,13 @@ import warp as wp
 wp.config.quiet = True
 wp.config.log_level = wp.LOG_WARNING
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from dexplore.assets import load_hand  # noqa: E402
-from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
-from dexplore.cli.train import _load_corpus  # noqa: E402
-from dexplore.data.corpus import Corpus  # noqa: E402
-from dexplore.eval.rollout import evaluate  # noqa: E402
+from dexplore.assets import load_hand
+from dexplore.cli.evaluate import load_policy, resolve_run
+from dexplore.cli.train import _load_corpus
+from dexplore.data.corpus import Corpus
+from dexplore.eval.rollout import evaluate
 
 run, names = Path(sys.argv[1]), sys.argv[2].split(",")
 extra = dict(a.split("=") for a in sys.argv[3:])

@@ -11,14 +11,14 @@ import warp as wp
 wp.config.quiet = True
 wp.config.log_level = wp.LOG_WARNING
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
 
-from dexplore.assets import load_hand  # noqa: E402
-from dexplore.data.corpus import Corpus, load_corpus  # noqa: E402
-from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
-from dexplore.sim.config import SimConfig  # noqa: E402
+from dexplore.assets import load_hand
+from dexplore.data.corpus import Corpus, load_corpus
+from dexplore.env import DexploreEnv, EnvConfig
+from dexplore.sim.config import SimConfig
 
 corpus = load_corpus()
 peaks = collections.defaultdict(list)
