@@ -11,7 +11,7 @@ import torch
 from test_learn_toy_env import PointEnv
 from dexplore.learn import CheckpointError, LearnConfigError, OnPolicyRunner, PPOConfig, RunnerConfig
 from dexplore.learn.checkpoint import latest_checkpoint
-from dexplore.learn.logger import eta_s
+from dexplore.learn.logger import bar_number, eta_s
 
 CFG = PPOConfig(num_steps_per_env=4, num_mini_batches=2, num_learning_epochs=1, actor_hidden_dims=(8,),
                 critic_hidden_dims=(8,))
@@ -23,6 +23,11 @@ def test_time_budget_stops_and_checkpoints(tmp_path: Path):
     r.learn(num_iterations=10_000, time_budget_s=0.3)
     assert 1 <= r.iteration < 100
     assert latest_checkpoint(tmp_path / "checkpoints").name == f"model_{r.iteration:06d}.pt"
+
+
+def test_progress_bar_figures_show_a_dash_until_an_episode_ends():
+    assert bar_number(float("nan"), ".3g") == "-" and bar_number(None, ".3f") == "-"
+    assert bar_number(12.345, ".3g") == "12.3" and bar_number(0.25, ".3f") == "0.250"
 
 
 def test_eta_respects_the_time_budget(tmp_path: Path):

@@ -52,6 +52,12 @@ def eta_s(elapsed_s: float, done: int, remaining: int, time_budget_s: float | No
     return max(eta, 0.0)
 
 
+def bar_number(value, spec: str) -> str:
+    """A progress-bar figure: ``format(value, spec)``, or "-" when there is none yet (NaN, as
+    the mean return and success rate are until an episode ends)."""
+    return format(value, spec) if value is not None and math.isfinite(value) else "-"
+
+
 def _clock(seconds: float) -> str:
     s = int(round(seconds))
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:02d}:{s % 60:02d}"
@@ -106,10 +112,10 @@ class RunLogger:
                 if k != "iteration" and isinstance(v, (int, float)) and math.isfinite(v):
                     self._writer.add_scalar(k if "/" in k else f"train/{k}", v, step)
         if self._bar is not None:
-            post = {"reward": f"{metrics.get('mean_episode_return', float('nan')):.3g}",
-                    "steps/s": f"{metrics.get('env_steps_per_s', 0.0):.3g}"}
+            post = {"reward": bar_number(metrics.get("mean_episode_return"), ".3g"),
+                    "steps/s": bar_number(metrics.get("env_steps_per_s", 0.0), ".3g")}
             if "success_rate" in metrics:
-                post = {"success": f"{metrics['success_rate']:.3f}", **post}
+                post = {"success": bar_number(metrics["success_rate"], ".3f"), **post}
             post["eta"] = _clock(self.eta)
             self._bar.set_postfix(post, refresh=False)
             self._bar.update(1)
