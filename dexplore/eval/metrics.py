@@ -144,10 +144,15 @@ def _violations(errors: FrameErrors, criteria: SuccessCriteria) -> np.ndarray:
     ], axis=-1)
 
 
+def _first_row(violations: np.ndarray) -> int | None:
+    """Index of the first frame with any violation (``_violations`` rows), or None."""
+    idx = np.flatnonzero(violations.any(axis=-1))
+    return int(idx[0]) if idx.size else None
+
+
 def first_violation(errors: FrameErrors, criteria: SuccessCriteria) -> int | None:
     """Index of the first frame outside the criteria, or None when every frame is inside."""
-    idx = np.flatnonzero(_violations(errors, criteria).any(axis=-1))
-    return int(idx[0]) if idx.size else None
+    return _first_row(_violations(errors, criteria))
 
 
 def sequence_result(
@@ -162,12 +167,12 @@ def sequence_result(
     n = len(errors.translation)
     if n == 0:
         raise ValueError(f"rollout {name!r} has no frames")
-    bad = first_violation(errors, criteria)
+    violations = _violations(errors, criteria)
+    bad = _first_row(violations)
     played = n if bad is None else bad + 1
     success = bad is None and n >= frames_total and not diverged
     if bad is not None:
-        hit = _violations(errors, criteria)[bad]
-        ended_by = "+".join(name for name, h in zip(LIMIT_NAMES, hit) if h)
+        ended_by = "+".join(name for name, h in zip(LIMIT_NAMES, violations[bad]) if h)
     elif diverged:
         ended_by = "diverged"
     else:
