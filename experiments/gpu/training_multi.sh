@@ -4,7 +4,9 @@
 # RUNS: ';'-separated entries "LABEL [dexplore-train flags...]" (LABEL norse adds --no-rse).
 #   source experiments/gpu/setup.sh && BUDGET=360 \
 #     RUNS="base;noshape --sim.shape-scale 1 1;kl --ppo.desired-kl 0.02" bash experiments/gpu/training_multi.sh
-out=${OUT:-out}; mkdir -p "$out"
+# ARCHIVE names the returned archive (default multi: $OUT/multi.tgz); training_pair.sh is this
+# with RUNS="rse;norse" ARCHIVE=pair.
+out=${OUT:-out}; archive=${ARCHIVE:-multi}; mkdir -p "$out"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$out/gpu.txt"
 IFS=';' read -ra specs <<< "${RUNS:?set RUNS}"
 labels=(); pids=()
@@ -22,6 +24,6 @@ for l in "${labels[@]}"; do echo "== $l"; tail -n 4 "$out/$l.txt"; cat "$out/$l/
 # a device call returns at most 8 files of at most 16 MiB: pack the runs into one archive,
 # beside each run's policy archive (~13 MB each; so at most 6 runs)
 for l in "${labels[@]}"; do [ -f "$out/$l/run.tgz" ] && mv "$out/$l/run.tgz" "$out/${l}_run.tgz"; done
-(cd "$out" && tar czf multi.tgz "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt && \
+(cd "$out" && tar czf "$archive.tgz" "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt && \
   rm -rf "${labels[@]}" $(printf '%s.txt ' "${labels[@]}") gpu_util.txt)
 ls -la "$out"
