@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from dexplore.data.corpus import load_corpus
+from dexplore.data.reference import ReferenceError
 from dexplore.data.synthetic.motion import PHASES
 
 
@@ -59,15 +60,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
     args = ap.parse_args(argv)
-    corpus = load_corpus(args.corpus)
+    try:
+        corpus = load_corpus(args.corpus)
+    except ReferenceError as e:
+        sys.exit(f"eval_phases: {e}")
     phases = {r.name: (r.meta.get("phases", {}) if isinstance(r.meta, dict) else {}) for r in corpus.references}
     for path in args.csv:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
+        try:
+            with open(path, newline="") as f:
+                rows = list(csv.DictReader(f))
+        except OSError as e:
+            sys.exit(f"{path}: cannot read it ({e.strerror or e})")
         missing = {"name", "success", "frames_played"} - set(rows[0] if rows else ())
         if missing:
             sys.exit(f"{path}: not a dexplore-eval per-sequence CSV (no column {', '.join(sorted(missing))})")
-        counts, past = phase_counts(rows, phases)
+        try:
+            counts, past = phase_counts(rows, phases)
+        except (KeyError, ValueError) as e:
+            sys.exit(f"{path}: {e.args[0] if e.args else e} (evaluated on another corpus? pass --corpus)")
         print(f"{path}: {len(rows)} rollouts; " + ", ".join(f"{k} {v}" for k, v in counts.items())
               + f"; past the lift {past}")
         if "ended_by" in rows[0]:

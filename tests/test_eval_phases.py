@@ -70,3 +70,19 @@ def test_ended_by_split_per_phase():
             {**row("c", False, 35), "ended_by": "object_position"}, {**row("d", True, 50), "ended_by": ""}]
     split = eval_phases.ended_by_phase(rows, {k: PHASES for k in "abcd"})
     assert split == {("lift", "fingers"): 2, ("move", "object_position"): 1}
+
+
+@pytest.mark.parametrize("case", ["missing_file", "unknown_sequence", "bad_corpus"])
+def test_cli_bad_input_names_the_file(tmp_path, case):
+    csv_path = tmp_path / "train.csv"
+    args = [str(csv_path)]
+    if case == "unknown_sequence":
+        csv_path.write_text("name,success,frames_played\nnot_a_sequence,False,3\n")
+    elif case == "bad_corpus":
+        csv_path.write_text("name,success,frames_played\nx,False,3\n")
+        args += ["--corpus", str(tmp_path / "no_such_corpus")]
+    res = subprocess.run([sys.executable, str(REPO / "experiments" / "eval_phases.py"), *args],
+                         check=False, capture_output=True, text=True, cwd=REPO)
+    assert res.returncode != 0 and "Traceback" not in res.stderr
+    named = {"missing_file": "train.csv", "unknown_sequence": "not_a_sequence", "bad_corpus": "no_such_corpus"}[case]
+    assert named in res.stderr
