@@ -321,3 +321,41 @@ def test_default_envelopes_start_no_wider_than_evaluation_limits():
         kappa = getattr(cfg, name)
         assert all(k <= lim for k, lim in zip(kappa[:3], limits)), (name, kappa[:3], limits)
     assert cfg.kappa_init[0] == pytest.approx(crit.max_finger_err)
+
+
+def test_smooth_actions_kernel_matches_numpy():
+    from dexplore.env import step_kernels as sk
+
+    rng = np.random.default_rng(3)
+    raw, prev = rng.uniform(-1, 1, (4, 7)).astype(np.float32), rng.uniform(-1, 1, (4, 7)).astype(np.float32)
+    for alpha in (0.3, 1.0):
+        out = wp.zeros((4, 7), dtype=float, device="cpu")
+        wp.launch(sk.smooth_actions, dim=(4, 7), inputs=[wp.array(raw, device="cpu"), wp.array(prev, device="cpu"),
+                  alpha], outputs=[out], device="cpu")
+        want = raw if alpha == 1.0 else alpha * raw + (1 - alpha) * prev
+        np.testing.assert_allclose(out.numpy(), want, rtol=1e-6, atol=1e-7)
+    # alpha 1 ignores the previous action entirely, even a non-finite one
+    out = wp.zeros((4, 7), dtype=float, device="cpu")
+    wp.launch(sk.smooth_actions, dim=(4, 7), inputs=[wp.array(raw, device="cpu"),
+              wp.array(np.full_like(prev, np.nan), device="cpu"), 1.0], outputs=[out], device="cpu")
+    np.testing.assert_array_equal(out.numpy(), raw)
+
+
+def test_action_smoothing_applies_a_moving_average_of_the_policy_actions():
+    cfg = EnvConfig(world_count=2, device="cpu", action_smoothing=0.25)
+    e = DexploreEnv(load_hand("inspire"), _small_corpus(("box_000",)), cfg, SIM)
+    e.reset_for_evaluation(np.array([0, 0]))  # no resets inside the step
+    applied = e.world.torch_views()["actions"]
+    hold = applied.clone()  # the reset wrote the action that holds the start pose
+    a1 = torch.full((2, e.num_actions), 0.8)
+    e.step(a1)
+    torch.testing.assert_close(applied, 0.25 * a1 + 0.75 * hold)
+    prev = applied.clone()
+    a2 = -a1
+    e.step(a2)
+    torch.testing.assert_close(applied, 0.25 * a2 + 0.75 * prev)
+    # the policy observes the applied action, not the one it gave
+    (off, size), = [(o, k) for name, o, k in e.obs_layout if name == "prev_action"]
+    torch.testing.assert_close(e._t_obs[:, off:off + size], applied)
+    with pytest.raises(Exception, match="action_smoothing"):
+        EnvConfig(action_smoothing=0.0).validate()

@@ -112,6 +112,12 @@ class EnvConfig:
     first_frame_starts: float = 0.3
     """Share of resets that start at frame 0 with the palm initialization, where evaluation starts
     (with or without RSE); the rest follow the (prioritized or uniform) start distribution."""
+    action_smoothing: float = 1.0
+    """Weight of the policy's new action in the applied one: applied = a * policy action +
+    (1 - a) * previous applied action, an exponential moving average of the PD-target actions
+    (IsaacGymEnvs' ``actionsMovingAverage``); 1 applies the policy's action as it is. The policy
+    observes the previous applied action (``prev_action``) and the action-rate reward compares
+    applied actions, so the filter's state is part of what the policy sees."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
 
@@ -143,5 +149,6 @@ class EnvConfig:
              "cache_probability in [0, 1] and cache_error_fraction in (0, 1]")
         need(0 <= self.priority_uniform_mix <= 1, "priority_uniform_mix must be in [0, 1]")
         need(0 <= self.first_frame_starts <= 1, "first_frame_starts must be in [0, 1]")
+        need(0 < self.action_smoothing <= 1, f"action_smoothing must be in (0, 1], got {self.action_smoothing}")
         need(self.surface_max_dist > 0 and self.ref_contact_dist > 0, "distances must be > 0")
         return self

@@ -20,6 +20,19 @@ def advance_frame(seq: wp.array(dtype=wp.int32), length: wp.array(dtype=wp.int32
 
 
 @wp.kernel
+def smooth_actions(raw: wp.array(dtype=float, ndim=2), prev: wp.array(dtype=float, ndim=2), alpha: float,
+                   # outputs
+                   applied: wp.array(dtype=float, ndim=2)):
+    """One thread = (world, channel): the applied action is the exponential moving average
+    alpha * policy action + (1 - alpha) * previous applied action; alpha >= 1 copies the policy's."""
+    w, a = wp.tid()
+    x = raw[w, a]
+    if alpha < 1.0:
+        x = alpha * x + (1.0 - alpha) * prev[w, a]
+    applied[w, a] = x
+
+
+@wp.kernel
 def int_to_float_2d(src: wp.array(dtype=wp.int32, ndim=2),
                     # outputs
                     dst: wp.array(dtype=float, ndim=2)):

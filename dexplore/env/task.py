@@ -142,6 +142,7 @@ class DexploreEnv:
             self.surf_vec, self.surf_dist = wp.zeros((n, K), dtype=wp.vec3), wp.zeros((n, K), dtype=float)
             self.contact = wp.zeros((n, B), dtype=float)
             self.prev_action, self.prev_qd = wp.zeros((n, A), dtype=float), wp.zeros((n, J), dtype=float)
+            self.policy_action = wp.zeros((n, A), dtype=float)  # what step() was given, clamped
             t = len(dk.REWARD_TERMS)
             weights = np.asarray(cfg.reward_weights, np.float32)
             self.reward_weights, self.reward_lambdas = f32(weights), f32(cfg.reward_lambdas)
@@ -194,7 +195,7 @@ class DexploreEnv:
         self._t_obs, self._t_reward = tv(self.obs), tv(self.reward)
         self._t_done, self._t_time_out = tv(self.done), tv(self.time_out)
         self._t_terms, self._t_criterion = tv(self.reward_terms), tv(self.criterion)
-        self._t_actions = w.torch_views()["actions"]
+        self._t_actions = tv(self.policy_action)
         self._t_frame = tv(self.frame)
         self._t_from_cache = tv(self.from_cache)
         self._t_ended_start = tv(self.ended_start_frame)
@@ -272,7 +273,10 @@ class DexploreEnv:
                               self.bank.arrays, self.kmap, self.horizons, self.obs, heading_only=self.cfg.heading_only)
 
     def _simulate_step(self) -> None:
-        self.world._simulate()
+        w = self.world
+        wp.launch(sk.smooth_actions, dim=w.actions.shape, inputs=[self.policy_action, self.prev_action,
+                  float(self.cfg.action_smoothing)], outputs=[w.actions])
+        w._simulate()
         self._post_physics()
 
     @contextmanager
