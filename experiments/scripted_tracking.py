@@ -69,7 +69,7 @@ def main() -> None:
     a = p.parse_args()
     corpus = load_corpus()
     sub = Corpus(tuple(corpus.get(n) for n in a.sequences)) if a.sequences else corpus.split("train")
-    res = evaluate(ScriptedTracker(), load_hand(a.hand), sub, EnvConfig(hand=a.hand, device=a.device),
+    res = evaluate(ScriptedTracker(), load_hand(a.hand), sub, EnvConfig(hand=a.hand, device=a.device, action_smoothing=1.0),
                    SimConfig(world_count=1, substeps=a.substeps, wrist_frame="world"))
     for r in res["sequences"]:
         print(f"{r['name']:<16} success {r['success']!s:<5} played {r['frames_played']:>4}/{r['frames_total']:<4} "

@@ -35,6 +35,19 @@ def test_every_preset_constructs(name):
     assert cfg.env.world_count >= 1
 
 
+def test_config_of_an_older_run_keeps_the_task_it_trained():
+    """A train_config.json written before a field existed reads back with the value that run
+    used, not today's default; a current one round-trips."""
+    from dexplore.cli.train_config import TrainConfig, config_from_json, config_to_json
+
+    cfg = TrainConfig()
+    assert cfg.env.action_smoothing == 0.5
+    data = json.loads(config_to_json(cfg))
+    assert config_from_json(json.dumps(data)) == cfg
+    del data["env"]["action_smoothing"]
+    assert config_from_json(json.dumps(data)).env.action_smoothing == 1.0
+
+
 def test_bad_preset(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[env]\nno_such_field = 1\n")

@@ -139,5 +139,14 @@ def config_to_json(cfg: TrainConfig) -> str:
     return json.dumps(_plain(cfg), indent=2)
 
 
+# Fields added after runs were already written, with the value those runs trained with
+# (a run folder's config lacks them): reading an older run back reproduces its task.
+_ADDED_FIELDS = {("env", "action_smoothing"): 1.0}
+
+
 def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig:
-    return _apply(TrainConfig(), json.loads(text), where)
+    data = json.loads(text)
+    for (section, name), before in _ADDED_FIELDS.items():
+        if isinstance(data.get(section), dict) and name not in data[section]:
+            data[section][name] = before
+    return _apply(TrainConfig(), data, where)

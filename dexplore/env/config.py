@@ -112,12 +112,17 @@ class EnvConfig:
     first_frame_starts: float = 0.3
     """Share of resets that start at frame 0 with the palm initialization, where evaluation starts
     (with or without RSE); the rest follow the (prioritized or uniform) start distribution."""
-    action_smoothing: float = 1.0
+    action_smoothing: float = 0.5
     """Weight of the policy's new action in the applied one: applied = a * policy action +
     (1 - a) * previous applied action, an exponential moving average of the PD-target actions
-    (IsaacGymEnvs' ``actionsMovingAverage``); 1 applies the policy's action as it is. The policy
-    observes the previous applied action (``prev_action``) and the action-rate reward compares
-    applied actions, so the filter's state is part of what the policy sees."""
+    (IsaacGymEnvs' ``actionsMovingAverage``); 1 applies the policy's action as it is (the
+    behaviour of runs before session 9, whose configs lack the field). The policy observes the
+    previous applied action (``prev_action``) and the action-rate reward compares applied
+    actions, so the filter's state is part of what the policy sees. Without it, the mean actions
+    of a trained policy often flip sign from one control step to the next (finger targets by up
+    to +-0.6 of their range) and a held object turns in the hand by 0.09 rad per step on average;
+    trained with 0.5, 0.04 rad (experiments/results/h100-2026-12-13-s9/). One 420-s H100 RSE run
+    with 0.5 evaluated at 33.3 % on the train split, against 11.1 % for the RSE runs before it."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
 

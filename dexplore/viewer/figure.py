@@ -81,7 +81,7 @@ def main(argv=None) -> int:
     p.add_argument("--distance", type=float, default=0.28, help="camera distance [m]")
     p.add_argument("--steps", type=int, default=8)
     a = p.parse_args(argv)
-    cfg = EnvConfig(hand="inspire", world_count=1, device="cpu")
+    cfg = EnvConfig(hand="inspire", world_count=1, device="cpu", action_smoothing=1.0)  # scripted actions
     env = make_eval_env(load_hand("inspire"), Corpus((load_corpus().get(a.sequence),)), cfg,
                         SimConfig(world_count=1), "cpu")
     (r,) = grasp_rollouts(env, steps=a.steps, envelopes=cfg.kappa_min)

@@ -25,7 +25,7 @@ simkw = {k[4:]: type(getattr(SimConfig(world_count=1), k[4:]))(v) for k, v in kw
 corpus = load_corpus(); sub = Corpus(tuple(corpus.get(n) for n in names))
 hand = load_hand('inspire')
 if 'effort' in kw: hand = dataclasses.replace(hand, finger_effort_limit=float(kw['effort']))
-env = DexploreEnv(hand, sub, EnvConfig(world_count=len(names), device='cpu'), SimConfig(world_count=len(names), substeps=4, wrist_frame='world', randomize=False, **simkw))
+env = DexploreEnv(hand, sub, EnvConfig(world_count=len(names), device='cpu', action_smoothing=1.0), SimConfig(world_count=len(names), substeps=4, wrist_frame='world', randomize=False, **simkw))
 obs = env.reset_for_evaluation(np.arange(len(names)))
 tr = ScriptedTracker(lead=int(kw.get('lead', 1)), close_frames=int(kw.get('close', 6))); tr.bind(env)
 bank = env.bank

@@ -33,7 +33,7 @@ sub = Corpus((corpus.get("cup_000"),))
 print("robot wrist speed at full action (one axis), after 3 / 10 / 19 control steps [m/s]:")
 for substeps in (4, 8):
     for scale in (0.02, 0.03, 0.04):
-        env = DexploreEnv(load_hand("inspire"), sub, EnvConfig(world_count=1, device="cpu"),
+        env = DexploreEnv(load_hand("inspire"), sub, EnvConfig(world_count=1, device="cpu", action_smoothing=1.0),
                           SimConfig(world_count=1, substeps=substeps, randomize=False, wrist_pos_scale=scale))
         env.reset_for_evaluation(np.arange(1))
         wrist = env.world.torch_views()["wrist_pose"]
