@@ -4,7 +4,8 @@ failed rollout, its last 25 frames: object rotation and position errors, the obj
 against the reference, the number of hand bodies touching it, the object's rotation in the
 wrist frame since the lift began, and the wrist position error. Saves the raw trace (frames,
 object and wrist poses, contacts, fingertips, policy actions, joint positions) to
-RUN_NAME_trace.npz in --out.
+RUN_NAME_trace.npz in --out, and each rollout's success, frames played and ended_by to
+RUN_NAME_trace.csv beside it.
 
     python trace_grasp.py RUN [--out DIR]
 """
@@ -49,6 +50,8 @@ with torch.no_grad():
         T[t] = views["keypoints"][:, env.fingertip_cols].cpu().numpy()
 np.savez(out / f"{run.name}_trace.npz", F=F, O=O, W=W, C=C, T=T, A=A, Q=Q)
 crit = SuccessCriteria()
+table = open(out / f"{run.name}_trace.csv", "w")
+table.write("name,success,frames_played,ended_by\n")
 for i, ref in enumerate(refs):
     played = int(env.bank.lengths[i]) - 1
     f = F[:played, i]; ro = env.bank.obj_pose[i, f]
@@ -56,6 +59,7 @@ for i, ref in enumerate(refs):
     r = sequence_result(ref.name, e, played, crit)
     ph = ref.meta["phases"]
     bad = r.frames_played
+    table.write(f"{ref.name},{r.success},{r.frames_played},{r.ended_by}\n")
     print(f"== {ref.name} success {r.success} ended_by {r.ended_by} played {r.frames_played}/{played} phases {ph}")
     if r.success: continue
     # relative rotation object vs wrist, measured from the lift start
