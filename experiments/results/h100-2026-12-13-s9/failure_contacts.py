@@ -14,7 +14,9 @@ import numpy as np
 
 from dexplore.data import load_corpus
 
-trace, table = np.load(sys.argv[1]), list(csv.DictReader(open(sys.argv[2])))
+trace = np.load(sys.argv[1])
+with open(sys.argv[2]) as fh:
+    table = list(csv.DictReader(fh))
 F, C = trace["F"], trace["C"]
 refs = {r.name: r for r in load_corpus().split("train").references}
 missed = 0

@@ -71,3 +71,4 @@ for i, ref in enumerate(refs):
         relang = (rel(t0).inv() * rel(t)).magnitude()
         print(f"  f{f[t]:3d} rot {e.rotation[t]:.2f} pos {100*e.translation[t]:5.1f}cm dz {100*(O[t,i,2]-ro[t,2]):5.1f} "
               f"contacts {C[t,i]} obj-in-wrist rot since lift {relang:.2f} wristerr {100*np.linalg.norm(W[t,i,:3]-env.bank.root_pose[i,f[t],:3]):.1f}")
+table.close()
