@@ -146,6 +146,21 @@ def test_state_dict_roundtrip_weights_only(env):
     with pytest.raises(ValueError, match=r"'kappa' have shape .*older dexplore"):
         env.scopes.load_state_dict(old)
     assert torch.equal(wp.to_torch(env.scopes.envelope).cpu(), sd["scopes"]["kappa"])
+    # the start cache round-trips, the applied actions included
+    valid, action = wp.to_torch(env.cache_valid), wp.to_torch(env.cache_action)
+    try:
+        valid[0, 3], action[0, 3] = 1, 0.5
+        sd = env.state_dict()
+        valid.zero_(), action.zero_()
+        env.load_state_dict(sd)
+        assert valid[0, 3] == 1 and torch.all(action[0, 3] == 0.5)
+        # a checkpoint from before the cache kept applied actions: its slots are not used (they
+        # would restart the action filter from zeros); the cache refills from rollouts
+        old = {**sd, "cache": {k: v for k, v in sd["cache"].items() if k != "action"}}
+        env.load_state_dict(old)
+        assert int(valid.sum()) == 0 and int(sd["cache"]["valid"].sum()) >= 1  # the checkpoint is not modified
+    finally:
+        valid.zero_(), action.zero_()
 
 
 def test_evaluation_reset_starts_every_world_at_frame_zero(env):
@@ -228,13 +243,25 @@ def test_starts_use_cached_states_and_fall_back_to_approach_frames(env):
         on_s = (env.seq.numpy() == s)
         assert (env.frame.numpy()[on_s] == approach).all()
         assert (env.from_cache.numpy()[on_s] == 0).all()
+        # the palm-initialized start's previous action is the one that holds its pose
+        (off, size), = [(o, k) for name, o, k in env.obs_layout if name == "prev_action"]
+        hold = env.world.torch_views()["actions"].numpy()[on_s]
+        np.testing.assert_allclose(env.prev_action.numpy()[on_s], hold)
         wp.to_torch(env.cache_scale)[s, f] = 1.0  # randomization is off in this env: scale 1
-        env.reset()
+        # the action the cached rollout applied at f: a cached start continues its action filter
+        applied = np.linspace(-0.9, 0.8, env.num_actions).astype(np.float32)
+        wp.to_torch(env.cache_action)[s, f] = torch.as_tensor(applied)
+        obs = env.reset().numpy()
         on_s = (env.seq.numpy() == s)
         assert (env.frame.numpy()[on_s] == f).all()
         assert (env.from_cache.numpy()[on_s] == 1).all()
         pose = env.world.torch_views()["wrist_pose"].numpy()[on_s]
         np.testing.assert_allclose(pose[:, :3], np.broadcast_to(cached[:3], pose[:, :3].shape), atol=1e-4)
+        np.testing.assert_allclose(env.prev_action.numpy()[on_s], np.broadcast_to(applied, (on_s.sum(), size)))
+        np.testing.assert_allclose(obs[on_s, off:off + size], np.broadcast_to(applied, (on_s.sum(), size)))
+        # worlds on other sequences (no cached state there) hold their pose
+        others = ~on_s & (env.from_cache.numpy() == 0)
+        np.testing.assert_allclose(env.prev_action.numpy()[others], env.world.torch_views()["actions"].numpy()[others])
     finally:
         cdf.copy_(saved)
         wp.to_torch(env.cache_valid).zero_()
@@ -269,11 +296,14 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     C = S * bins
     claim, valid, c_scale = zeros(C, F, dtype=wp.int32), zeros(C, F, dtype=wp.int32), zeros(C, F)
     c_wrist, c_obj, c_objv, c_fq, c_fqd = zeros(C, F, 7), zeros(C, F, 7), zeros(C, F, 6), zeros(C, F, J), zeros(C, F, J)
+    A = 4
+    applied = np.random.default_rng(5).uniform(-1, 1, (n, A)).astype(np.float32)
+    c_action = zeros(C, F, A)
     envelope = f32(np.full((S, F, 5), 1.0))
     wp.launch(sk.cache_good_states, dim=n, device=dev, inputs=[
         i32(done), i32(seq), i32(frame), f32(errors), envelope, 0.5, f32([1.0] * 4), f32(x["wrist"]), f32(x["fq"]),
-        f32(x["fqd"]), f32(x["obj"]), f32(x["objv"]), f32(scale), i32(scale_bin), bins],
-        outputs=[claim, valid, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv])
+        f32(x["fqd"]), f32(x["obj"]), f32(x["objv"]), f32(scale), i32(scale_bin), bins, f32(applied)],
+        outputs=[claim, valid, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv, c_action])
     v = valid.numpy()
     expect = np.zeros((C, F), np.int32)
     expect[1 * bins + 0, 2] = 1  # worlds 0 and 4 (bin 0): one of them, whole
@@ -284,6 +314,8 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     np.testing.assert_allclose(c_scale.numpy()[3, 2], 0.9)
     winner = [w for w in (0, 4) if np.allclose(c_wrist.numpy()[2, 2], x["wrist"][w])]
     assert len(winner) == 1 and np.allclose(c_obj.numpy()[2, 2], x["obj"][winner[0]])
+    np.testing.assert_allclose(c_action.numpy()[3, 2], applied[1])  # the applied action, same world
+    np.testing.assert_allclose(c_action.numpy()[2, 2], applied[winner[0]])
     # resets: frames 0-1 are approach frames, 2-4 manipulation frames
     startable = np.zeros((S, F), np.int32)
     startable[:, :2] = 1
@@ -294,12 +326,12 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     m = 3
     ref_root, ref_obj = np.random.default_rng(4).normal(size=(2, S, F, 7)).astype(np.float32)
     outs = [zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, 7), zeros(m, J), zeros(m, J),
-            zeros(m, 7), zeros(m, 6), zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32)]
+            zeros(m, 7), zeros(m, 6), zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, A)]
     outs[0] = i32(r_frame)
     wp.launch(sk.resolve_start_states, dim=m, device=dev, inputs=[
         i32([1, 1, 1]), i32(r_seq), f32([0.0] * m), 0.8, 1, i32(startable), valid, f32(ref_root), f32(ref_obj),
-        f32([0.0] * J), f32(r_scale), f32([0.0] * m), i32(r_bin), bins, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv],
-        outputs=outs)
+        f32([0.0] * J), f32(r_scale), f32([0.0] * m), i32(r_bin), bins, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv,
+        c_action], outputs=outs)
     fr, _, r_wrist, r_fq = (o.numpy() for o in outs[:4])
     np.testing.assert_array_equal(fr, [2, 2, 1])
     np.testing.assert_allclose(r_wrist[0], x["wrist"][1])  # bin 1's slot
@@ -308,6 +340,17 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     np.testing.assert_allclose(r_fq[2], 0.0)
     np.testing.assert_array_equal(outs[7].numpy(), [1, 1, 0])  # from_cache
     np.testing.assert_array_equal(outs[8].numpy(), fr)  # start_frame: the frame each episode starts at
+    r_action = outs[9].numpy()
+    np.testing.assert_allclose(r_action[0], applied[1])  # cached starts carry the slot's applied action
+    np.testing.assert_allclose(r_action[1], applied[winner[0]])
+    np.testing.assert_allclose(r_action[2], 0.0)  # the palm initialization leaves it alone
+    # after_reset: the previous action of a cached start is that action, else the hold action
+    hold = np.full((m, A), 0.25, np.float32)
+    prev_a, prev_qd = zeros(m, A), zeros(m, J)
+    wp.launch(sk.after_reset, dim=m, device=dev, inputs=[i32([1, 1, 1]), f32(hold), f32(np.ones((m, J))), outs[7],
+              outs[9]], outputs=[prev_a, prev_qd])
+    np.testing.assert_allclose(prev_a.numpy(), np.stack([applied[1], applied[winner[0]], hold[2]]))
+    np.testing.assert_allclose(prev_qd.numpy(), 1.0)
 
 
 def test_default_envelopes_start_no_wider_than_evaluation_limits():

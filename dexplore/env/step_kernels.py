@@ -49,19 +49,22 @@ def cache_good_states(
     wrist: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
     finger_qd: wp.array(dtype=float, ndim=2), obj: wp.array(dtype=float, ndim=2),
     obj_vel: wp.array(dtype=float, ndim=2), obj_scale: wp.array(dtype=float),
-    scale_bin: wp.array(dtype=wp.int32), bins: int,
+    scale_bin: wp.array(dtype=wp.int32), bins: int, applied: wp.array(dtype=float, ndim=2),
     # outputs
     claim: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
     c_scale: wp.array(dtype=float, ndim=2),
     c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
+    c_action: wp.array(dtype=float, ndim=3),
 ):
     """One thread = one world: if the world is alive and each error of criteria I-IV is below ``fraction`` of its
     envelope at its (sequence, frame) and below ``bound`` (4,), its state becomes that frame's
     cached start state for its object-scale bin: slot ``seq * bins + scale_bin[w]`` of the
     cache arrays (``S * bins`` rows), so worlds of every randomized scale keep starts of their
     own. The first world to claim a slot in this step writes it (``claim`` is zeroed every
-    step), so a slot never mixes two worlds' states."""
+    step), so a slot never mixes two worlds' states. ``applied`` (N, A) is the action the step
+    applied (after smoothing): the state of the action filter and the ``prev_action`` the policy
+    observes next, so a start from the slot continues the filter where the rollout left it."""
     w = wp.tid()
     if done[w] != 0:
         return
@@ -81,6 +84,8 @@ def cache_good_states(
     for j in range(finger_q.shape[1]):
         c_fq[k, f, j] = finger_q[w, j]
         c_fqd[k, f, j] = finger_qd[w, j]
+    for a in range(applied.shape[1]):
+        c_action[k, f, a] = applied[w, a]
     c_scale[k, f] = obj_scale[w]
     valid[k, f] = 1
 
@@ -119,11 +124,12 @@ def resolve_start_states(
     scale_bin: wp.array(dtype=wp.int32), bins: int, c_scale: wp.array(dtype=float, ndim=2),
     c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
+    c_action: wp.array(dtype=float, ndim=3),
     # outputs
     frame: wp.array(dtype=wp.int32), episode_len: wp.array(dtype=wp.int32),
     r_wrist: wp.array(dtype=float, ndim=2), r_fq: wp.array(dtype=float, ndim=2),
     r_fqd: wp.array(dtype=float, ndim=2), r_obj: wp.array(dtype=float, ndim=2), r_objv: wp.array(dtype=float, ndim=2),
-    from_cache: wp.array(dtype=wp.int32), start_frame: wp.array(dtype=wp.int32),
+    from_cache: wp.array(dtype=wp.int32), start_frame: wp.array(dtype=wp.int32), r_action: wp.array(dtype=float, ndim=2),
 ):
     """One thread = one world: turn a masked world's sampled start frame into a start state.
 
@@ -135,7 +141,8 @@ def resolve_start_states(
     otherwise the palm initialization (``from_cache[w]`` says which one it got; ``start_frame[w]``
     keeps the frame the episode starts at): root at the reference palm pose, fingers at
     ``default_fq``, the object at its reference pose lowered by ``rest_drop[w]`` (a scaled-down
-    object rests lower), at rest.
+    object rests lower), at rest. A cached start also gets the slot's applied action in
+    ``r_action`` (`after_reset` makes it the previous action); other starts leave it untouched.
     """
     w = wp.tid()
     if mask[w] == 0:
@@ -160,6 +167,8 @@ def resolve_start_states(
         for j in range(r_fq.shape[1]):
             r_fq[w, j] = c_fq[k, f, j]
             r_fqd[w, j] = c_fqd[k, f, j]
+        for a in range(r_action.shape[1]):
+            r_action[w, a] = c_action[k, f, a]
     else:
         for i in range(7):
             r_wrist[w, i] = ref_root[s, f, i]
@@ -174,16 +183,19 @@ def resolve_start_states(
 
 @wp.kernel
 def after_reset(mask: wp.array(dtype=wp.int32), actions: wp.array(dtype=float, ndim=2),
-                joint_qd: wp.array(dtype=float, ndim=2),
+                joint_qd: wp.array(dtype=float, ndim=2), from_cache: wp.array(dtype=wp.int32),
+                cached_action: wp.array(dtype=float, ndim=2),
                 # outputs
                 prev_action: wp.array(dtype=float, ndim=2), prev_qd: wp.array(dtype=float, ndim=2)):
-    """One thread = one world: a reset world's previous action is the action that holds its new
-    pose and its previous joint velocity the new one (no energy penalty for the jump)."""
+    """One thread = one world: a reset world's previous action is the action its cached state
+    was recorded with (``from_cache``: the rollout's applied action, so the action filter and the
+    observed previous action continue that rollout) or else the action that holds its new pose
+    (``actions``); its previous joint velocity is the new one (no energy penalty for the jump)."""
     w = wp.tid()
     if mask[w] == 0:
         return
     for a in range(actions.shape[1]):
-        prev_action[w, a] = actions[w, a]
+        prev_action[w, a] = wp.where(from_cache[w] != 0, cached_action[w, a], actions[w, a])
     for j in range(joint_qd.shape[1]):
         prev_qd[w, j] = joint_qd[w, j]
 

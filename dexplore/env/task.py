@@ -176,6 +176,7 @@ class DexploreEnv:
             self.cache_objv = wp.zeros((C, F, 6), dtype=float)
             self.cache_scale = wp.zeros((C, F), dtype=float)
             self.cache_fq, self.cache_fqd = wp.zeros((C, F, J), dtype=float), wp.zeros((C, F, J), dtype=float)
+            self.cache_action = wp.zeros((C, F, A), dtype=float)  # the applied action (filter state)
             self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
             self.r_objv = wp.zeros((n, 6), dtype=float)
             self.from_cache = wp.zeros(n, dtype=wp.int32)
@@ -183,6 +184,7 @@ class DexploreEnv:
             # reads the start frames of the episodes that just ended)
             self.start_frame, self.ended_start_frame = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
             self.r_fq, self.r_fqd = wp.zeros((n, J), dtype=float), wp.zeros((n, J), dtype=float)
+            self.r_action = wp.zeros((n, A), dtype=float)  # a cached start's applied action
             lo, hi = w.layout.finger_lower, w.layout.finger_upper
             self.default_fq = f32(np.clip(0.0, lo, hi))
             self.ref_root = f32(bank.root_pose)
@@ -221,9 +223,9 @@ class DexploreEnv:
             wp.launch(sk.cache_good_states, dim=n, inputs=[
                 self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
                 self.kappa_cache, w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel,
-                w.object_scale, self.cache_bin, self.cache_bins], outputs=[
+                w.object_scale, self.cache_bin, self.cache_bins, w.actions], outputs=[
                 self.cache_claim, self.cache_valid, self.cache_scale, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
-                self.cache_objv])
+                self.cache_objv, self.cache_action])
         wp.copy(self.prev_action, w.actions)
         wp.copy(self.prev_qd, w.joint_qd)
         wp.copy(self.ended_start_frame, self.start_frame)
@@ -259,11 +261,12 @@ class DexploreEnv:
             mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache and sample), self.startable,
             self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, w.object_scale, self.rest_drop,
             self.cache_bin, self.cache_bins, self.cache_scale, self.cache_wrist, self.cache_fq,
-            self.cache_fqd, self.cache_obj, self.cache_objv], outputs=[
+            self.cache_fqd, self.cache_obj, self.cache_objv, self.cache_action], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
-            self.from_cache, self.start_frame])
+            self.from_cache, self.start_frame, self.r_action])
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
-        wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd], outputs=[self.prev_action, self.prev_qd])
+        wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd, self.from_cache, self.r_action],
+                  outputs=[self.prev_action, self.prev_qd])
 
     def _observe(self, changed: wp.array | None = None) -> None:
         w = self.world
@@ -394,11 +397,16 @@ class DexploreEnv:
     def state_dict(self) -> dict:
         return {"scopes": self.scopes.state_dict(),
                 "cache": {name: wp.to_torch(getattr(self, f"cache_{name}")).cpu().clone()
-                          for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv")}}
+                          for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv", "action")}}
 
     def load_state_dict(self, state: dict) -> None:
         with self._on_device():
             self.scopes.load_state_dict(state["scopes"])
+            if "action" not in state["cache"]:
+                # a checkpoint from before the cache kept the applied action (session 10): its
+                # slots would restart the action filter from zeros, so the cache starts empty
+                # and refills from the rollouts within a few iterations
+                state = {**state, "cache": {k: (torch.zeros_like(v) if k == "valid" else v) for k, v in state["cache"].items()}}
             for name, value in state["cache"].items():
                 dst = wp.to_torch(getattr(self, f"cache_{name}"))
                 if tuple(dst.shape) != tuple(value.shape):
