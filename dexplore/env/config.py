@@ -123,6 +123,25 @@ class EnvConfig:
     to +-0.6 of their range) and a held object turns in the hand by 0.09 rad per step on average;
     trained with 0.5, 0.04 rad (experiments/results/h100-2026-12-13-s9/). One 420-s H100 RSE run
     with 0.5 evaluated at 33.3 % on the train split, against 11.1 % for the RSE runs before it."""
+    adr: bool = False
+    """Automatic domain randomization of the object's friction, restitution and density (the
+    paper's table: "controlled by automatic domain randomization during learning progression"):
+    their ranges start at the nominal value (every scale 1) and widen by ``adr_step`` of
+    SimConfig's ranges each time the success rate of the training episodes that ended since the
+    last decision reaches ``adr_success_threshold`` (decisions are made once at least
+    ``adr_min_episodes`` episodes have ended; the count then starts again). A widening re-draws
+    every world's material from the new ranges (host-side, between PPO iterations; the worlds
+    keep their episodes). Off (the default): the full ranges from the first iteration. With
+    ``SimConfig.randomize`` off, as in evaluation, it does nothing. Shape scale is frozen when the
+    world is built and is not part of it (see ``SimConfig.shape_scale``)."""
+    adr_step: float = 0.1
+    """Share of the full ranges added per ADR widening (ADR reaches the full ranges after 1 / step
+    widenings)."""
+    adr_success_threshold: float = 0.5
+    """Training success rate (episodes reaching the sequence end, among those that ended) at which
+    ADR widens the ranges."""
+    adr_min_episodes: int = 0
+    """Ended episodes an ADR decision needs (0: ``world_count``)."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
 
@@ -155,5 +174,8 @@ class EnvConfig:
         need(0 <= self.priority_uniform_mix <= 1, "priority_uniform_mix must be in [0, 1]")
         need(0 <= self.first_frame_starts <= 1, "first_frame_starts must be in [0, 1]")
         need(0 < self.action_smoothing <= 1, f"action_smoothing must be in (0, 1], got {self.action_smoothing}")
+        need(0 < self.adr_step <= 1, f"adr_step must be in (0, 1], got {self.adr_step}")
+        need(0 < self.adr_success_threshold <= 1, f"adr_success_threshold must be in (0, 1], got {self.adr_success_threshold}")
+        need(self.adr_min_episodes >= 0, f"adr_min_episodes must be >= 0 (0: world_count), got {self.adr_min_episodes}")
         need(self.surface_max_dist > 0 and self.ref_contact_dist > 0, "distances must be > 0")
         return self

@@ -99,6 +99,7 @@ class DexploreEnv:
         self.world = HandObjectWorld.build(hand, self.objects, world_obj, sim_cfg)
         self._setup_buffers(world_seq, world_obj)
         self.scopes = ReferenceScopes(self.bank, cfg, self.device)
+        self._setup_adr(sim_cfg)
         self._graph = None
         self.auto_reset = True
         """Reset done worlds inside the step (training). Evaluation turns it off (before the
@@ -202,6 +203,43 @@ class DexploreEnv:
         self._t_from_cache = tv(self.from_cache)
         self._t_ended_start = tv(self.ended_start_frame)
         self.steps = 0
+
+    def _setup_adr(self, sim_cfg: SimConfig) -> None:
+        """Automatic domain randomization (``EnvConfig.adr``): start every world's material at
+        the nominal scales; count ended and successful episodes on the device."""
+        self.adr_active = bool(self.cfg.adr and sim_cfg.randomize)
+        self.adr_level, self.adr_widenings = 0.0, 0
+        if not self.adr_active:
+            return
+        dev = torch.device(self.device)
+        self._adr_delta = torch.zeros(2, device=dev)  # (ended, succeeded) since the last sync
+        self._adr_total = torch.zeros(2, device=dev)  # since the last ADR decision
+        self._t_adr_level = torch.zeros((), device=dev)
+        n = self.cfg.world_count
+        ones = np.ones(n)
+        self.world.set_material(np.ones(n, bool), ones, ones, ones)
+
+    def _adr_rng(self) -> np.random.Generator:
+        """The generator of the k-th widening's draws: from (seed, k), so a resumed run draws what
+        the uninterrupted one would."""
+        return np.random.default_rng([self.cfg.seed, 0xAD4, self.adr_widenings])
+
+    def _adr_update(self) -> None:
+        """Fold this iteration's episode counts in; once enough episodes ended, widen the ranges
+        if their success rate reached the threshold, and start counting again."""
+        cfg = self.cfg
+        self._adr_total += self._adr_delta
+        self._adr_delta.zero_()
+        ended, succeeded = (float(x) for x in self._adr_total.tolist())  # one host sync per iteration
+        if ended < (cfg.adr_min_episodes or cfg.world_count):
+            return
+        self._adr_total.zero_()
+        if self.adr_level >= 1.0 or succeeded / ended < cfg.adr_success_threshold:
+            return
+        self.adr_level = min(1.0, self.adr_level + cfg.adr_step)
+        self.adr_widenings += 1
+        self.world.randomize_material(np.ones(cfg.world_count, bool), level=self.adr_level, rng=self._adr_rng())
+        self._t_adr_level.fill_(self.adr_level)
 
     # ------------------------------------------------------------------ the step
     def _post_physics(self) -> None:
@@ -378,6 +416,9 @@ class DexploreEnv:
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
         # resets of this step that started from a cached rollout state
         log["start_from_cache"] = share_of_ended(self._t_from_cache)
+        if self.adr_active:
+            self._adr_delta += torch.stack((n_done, (self._t_time_out.to(torch.float32) * done).sum()))
+            log["adr_level"] = self._t_adr_level
         return log
 
     def frame_tensor(self) -> torch.Tensor:
@@ -386,18 +427,30 @@ class DexploreEnv:
 
     # ------------------------------------------------------------------ RSE hooks
     def scope_counters(self) -> list[torch.Tensor]:
-        """Visit/failure count increments since the last sync (torch views), summed across ranks."""
-        return self.scopes.delta_tensors()
+        """Visit/failure count increments since the last sync (torch views), summed across ranks;
+        with ADR, also the (ended, succeeded) episode counts since the last sync."""
+        return self.scopes.delta_tensors() + ([self._adr_delta] if self.adr_active else [])
 
     def on_scope_counters_synced(self) -> None:
-        """Fold the (merged) increments into the counts and update envelopes and start weights."""
+        """Fold the (merged) increments into the counts and update envelopes and start weights;
+        with ADR, make its decision."""
         with self._on_device():
             self.scopes.fold_and_update()
+        if self.adr_active:
+            self._adr_update()
 
     def state_dict(self) -> dict:
-        return {"scopes": self.scopes.state_dict(),
-                "cache": {name: wp.to_torch(getattr(self, f"cache_{name}")).cpu().clone()
-                          for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv", "action")}}
+        state = {"scopes": self.scopes.state_dict(),
+                 "cache": {name: wp.to_torch(getattr(self, f"cache_{name}")).cpu().clone()
+                           for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv", "action")}}
+        if self.adr_active:
+            rnd = self.world.randomization
+            state["adr"] = {"level": torch.tensor(self.adr_level, dtype=torch.float64),
+                            "widenings": torch.tensor(self.adr_widenings),
+                            "counts": (self._adr_total + self._adr_delta).cpu().clone(),
+                            "material": torch.as_tensor(np.stack([rnd.friction_scale, rnd.restitution_scale,
+                                                                  rnd.density_scale]))}
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         with self._on_device():
@@ -414,3 +467,14 @@ class DexploreEnv:
                                      f"this env needs {tuple(dst.shape)} (a different corpus, hand or object-scale binning, "
                                      f"or a checkpoint from before the cache kept one slot per scale bin)")
                 dst.copy_(value.to(dst.device))
+        if self.adr_active and "adr" in state:
+            adr = state["adr"]
+            material = adr["material"].numpy()
+            if material.shape != (3, self.cfg.world_count):
+                raise ValueError(f"checkpoint ADR material has shape {tuple(material.shape)}, this env needs "
+                                 f"(3, {self.cfg.world_count})")
+            self.adr_level, self.adr_widenings = float(adr["level"]), int(adr["widenings"])
+            self._adr_total.copy_(adr["counts"].to(self._adr_total.device))
+            self._adr_delta.zero_()
+            self._t_adr_level.fill_(self.adr_level)
+            self.world.set_material(np.ones(self.cfg.world_count, bool), *material)

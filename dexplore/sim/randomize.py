@@ -68,13 +68,20 @@ def group_shape_bins(rnd: Randomization, object_index: np.ndarray) -> Randomizat
     return Randomization(rnd.friction_scale, rnd.restitution_scale, rnd.density_scale, shape_scale, shape_bin)
 
 
-def sample_material(cfg: SimConfig, rng: np.random.Generator, count: int):
-    """(friction, restitution, density) scales, each float64 (count,), from the config ranges."""
-    return (
-        rng.uniform(*cfg.friction_scale, size=count),
-        rng.uniform(*cfg.restitution_scale, size=count),
-        rng.uniform(*cfg.density_scale, size=count),
-    )
+def material_ranges(cfg: SimConfig, level: float = 1.0) -> tuple[tuple[float, float], ...]:
+    """The (friction, restitution, density) scale ranges at an automatic-domain-randomization
+    ``level`` in [0, 1]: each range shrinks linearly toward the nominal scale 1, from the config's
+    range at level 1 to the single value 1 at level 0 (where ADR starts)."""
+    if not 0.0 <= level <= 1.0:
+        raise ValueError(f"ADR level must be in [0, 1], got {level}")
+    return tuple((1.0 + level * (lo - 1.0), 1.0 + level * (hi - 1.0))
+                 for lo, hi in (cfg.friction_scale, cfg.restitution_scale, cfg.density_scale))
+
+
+def sample_material(cfg: SimConfig, rng: np.random.Generator, count: int, level: float = 1.0):
+    """(friction, restitution, density) scales, each float64 (count,), from the config ranges
+    (narrowed to ``level``, see `material_ranges`)."""
+    return tuple(rng.uniform(lo, hi, size=count) for lo, hi in material_ranges(cfg, level))
 
 
 def restitution_to_damping_ratio(e: np.ndarray, floor: float) -> np.ndarray:

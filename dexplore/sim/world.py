@@ -282,13 +282,22 @@ class HandObjectWorld:
         return arr
 
     # ------------------------------------------------------------------ randomization
-    def randomize_material(self, mask: np.ndarray) -> None:
+    def randomize_material(self, mask: np.ndarray, level: float = 1.0, rng: np.random.Generator | None = None) -> None:
         """Re-draw friction, restitution and density scales of the masked worlds (host-side,
-        from the world's generator; shape scale stays) and push them into the solver."""
+        from ``rng``, default the world's generator; shape scale stays) from the config's ranges
+        narrowed to the ADR ``level`` (`dexplore.sim.randomize.material_ranges`; 1: the full
+        ranges) and push them into the solver. Host work: call it between steps, not per step."""
         mask = np.asarray(mask, bool)
-        f, r, d = sample_material(self.cfg, self.rng, int(mask.sum()))
+        f, r, d = sample_material(self.cfg, self.rng if rng is None else rng, int(mask.sum()), level)
+        self.set_material(mask, f, r, d)
+
+    def set_material(self, mask: np.ndarray, friction: np.ndarray, restitution: np.ndarray,
+                     density: np.ndarray) -> None:
+        """Set the friction, restitution and density scales of the masked worlds (each array
+        holds one value per masked world, in world order) and push them into the solver."""
+        mask = np.asarray(mask, bool)
         rnd = self.randomization
-        rnd.friction_scale[mask], rnd.restitution_scale[mask], rnd.density_scale[mask] = f, r, d
+        rnd.friction_scale[mask], rnd.restitution_scale[mask], rnd.density_scale[mask] = friction, restitution, density
         apply_material(self.model, self.layout, rnd, self.cfg, self._base_mass, self._base_inertia)
         self.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
 
