@@ -10,6 +10,8 @@ then the world's contact read-out (hand bodies within `SimConfig.contact_dist` o
 Prints, per sequence, on how many of those frames any hand body touches the object and which
 bodies do, and the last frame on which one does. The human hand clears the object by
 construction (its fingertips open to the grasp's open pose and the wrist backs off).
+A control checks that the read-out sees contacts: at the first release frame, with every finger
+joint at 90 % of its range (closed), it counts the sequences whose hand touches the object.
 """
 import sys
 
@@ -46,6 +48,11 @@ for k in range(int((ends - release).max())):
     for i in np.flatnonzero(live & c.any(1)):
         touch_frames[i].append(int(f[i]))
         bodies[i] |= {names[b] for b in np.flatnonzero(c[i])}
+lo, hi = np.asarray(w.layout.finger_lower), np.asarray(w.layout.finger_upper)
+closed_q = np.repeat((lo + 0.9 * (hi - lo)).astype(np.float32)[None], n, 0)
+w.reset(np.ones(n, np.int32), bank.root_pose[seqs, release], closed_q, bank.obj_pose[seqs, release])
+w.step()
+closed_touch = w.contacts.numpy().astype(bool).sum(1)
 blocked = 0
 for i, r in enumerate(refs):
     ph = r.meta["phases"]
@@ -57,3 +64,5 @@ for i, r in enumerate(refs):
           f"touches on {len(t):2d}/{total} frames ({len(retreat_touch):2d} in the retreat"
           f"{', last ' + str(t[-1]) if t else ''}) {' '.join(sorted(bodies[i]))}")
 print(f"sequences whose open hand still touches the object in the retreat, at the reference palm: {blocked}/{n}")
+print(f"control, closed hand (90 % of each finger range) at the first release frame: {int((closed_touch > 0).sum())}/{n} "
+      f"sequences touch, median {int(np.median(closed_touch))} hand bodies")
