@@ -77,6 +77,14 @@ def test_train_resume_eval_plot(tmp_path):
     lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
     assert [x["iteration"] for x in lines] == [1, 2, 3]
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu"]) == 0
+    # two rollouts per sequence: one row per rollout, the overall row says how many
+    assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--repeats", "2",
+                          "--out", str(tmp_path / "rep")]) == 0
+    rep = json.loads((tmp_path / "rep/eval/train.json").read_text())
+    assert rep["overall"]["rollouts"] == 2 and [r["repeat"] for r in rep["sequences"]] == [0, 1]
+    with pytest.raises(SystemExit) as bad:
+        eval_cli.main([str(run), "--repeats", "0"])
+    assert bad.value.code == 2
     assert plot_cli.main([str(run)]) == 0
     assert (run / "plots/learning_curves.png").stat().st_size > 10_000
     assert (run / "plots/scopes.png").stat().st_size > 5_000

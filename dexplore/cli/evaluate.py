@@ -83,8 +83,10 @@ def export_policy(checkpoint: Path, out: Path) -> Path:
     return save_checkpoint(out, payload)
 
 
-def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None) -> dict:
-    """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary."""
+def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
+                 repeats: int = 1, perturb: float = 0.0) -> dict:
+    """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
+    ``repeats`` / ``perturb``: see `dexplore.eval.rollout.evaluate`."""
     from dexplore.eval.rollout import evaluate, table1_markdown, write_eval
 
     from .train import _subset
@@ -100,11 +102,13 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         except SystemExit as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
-        result = evaluate(policy, hand, sub, env_cfg, cfg.sim)
+        result = evaluate(policy, hand, sub, env_cfg, cfg.sim, repeats=repeats, perturb=perturb)
         write_eval(out, split, result)
         summary["splits"][split] = result["overall"]
         o = result["overall"]
-        print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}% over {o['sequences']} sequences, "
+        spread = (f" (+- {o['success_rate_sem']:.1f} standard error over {o['repeats']} rollouts each, palm moved "
+                  f"up to {1000 * o['perturb_m']:.0f} mm)" if repeats > 1 else "")
+        print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}%{spread} over {o['sequences']} sequences, "
               f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm",
               flush=True)
         ended = collections.Counter(r["ended_by"] for r in result["sequences"] if not r["success"])
@@ -139,14 +143,22 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--device", default="auto")
     p.add_argument("--max-sequences", type=int, default=0, help="first N sequences of each split (0: all)")
     p.add_argument("--out", type=Path, default=None, help="output run folder (default: the run's)")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="rollouts per sequence (1: the deterministic evaluation); more in one batch, all but "
+                        "the first with the palm start moved by up to --perturb")
+    p.add_argument("--perturb", type=float, default=0.002,
+                   help="radius [m] of the random palm offset of repeats 1.. (default 2 mm)")
     a = p.parse_args(argv)
+    if a.repeats < 1 or a.perturb <= 0:
+        p.error(f"--repeats must be >= 1 and --perturb > 0, got {a.repeats} and {a.perturb}")
     run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval")
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
     policy, _ = load_policy(ckpt, device)
     evaluate_run(a.out or run_dir, policy, cfg, load_hand(cfg.env.hand), _load_corpus(cfg), device,
-                 splits=a.split, max_sequences=a.max_sequences)
+                 splits=a.split, max_sequences=a.max_sequences, repeats=a.repeats,
+                 perturb=a.perturb if a.repeats > 1 else 0.0)
     return 0
 
 

@@ -22,31 +22,56 @@ __all__ = ["evaluate", "write_eval", "table1_markdown"]
 
 @torch.no_grad()
 def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria = SuccessCriteria(),
-             record: bool = False) -> dict:
+             record: bool = False, repeats: int = 1, perturb: float = 0.0, seed: int = 0) -> dict:
     """Roll ``policy`` (raw obs -> action) out on every sequence of ``corpus``.
 
     A ``policy`` with a ``bind(env)`` method is given the evaluation env before the first step
     (scripted controllers read the reference from it).
 
-    Returns ``{"overall": Table-1 row, "sequences": [per-sequence dicts], "rollouts": ...}``;
-    with ``record``, ``rollouts`` holds per-sequence arrays (object pose, fingertips, frames)
+    ``repeats`` > 1 plays every sequence that many times in one batch (rollout ``r`` of sequence
+    ``i`` is world ``r * n + i``). Repeat 0 starts as a single evaluation does; every other repeat
+    starts with its palm moved by a uniform random offset within a ball of radius ``perturb`` [m]
+    (drawn from ``seed``). Contact-rich rollouts are chaotic (the same policy succeeds on a few
+    sequences more or fewer when only the batch or the device changes), so the mean over repeats
+    is a steadier figure than one rollout per sequence. The overall row then pools every rollout
+    and adds ``success_rate_per_repeat`` and its standard error ``success_rate_sem``.
+
+    Returns ``{"overall": Table-1 row, "sequences": [per-rollout dicts], "rollouts": ...}``;
+    with ``record``, ``rollouts`` holds per-rollout arrays (object pose, fingertips, frames)
     for the viewer/export.
     """
     from dexplore.env import DexploreEnv
 
     criteria.validate()
+    if repeats < 1:
+        raise ValueError(f"evaluate: repeats must be >= 1, got {repeats}")
+    if perturb < 0 or (repeats > 1 and perturb == 0):
+        raise ValueError(f"evaluate: repeats > 1 need a palm perturbation > 0 [m] (identical copies play "
+                         f"identical rollouts), got perturb={perturb}")
     refs = list(corpus.references)
-    n = len(refs)
+    m = len(refs)
+    n = m * repeats
+    seqs = np.tile(np.arange(m), repeats)
     env_cfg = replace(env_cfg, world_count=n)
     sim_cfg = replace(sim_cfg, randomize=False)
-    env = DexploreEnv(hand, corpus, env_cfg, sim_cfg, world_sequences=np.arange(n))
-    obs = env.reset_for_evaluation(np.arange(n))
+    env = DexploreEnv(hand, corpus, env_cfg, sim_cfg, world_sequences=seqs)
+    obs = env.reset_for_evaluation(seqs)
+    bank, w = env.bank, env.world
+    views = w.torch_views()
+    if repeats > 1:
+        rng = np.random.default_rng(seed)
+        direction = rng.normal(size=(n, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        offset = direction * perturb * rng.uniform(size=(n, 1)) ** (1.0 / 3.0)  # uniform in the ball
+        offset[:m] = 0.0
+        wrist = views["wrist_pose"].cpu().numpy().copy()
+        wrist[:, :3] += offset
+        w.reset(np.arange(n) >= m, wrist, views["joint_q"].cpu().numpy(), views["object_pose"].cpu().numpy())
+        obs = _observe_after_move(env)
     if hasattr(policy, "bind"):
         policy.bind(env)
-    bank, w = env.bank, env.world
     lengths = bank.lengths
-    steps = int(lengths.max()) - 1
-    views = w.torch_views()
+    steps = int(lengths[seqs].max()) - 1
     obj_pose, kps = views["object_pose"], views["keypoints"]
     tips = env.fingertip_cols
     frames = np.zeros((steps, n), np.int64)
@@ -60,23 +85,41 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         tip_pos[t] = kps[:, tips].cpu().numpy()
         diverged |= views["diverged"].cpu().numpy().astype(bool)
     rows, results, errs, rollouts = [], [], [], []
-    for i, ref in enumerate(refs):
+    for col in range(n):
+        i, rep = col % m, col // m
+        ref = refs[i]
         played = int(lengths[i]) - 1
-        f = frames[:played, i]
+        f = frames[:played, col]
         ref_obj = bank.obj_pose[i, f]
         ref_tips = bank.keypoints[i][f][:, env.fingertip_mano]
-        e = frame_errors(obj[:played, i, :3], obj[:played, i, 3:], ref_obj[:, :3], ref_obj[:, 3:],
-                         tip_pos[:played, i], ref_tips)
-        r = sequence_result(ref.name, e, played, criteria, diverged=bool(diverged[i]))
-        rows.append({**asdict(r), "object": ref.object_id, "rotation_err_rad": r.rotation_err,
-                     "translation_err_cm": 100 * r.translation_err, "finger_err_cm": 100 * r.finger_err})
+        e = frame_errors(obj[:played, col, :3], obj[:played, col, 3:], ref_obj[:, :3], ref_obj[:, 3:],
+                         tip_pos[:played, col], ref_tips)
+        r = sequence_result(ref.name, e, played, criteria, diverged=bool(diverged[col]))
+        row = {**asdict(r), "object": ref.object_id, "rotation_err_rad": r.rotation_err,
+               "translation_err_cm": 100 * r.translation_err, "finger_err_cm": 100 * r.finger_err}
+        if repeats > 1:
+            row["repeat"] = rep
+        rows.append(row)
         results.append(r)
         errs.append(e)
         if record:
-            rollouts.append({"name": ref.name, "frames": f, "object_pose": obj[:played, i],
-                             "fingertips": tip_pos[:played, i]})
-    return {"overall": aggregate(results, errs), "sequences": rows, "rollouts": rollouts,
-            "criteria": asdict(criteria)}
+            rollouts.append({"name": ref.name, "frames": f, "object_pose": obj[:played, col],
+                             "fingertips": tip_pos[:played, col]})
+    overall = aggregate(results, errs)
+    overall["sequences"] = m
+    if repeats > 1:
+        per = [100.0 * float(np.mean([r.success for r in results[k * m:(k + 1) * m]])) for k in range(repeats)]
+        overall.update({"rollouts": n, "repeats": repeats, "perturb_m": perturb, "success_rate_per_repeat": per,
+                        "success_rate_sem": float(np.std(per, ddof=1) / np.sqrt(repeats))})
+    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria)}
+
+
+def _observe_after_move(env):
+    """The observations after worlds were moved by ``HandObjectWorld.reset`` at frame 0: the
+    previous action is again the one that holds the (new) pose."""
+    env.prev_action.assign(env.world.torch_views()["actions"].cpu().numpy())
+    env._observe()
+    return env._t_obs
 
 
 def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:

@@ -2,12 +2,19 @@
 # the README reports. Run twice, once with MODE=rse and once with MODE=norse (one run fits
 # in a 10-minute device call):
 #   source experiments/gpu/setup.sh && MODE=rse BUDGET=400 bash experiments/gpu/training.sh
-# EXTRA holds further dexplore-train flags (e.g. EXTRA="--ppo.init-noise-std 0.5").
+# EXTRA holds further dexplore-train flags (e.g. EXTRA="--ppo.init-noise-std 0.5"). Only MODE=norse
+# adds --no-rse by itself: another w/o-RSE label needs the flag in EXTRA.
 out=${OUT:-out}; mode=${MODE:-rse}; budget=${BUDGET:-400}; hand=${HAND:-inspire}
 mkdir -p "$out/$mode" /root/runs
 flag=""; [ "$mode" = norse ] && flag="--no-rse"
 timeout $((budget + 170)) python3 -m dexplore.cli.train --preset gpu $flag --hand "$hand" \
   --time-budget-s "$budget" --run-dir "/root/runs/$mode" --overwrite $EXTRA 2>&1 | tee "$out/$mode/train.log" | tail -15
+# a steadier evaluation figure: EVAL_REPEATS rollouts per sequence in one batch, all but the
+# first with the palm start moved by up to 2 mm (dexplore-eval --repeats); its summary lines go
+# to train.log (a call brings back at most 8 files). EVAL_REPEATS=1 skips it.
+rep=${EVAL_REPEATS:-4}
+[ "$rep" -gt 1 ] && python3 -m dexplore.cli.evaluate /root/runs/$mode --repeats "$rep" --out /root/rep/$mode 2>&1 |
+  grep "dexplore-eval" | tee -a "$out/$mode/train.log"
 python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('/root/runs/$mode', '$out/$mode/scopes.pt')"
 cp /root/runs/$mode/metrics.jsonl /root/runs/$mode/eval/summary.json /root/runs/$mode/eval/table1.md \
    /root/runs/$mode/eval/*.csv "$out/$mode/" 2>/dev/null
