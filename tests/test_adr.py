@@ -106,6 +106,13 @@ def test_adr_starts_nominal_widens_on_success_and_round_trips():
     np.testing.assert_array_equal(rnd.friction_scale, want[0])
     np.testing.assert_array_equal(rnd.density_scale, want[1])
     np.testing.assert_allclose(_object_mass(env), want[2], rtol=1e-6)
+    # a checkpoint of another world count fails with a message, before anything is loaded
+    env.scopes.envelope.fill_(0.5)
+    bad = {**saved, "adr": {**saved["adr"], "material": saved["adr"]["material"][:, :2]}}
+    with pytest.raises(ValueError, match=r"ADR material has shape \(3, 2\).*\(3, 4\)"):
+        env.load_state_dict(bad)
+    assert float(env.scopes.envelope.numpy().max()) == 0.5 and env.adr_widenings == 1
+    env.load_state_dict(saved)
     # the widening after a resume draws what the uninterrupted run drew (generator from seed, k)
     delta.copy_(torch.tensor([10.0, 10.0]))
     env.on_scope_counters_synced()

@@ -208,7 +208,7 @@ class DexploreEnv:
         """Automatic domain randomization (``EnvConfig.adr``): start every world's material at
         the nominal scales; count ended and successful episodes on the device."""
         self.adr_active = bool(self.cfg.adr and sim_cfg.randomize)
-        self.adr_level, self.adr_widenings = 0.0, 0
+        self.adr_widenings = 0
         if not self.adr_active:
             return
         dev = torch.device(self.device)
@@ -218,6 +218,11 @@ class DexploreEnv:
         n = self.cfg.world_count
         ones = np.ones(n)
         self.world.set_material(np.ones(n, bool), ones, ones, ones)
+
+    @property
+    def adr_level(self) -> float:
+        """The ADR level in [0, 1]: ``adr_step`` per widening so far."""
+        return min(1.0, self.adr_widenings * self.cfg.adr_step)
 
     def _adr_rng(self) -> np.random.Generator:
         """The generator of the k-th widening's draws: from (seed, k), so a resumed run draws what
@@ -236,7 +241,6 @@ class DexploreEnv:
         self._adr_total.zero_()
         if self.adr_level >= 1.0 or succeeded / ended < cfg.adr_success_threshold:
             return
-        self.adr_level = min(1.0, self.adr_level + cfg.adr_step)
         self.adr_widenings += 1
         self.world.randomize_material(np.ones(cfg.world_count, bool), level=self.adr_level, rng=self._adr_rng())
         self._t_adr_level.fill_(self.adr_level)
@@ -283,10 +287,11 @@ class DexploreEnv:
                            self.cfg.surface_max_dist, self.surf_vec, self.surf_dist, mask=changed)
         wp.launch(sk.int_to_float_2d, dim=self.contact.shape, inputs=[w.contacts], outputs=[self.contact])
 
-    def _reset_masked(self, mask: wp.array, sample: bool = True) -> None:
+    def _reset_masked(self, mask: wp.array, sample: bool = True, palm_offset: np.ndarray | None = None) -> None:
         """Reset the masked worlds: with ``sample``, a new sequence and a prioritized start frame
         (cached or palm-initialized state); without, the palm initialization at the current
-        (sequence, frame) (evaluation)."""
+        (sequence, frame) (evaluation). ``palm_offset`` (N, 3) [m] moves each world's start
+        palm position (evaluation repeats)."""
         cfg, w, n = self.cfg, self.world, self.cfg.world_count
         if sample:
             dk.draw_uniforms(self.rng_counter, self.u_seq, seed=cfg.seed)
@@ -302,6 +307,9 @@ class DexploreEnv:
             self.cache_fqd, self.cache_obj, self.cache_objv, self.cache_action], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
             self.from_cache, self.start_frame, self.r_action])
+        if palm_offset is not None:
+            wp.to_torch(self.r_wrist)[:, :3] += torch.as_tensor(palm_offset, dtype=torch.float32,
+                                                                device=torch.device(self.device))
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd, self.from_cache, self.r_action],
                   outputs=[self.prev_action, self.prev_qd])
@@ -355,12 +363,15 @@ class DexploreEnv:
             self._observe()
         return self._t_obs
 
-    def reset_for_evaluation(self, world_sequences: np.ndarray) -> torch.Tensor:
-        """Every world starts its given sequence at frame 0 with the palm initialization; resets
-        inside the step and early terminations are switched off (the metrics judge success)."""
+    def reset_for_evaluation(self, world_sequences: np.ndarray, palm_offset: np.ndarray | None = None) -> torch.Tensor:
+        """Every world starts its given sequence at frame 0 with the palm initialization, its palm
+        moved by ``palm_offset`` (N, 3) [m] when given; resets inside the step and early
+        terminations are switched off (the metrics judge success)."""
         seqs = np.asarray(world_sequences, np.int32)
         if seqs.shape != (self.num_envs,):
             raise ValueError(f"world_sequences must have shape ({self.num_envs},)")
+        if palm_offset is not None and np.shape(palm_offset) != (self.num_envs, 3):
+            raise ValueError(f"palm_offset must have shape ({self.num_envs}, 3), got {np.shape(palm_offset)}")
         self.auto_reset = False
         self._graph = None  # a graph captured with auto-reset on would go on resetting
         with self._on_device():
@@ -369,7 +380,7 @@ class DexploreEnv:
             self.enabled.zero_()
             self.done.zero_()
             self.mismatch.zero_()
-            self._reset_masked(self.all_worlds, sample=False)
+            self._reset_masked(self.all_worlds, sample=False, palm_offset=palm_offset)
             self._observe()
         return self._t_obs
 
@@ -445,14 +456,17 @@ class DexploreEnv:
                            for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv", "action")}}
         if self.adr_active:
             rnd = self.world.randomization
-            state["adr"] = {"level": torch.tensor(self.adr_level, dtype=torch.float64),
-                            "widenings": torch.tensor(self.adr_widenings),
+            state["adr"] = {"widenings": torch.tensor(self.adr_widenings),
                             "counts": (self._adr_total + self._adr_delta).cpu().clone(),
                             "material": torch.as_tensor(np.stack([rnd.friction_scale, rnd.restitution_scale,
                                                                   rnd.density_scale]))}
         return state
 
     def load_state_dict(self, state: dict) -> None:
+        adr = state.get("adr") if self.adr_active else None
+        if adr is not None and tuple(adr["material"].shape) != (3, self.cfg.world_count):
+            raise ValueError(f"checkpoint ADR material has shape {tuple(adr['material'].shape)}, this env needs "
+                             f"(3, {self.cfg.world_count})")  # checked before anything is loaded
         with self._on_device():
             self.scopes.load_state_dict(state["scopes"])
             if "action" not in state["cache"]:
@@ -467,14 +481,9 @@ class DexploreEnv:
                                      f"this env needs {tuple(dst.shape)} (a different corpus, hand or object-scale binning, "
                                      f"or a checkpoint from before the cache kept one slot per scale bin)")
                 dst.copy_(value.to(dst.device))
-        if self.adr_active and "adr" in state:
-            adr = state["adr"]
-            material = adr["material"].numpy()
-            if material.shape != (3, self.cfg.world_count):
-                raise ValueError(f"checkpoint ADR material has shape {tuple(material.shape)}, this env needs "
-                                 f"(3, {self.cfg.world_count})")
-            self.adr_level, self.adr_widenings = float(adr["level"]), int(adr["widenings"])
+        if adr is not None:
+            self.adr_widenings = int(adr["widenings"])
             self._adr_total.copy_(adr["counts"].to(self._adr_total.device))
             self._adr_delta.zero_()
             self._t_adr_level.fill_(self.adr_level)
-            self.world.set_material(np.ones(self.cfg.world_count, bool), *material)
+            self.world.set_material(np.ones(self.cfg.world_count, bool), *adr["material"].numpy())

@@ -55,23 +55,20 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     env_cfg = replace(env_cfg, world_count=n)
     sim_cfg = replace(sim_cfg, randomize=False)
     env = DexploreEnv(hand, corpus, env_cfg, sim_cfg, world_sequences=seqs)
-    obs = env.reset_for_evaluation(seqs)
-    bank, w = env.bank, env.world
-    views = w.torch_views()
+    offset = None
     if repeats > 1:
         rng = np.random.default_rng(seed)
         direction = rng.normal(size=(n, 3))
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
         offset = direction * perturb * rng.uniform(size=(n, 1)) ** (1.0 / 3.0)  # uniform in the ball
         offset[:m] = 0.0
-        wrist = views["wrist_pose"].cpu().numpy().copy()
-        wrist[:, :3] += offset
-        w.reset(np.arange(n) >= m, wrist, views["joint_q"].cpu().numpy(), views["object_pose"].cpu().numpy())
-        obs = _observe_after_move(env)
+    obs = env.reset_for_evaluation(seqs, palm_offset=offset)
     if hasattr(policy, "bind"):
         policy.bind(env)
+    bank, w = env.bank, env.world
     lengths = bank.lengths
-    steps = int(lengths[seqs].max()) - 1
+    steps = int(lengths.max()) - 1
+    views = w.torch_views()
     obj_pose, kps = views["object_pose"], views["keypoints"]
     tips = env.fingertip_cols
     frames = np.zeros((steps, n), np.int64)
@@ -112,14 +109,6 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         overall.update({"rollouts": n, "repeats": repeats, "perturb_m": perturb, "success_rate_per_repeat": per,
                         "success_rate_sem": float(np.std(per, ddof=1) / np.sqrt(repeats))})
     return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria)}
-
-
-def _observe_after_move(env):
-    """The observations after worlds were moved by ``HandObjectWorld.reset`` at frame 0: the
-    previous action is again the one that holds the (new) pose."""
-    env.prev_action.assign(env.world.torch_views()["actions"].cpu().numpy())
-    env._observe()
-    return env._t_obs
 
 
 def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
