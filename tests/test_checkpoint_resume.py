@@ -3,6 +3,7 @@ metrics.jsonl cut back to the checkpoint, pruning of old checkpoints."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -23,11 +24,11 @@ SMALL = PPOConfig(num_steps_per_env=8, num_mini_batches=2, num_learning_epochs=2
 TIMING = {"time_s", "iteration_time_s", "collection_time_s", "learn_time_s", "env_steps_per_s"}
 
 
-def make_runner(run_dir, save_interval=2, step_sleep_s=0.0, keep=3) -> OnPolicyRunner:
+def make_runner(run_dir, save_interval=2, step_sleep_s=0.0, keep=3, ppo: PPOConfig = SMALL) -> OnPolicyRunner:
     env = PointEnv(num_envs=16, seed=7, step_sleep_s=step_sleep_s)
     rcfg = RunnerConfig(seed=11, save_interval=save_interval, keep_checkpoints=keep, progress_bar=False,
                         tensorboard=False)
-    return OnPolicyRunner(env, SMALL, run_dir, rcfg)
+    return OnPolicyRunner(env, ppo, run_dir, rcfg)
 
 
 def full_state(r: OnPolicyRunner) -> dict[str, torch.Tensor]:
@@ -71,6 +72,23 @@ def test_resume_is_exact(tmp_path: Path):
     assert ck["iteration"] == 6 and ck["config"]["ppo"]["actor_hidden_dims"] == [16, 16]
     names = sorted(p.name for p in (tmp_path / "b" / "checkpoints").glob("model_*.pt"))
     assert names == ["model_000003.pt", "model_000004.pt", "model_000006.pt"]
+
+
+def test_resume_is_exact_with_a_fixed_std(tmp_path: Path):
+    """learn_noise_std=False: the optimizer holds no log-std state, a resumed run matches the
+    straight one, and the std is still the initial one at the end."""
+    fixed = dataclasses.replace(SMALL, learn_noise_std=False, init_noise_std=0.3)
+    straight = make_runner(tmp_path / "a", ppo=fixed)
+    straight.learn(4)
+    half = make_runner(tmp_path / "b", ppo=fixed)
+    half.learn(2)
+    half.close()
+    resumed = make_runner(tmp_path / "b", ppo=fixed)
+    assert resumed.resume() == 2
+    resumed.learn(4)
+    assert_same_run(tmp_path / "a", straight, tmp_path / "b", resumed)
+    assert torch.equal(resumed.actor_critic.log_std, torch.full((1,), 0.3).log())
+    assert not resumed.actor_critic.log_std.requires_grad
 
 
 SCRIPT = """

@@ -43,3 +43,26 @@ def test_ppo_solves_point_reaching(tmp_path: Path):
     assert float(env.max_abs_action) == 1.0  # samples go past 1 with std ~0.4; the env sees them clipped
     assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tensorboard").iterdir())
     assert json.loads((tmp_path / "config.json").read_text())["ppo"]["num_steps_per_env"] == 20
+
+
+def test_fixed_noise_std_holds_while_the_mean_learns(tmp_path: Path):
+    """learn_noise_std=False: the std stays at init_noise_std through every update (also
+    under the entropy bonus, which would raise a learned std), and the mean still improves."""
+    cfg = dict(num_steps_per_env=20, num_mini_batches=4, actor_hidden_dims=(32, 32), critic_hidden_dims=(32, 32),
+               learning_rate=3e-3, entropy_coef=0.05, init_noise_std=0.3)
+    stds = {}
+    for learn in (True, False):
+        env = PointEnv(num_envs=64, seed=0)
+        runner = OnPolicyRunner(env, PPOConfig(**cfg, learn_noise_std=learn), tmp_path / str(learn),
+                                RunnerConfig(save_interval=100, progress_bar=False, tensorboard=False))
+        before = final_distance(runner.inference_policy())
+        runner.learn(15)
+        runner.close()
+        stds[learn] = runner.actor_critic.action_std.detach().clone()
+        assert not learn or runner.actor_critic.log_std.requires_grad
+        if not learn:
+            assert not runner.actor_critic.log_std.requires_grad
+            assert all(p is not runner.actor_critic.log_std for p in runner.ppo.params)
+            assert final_distance(runner.inference_policy()) < 0.5 * before
+    assert torch.equal(stds[False], torch.full((1,), 0.3).log().exp())
+    assert not torch.allclose(stds[True], stds[False])  # the learned one moved

@@ -49,6 +49,15 @@ class PPOConfig:
     iterations). On the CPU A/B (16 Inspire worlds, 4 sequences, two seeds) 0.5 ended with longer
     episodes than 1.0 both times: 19.0 vs 17.5 and 19.3 vs 17.4 steps
     (experiments/results/cpu-2026-12-12-noise-std/)."""
+    learn_noise_std: bool = True
+    """Learn the action std (rsl_rl's default). False holds it at ``init_noise_std`` for the
+    whole run (a fixed exploration noise, as in DeepMimic-style motion imitation); the entropy
+    bonus then has nothing to act on. Why it is an option: the adaptive rate keeps the policy KL
+    near ``desired_kl``, and a Gaussian's KL for a mean step d is d^2 / (2 std^2), so a lower std
+    alone slows the mean down (std 0.3, H200: training success 9.4 % against 14.5-25 % at 0.5),
+    while a larger ``desired_kl`` with a learned std lets the entropy bonus inflate the std
+    (desired_kl 0.02: 0.50 -> 0.86 in 400 s). Holding the std lets a run trade noise for KL
+    (experiments/results/h200-2026-12-13-s11/)."""
     actor_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
     """Hidden layer widths of the policy MLP."""
     critic_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)

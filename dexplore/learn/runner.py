@@ -79,6 +79,7 @@ class OnPolicyRunner:
         torch.manual_seed(runner_cfg.seed)  # the same initial weights on every rank
         self.actor_critic = ActorCritic(env.num_obs, env.num_actions, cfg.actor_hidden_dims, cfg.critic_hidden_dims,
                                         cfg.activation, cfg.init_noise_std).to(self.device)
+        self.actor_critic.log_std.requires_grad_(cfg.learn_noise_std)  # PPO optimizes what requires grad
         distributed.broadcast_module_(self.actor_critic)
         self.normalizer = EmpiricalNormalizer(env.num_obs, enabled=cfg.normalize_observations).to(self.device)
         self.ppo = PPO(self.actor_critic, cfg)
