@@ -142,6 +142,11 @@ def test_bad_inputs_give_one_line_errors(tmp_path, capsys):
     assert train_cli.main(["--sim.wrist-frame", "sideways", "--run-dir", str(run)]) == 2
     assert "wrist_frame 'sideways' is not root/world" in capsys.readouterr().err
     assert not run.exists()  # rejected before the run folder is written
+    assert train_cli.main(["--ppo.init-noise-std-per-action", "0.5", "0.2", "--run-dir", str(run)]) == 2
+    assert "has 2 entries; inspire has 12 actions" in capsys.readouterr().err
+    assert train_cli.main(["--ppo.init-noise-std-per-action", "0.5", "-0.2", "--run-dir", str(run)]) == 2
+    assert "init_noise_std_per_action entries must be > 0" in capsys.readouterr().err
+    assert not run.exists()
 
 
 def test_source_revision_outside_a_checkout(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 
 from dexplore.learn.models import ActorCritic, InferencePolicy
@@ -43,3 +44,13 @@ def test_inference_policy_clips_to_action_range():
     norm.update(torch.randn(50, 2) * 3 + 1)
     out = InferencePolicy(norm, ac)(torch.randn(6, 2))
     assert out.shape == (6, 1) and torch.all(out == 1.0)
+
+
+def test_per_action_initial_std():
+    ac = ActorCritic(5, 3, (8,), (8,), init_noise_std=(0.5, 0.2, 0.1))
+    _, logp, mean, std = ac.act(torch.randn(4, 5))
+    torch.testing.assert_close(std, torch.tensor([[0.5, 0.2, 0.1]]).expand(4, 3))
+    with pytest.raises(ValueError, match="2 entries for 3 actions"):
+        ActorCritic(5, 3, (8,), (8,), init_noise_std=(0.5, 0.2))
+    with pytest.raises(ValueError, match="must be > 0"):
+        ActorCritic(5, 2, (8,), (8,), init_noise_std=(0.5, 0.0))

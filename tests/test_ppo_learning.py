@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 import torch
 
 from test_learn_toy_env import EPISODE_LENGTH, PointEnv
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
+from dexplore.learn.errors import LearnConfigError
 
 
 def final_distance(policy, n: int = 256) -> float:
@@ -66,3 +68,13 @@ def test_fixed_noise_std_holds_while_the_mean_learns(tmp_path: Path):
             assert final_distance(runner.inference_policy()) < 0.5 * before
     assert torch.equal(stds[False], torch.full((1,), 0.3).log().exp())
     assert not torch.allclose(stds[True], stds[False])  # the learned one moved
+
+
+def test_per_action_std_must_match_the_env(tmp_path: Path):
+    with pytest.raises(LearnConfigError, match="2 entries, but the env has 1 actions"):
+        OnPolicyRunner(PointEnv(num_envs=8, seed=0), PPOConfig(init_noise_std_per_action=(0.5, 0.2)), tmp_path,
+                       RunnerConfig(progress_bar=False, tensorboard=False))
+    runner = OnPolicyRunner(PointEnv(num_envs=8, seed=0), PPOConfig(num_steps_per_env=4, num_mini_batches=2,
+                            actor_hidden_dims=(8,), critic_hidden_dims=(8,), init_noise_std_per_action=(0.2,)),
+                            tmp_path / "ok", RunnerConfig(progress_bar=False, tensorboard=False))
+    torch.testing.assert_close(runner.actor_critic.action_std, torch.tensor([0.2]))

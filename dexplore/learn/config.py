@@ -58,6 +58,12 @@ class PPOConfig:
     while a larger ``desired_kl`` with a learned std lets the entropy bonus inflate the std
     (desired_kl 0.02: 0.50 -> 0.86 in 400 s). Holding the std lets a run trade noise for KL
     (experiments/results/h200-2026-12-13-s11/)."""
+    init_noise_std_per_action: tuple[float, ...] = ()
+    """Initial std of each action channel, one entry per action; empty: ``init_noise_std`` on
+    every channel. For the Inspire the first 6 channels drive the wrist and the last 6 the
+    fingers (`dexplore.sim.control`). Why: replaying a trained policy with the training noise
+    added back, noise on the finger channels alone cost 43 % -> 28 % train success, noise on the
+    wrist channels alone nothing (experiments/results/cpu-2026-12-13-noisy-eval/)."""
     actor_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
     """Hidden layer widths of the policy MLP."""
     critic_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
@@ -77,6 +83,9 @@ class PPOConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise LearnConfigError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if any(not float(x) > 0 for x in self.init_noise_std_per_action):
+            raise LearnConfigError(f"PPOConfig.init_noise_std_per_action entries must be > 0, got "
+                                   f"{tuple(self.init_noise_std_per_action)!r}")
         for name in ("gamma", "lam"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise LearnConfigError(f"PPOConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")

@@ -32,12 +32,21 @@ class ActorCritic(nn.Module):
 
     def __init__(self, num_obs: int, num_actions: int, actor_hidden_dims: Sequence[int] = (1024, 1024, 1024, 512),
                  critic_hidden_dims: Sequence[int] = (1024, 1024, 1024, 512), activation: str = "elu",
-                 init_noise_std: float = 1.0):
+                 init_noise_std: float | Sequence[float] = 1.0):
+        """``init_noise_std``: one initial std for every action, or one per action."""
         super().__init__()
         self.num_obs, self.num_actions = int(num_obs), int(num_actions)
         self.actor = mlp(num_obs, actor_hidden_dims, num_actions, activation, out_gain=0.01)
         self.critic = mlp(num_obs, critic_hidden_dims, 1, activation, out_gain=1.0)
-        self.log_std = nn.Parameter(torch.full((num_actions,), math.log(init_noise_std)))
+        if isinstance(init_noise_std, (int, float)):
+            std = torch.full((num_actions,), float(init_noise_std))
+        else:
+            std = torch.tensor([float(x) for x in init_noise_std])
+            if std.shape != (num_actions,):
+                raise ValueError(f"ActorCritic: init_noise_std has {std.numel()} entries for {num_actions} actions")
+        if not bool((std > 0).all()):
+            raise ValueError(f"ActorCritic: init_noise_std must be > 0, got {std.tolist()}")
+        self.log_std = nn.Parameter(std.log())
         """Log standard deviation per action dimension, shape (num_actions,)."""
 
     @property

@@ -77,8 +77,12 @@ class OnPolicyRunner:
             torch.backends.cuda.matmul.allow_tf32 = True
             torch.backends.cudnn.allow_tf32 = True
         torch.manual_seed(runner_cfg.seed)  # the same initial weights on every rank
+        per_action = tuple(cfg.init_noise_std_per_action)
+        if per_action and len(per_action) != int(env.num_actions):
+            raise LearnConfigError(f"PPOConfig.init_noise_std_per_action has {len(per_action)} entries, but the env "
+                                   f"has {int(env.num_actions)} actions")
         self.actor_critic = ActorCritic(env.num_obs, env.num_actions, cfg.actor_hidden_dims, cfg.critic_hidden_dims,
-                                        cfg.activation, cfg.init_noise_std).to(self.device)
+                                        cfg.activation, per_action or cfg.init_noise_std).to(self.device)
         self.actor_critic.log_std.requires_grad_(cfg.learn_noise_std)  # PPO optimizes what requires grad
         distributed.broadcast_module_(self.actor_critic)
         self.normalizer = EmpiricalNormalizer(env.num_obs, enabled=cfg.normalize_observations).to(self.device)
