@@ -11,8 +11,10 @@ timeout $((budget + 170)) python3 -m dexplore.cli.train --preset gpu $flag --han
   --time-budget-s "$budget" --run-dir "/root/runs/$mode" --overwrite $EXTRA 2>&1 | tee "$out/$mode/train.log" | tail -15
 # a steadier evaluation figure: EVAL_REPEATS rollouts per sequence in one batch, all but the
 # first with the palm start moved by up to 2 mm (dexplore-eval --repeats); its summary lines go
-# to train.log (a call brings back at most 8 files). EVAL_REPEATS=1 skips it.
-rep=${EVAL_REPEATS:-4}
+# to train.log (a call brings back at most 8 files). Off by default since session 11 (device
+# time is scarce): run `dexplore-eval RUN --split train test --device cpu --repeats 4` on the
+# unpacked run.tgz instead (about 4 minutes on 2 cores). EVAL_REPEATS=4 turns it on.
+rep=${EVAL_REPEATS:-1}
 [ "$rep" -gt 1 ] && python3 -m dexplore.cli.evaluate /root/runs/$mode --repeats "$rep" --out /root/rep/$mode 2>&1 |
   grep "dexplore-eval" | tee -a "$out/$mode/train.log"
 python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('/root/runs/$mode', '$out/$mode/scopes.pt')"
