@@ -63,7 +63,7 @@ class PPOConfig:
     every channel. For the Inspire the first 6 channels drive the wrist and the last 6 the
     fingers (`dexplore.sim.control`). Why: replaying a trained policy with the training noise
     added back, noise on the finger channels alone cost 43 % -> 28 % train success, noise on the
-    wrist channels alone nothing (experiments/results/cpu-2026-12-13-noisy-eval/)."""
+    wrist channels alone nothing measurable (experiments/results/cpu-2026-12-13-noisy-eval/)."""
     actor_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
     """Hidden layer widths of the policy MLP."""
     critic_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)

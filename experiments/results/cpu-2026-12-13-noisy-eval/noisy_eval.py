@@ -28,6 +28,8 @@ p.add_argument("--repeats", type=int, default=4)
 p.add_argument("--seed", type=int, default=0)
 p.add_argument("--channels", choices=["all", "wrist", "fingers"], default="all",
                help="add the noise to every action channel, the 6 wrist ones, or the finger ones")
+p.add_argument("--finger-std", type=float, default=None,
+               help="with --channels all: this std on the finger channels, --std on the wrist ones")
 p.add_argument("--out", type=Path, required=True)
 a = p.parse_args()
 run_dir, ckpt, cfg = resolve_run(a.run, "noisy_eval")
@@ -36,7 +38,7 @@ learned_std = torch.exp(ck["model"]["log_std"]).tolist()
 hand, corpus = load_hand(cfg.env.hand), _load_corpus(cfg)
 sub = _subset(corpus, a.split, 0)
 env_cfg = dataclasses.replace(cfg.env, device="cpu")
-rows = {"run": str(a.run), "split": a.split, "channels": a.channels, "repeats": a.repeats, "learned_std": learned_std, "results": {}}
+rows = {"run": str(a.run), "split": a.split, "channels": a.channels, "finger_std": a.finger_std, "repeats": a.repeats, "learned_std": learned_std, "results": {}}
 for std in a.std:
     gen = torch.Generator().manual_seed(a.seed)
 
@@ -45,6 +47,8 @@ for std in a.std:
         if std == 0:
             return mu
         noise = std * torch.randn(mu.shape, generator=gen, dtype=mu.dtype)
+        if a.finger_std is not None:
+            noise[:, 6:] *= a.finger_std / std
         if a.channels == "wrist":
             noise[:, 6:] = 0.0
         elif a.channels == "fingers":
