@@ -3,6 +3,7 @@ checkpoint, evaluate), its resume, evaluation and plots; the corpus/hand summary
 
 from __future__ import annotations
 
+import gzip
 import json
 import subprocess
 import sys
@@ -114,6 +115,21 @@ def test_train_resume_eval_plot(tmp_path):
     torch.save({"kappa": torch.zeros(1)}, slim / "scopes.pt")
     with pytest.raises(SystemExit, match=r"missing \['lengths'"):
         plot_cli.main([str(slim)])
+    # the same folder with both files gzip-compressed, as experiments/results/ keeps them
+    packed = tmp_path / "packed"
+    packed.mkdir()
+    (packed / "metrics.jsonl.gz").write_bytes(gzip.compress((run / "metrics.jsonl").read_bytes()))
+    plot_cli.export_scopes(run, tmp_path / "scopes.pt")
+    (packed / "scopes.pt.gz").write_bytes(gzip.compress((tmp_path / "scopes.pt").read_bytes()))
+    assert plot_cli.read_metrics(packed) == plot_cli.read_metrics(run)
+    assert plot_cli.main([str(packed), "--compare", str(run)]) == 0
+    assert (packed / "plots/scopes.png").stat().st_size > 5_000
+    assert (packed / "plots/success_vs_time.png").is_file()
+    (packed / "scopes.pt.gz").write_bytes(b"not gzip")
+    with pytest.raises(SystemExit, match="scopes.pt.gz: not a readable scope state"):
+        plot_cli.main([str(packed)])
+    with pytest.raises(FileNotFoundError, match=r"no metrics.jsonl \(or .gz\)"):
+        plot_cli.read_metrics(tmp_path / "nowhere")
 
 
 def test_resume_of_a_non_run_fails(tmp_path):

@@ -6,6 +6,9 @@
 - ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame),
   from the newest checkpoint, or from ``RUN/scopes.pt`` (the env's scope state alone, as
   ``export_scopes`` writes it) when the run folder has no checkpoints.
+
+A results folder may keep either file gzip-compressed (``metrics.jsonl.gz``, ``scopes.pt.gz``,
+as `experiments/results/` does to keep the tree small); both are read the same way.
 """
 
 from __future__ import annotations
@@ -19,6 +22,26 @@ import numpy as np
 __all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "export_scopes", "main"]
 
 SCOPES_FILE = "scopes.pt"
+METRICS_FILE = "metrics.jsonl"
+
+
+def _run_file(run_dir: Path, name: str) -> Path | None:
+    """``run_dir/name``, or else its gzip-compressed ``name.gz``; None when neither is there."""
+    for path in (Path(run_dir) / name, Path(run_dir) / f"{name}.gz"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _read_bytes(path: Path) -> bytes:
+    import gzip
+
+    if path.suffix != ".gz":
+        return path.read_bytes()
+    try:
+        return gzip.decompress(path.read_bytes())
+    except (OSError, EOFError) as e:
+        raise ValueError(f"{path}: not a readable gzip file ({e})") from e
 
 
 def _checkpoint_scopes(ckpt: Path) -> dict:
@@ -43,11 +66,12 @@ def export_scopes(run_dir: Path, out: Path) -> Path:
 
 
 def read_metrics(run_dir: Path) -> list[dict]:
-    path = Path(run_dir) / "metrics.jsonl"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no metrics.jsonl in this run folder")
+    """The rows of ``run_dir/metrics.jsonl`` (or ``metrics.jsonl.gz``), one dict per iteration."""
+    path = _run_file(run_dir, METRICS_FILE)
+    if path is None:
+        raise FileNotFoundError(f"{Path(run_dir) / METRICS_FILE}: no {METRICS_FILE} (or .gz) in this run folder")
     rows = []
-    for i, line in enumerate(path.read_text().splitlines()):
+    for i, line in enumerate(_read_bytes(path).decode().splitlines()):
         if not line.strip():
             continue
         try:
@@ -199,12 +223,13 @@ def main(argv: list[str] | None = None) -> int:
     ckpt = latest_checkpoint(a.run / "checkpoints")
     if ckpt is not None:
         scopes = _checkpoint_scopes(ckpt)
-    elif (a.run / SCOPES_FILE).is_file():
+    elif (path := _run_file(a.run, SCOPES_FILE)) is not None:
+        import io
+
         import torch
 
-        path = a.run / SCOPES_FILE
         try:
-            scopes = torch.load(path, map_location="cpu", weights_only=True)
+            scopes = torch.load(io.BytesIO(_read_bytes(path)), map_location="cpu", weights_only=True)
         except Exception as e:  # noqa: BLE001 (truncated, not a torch file, unsafe pickle...)
             raise SystemExit(f"dexplore-plot: {path}: not a readable scope state ({type(e).__name__}: {e})") from e
         missing = [k for k in ("kappa", "lengths", "sequence_names", "criteria")
@@ -212,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             raise SystemExit(f"dexplore-plot: {path}: not a scope state (missing {missing})")
     else:
-        print(f"no checkpoint or {SCOPES_FILE} in {a.run}: skipped the scope heatmap")
+        print(f"no checkpoint or {SCOPES_FILE} (or .gz) in {a.run}: skipped the scope heatmap")
         return 0
     kappa = scopes["kappa"].cpu().numpy()
     print(
