@@ -54,9 +54,9 @@ class PPOConfig:
     whole run (a fixed exploration noise, as in DeepMimic-style motion imitation); the entropy
     bonus then has nothing to act on. Why it is an option: the adaptive rate keeps the policy KL
     near ``desired_kl``, and a Gaussian's KL for a mean step d is d^2 / (2 std^2), so a lower std
-    alone slows the mean down (std 0.3, H200: training success 9.4 % against 14.5-25 % at 0.5),
-    while a larger ``desired_kl`` with a learned std lets the entropy bonus inflate the std
-    (desired_kl 0.02: 0.50 -> 0.86 in 400 s). Holding the std lets a run trade noise for KL
+    alone slows the mean down (std 0.3, H200: training success 12.6 % at 420 s against 16.1 and
+    25.2 % for two seeds at 0.5), while a larger ``desired_kl`` with a learned std lets the
+    entropy bonus inflate the std (desired_kl 0.02: 0.50 -> 0.95 in 400 s). Holding the std lets a run trade noise for KL
     (experiments/results/h200-2026-12-13-s11/)."""
     init_noise_std_per_action: tuple[float, ...] = ()
     """Initial std of each action channel, one entry per action; empty: ``init_noise_std`` on
