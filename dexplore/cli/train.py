@@ -199,12 +199,12 @@ def run_training(cfg, preset: str | None = None) -> Path:
     run_dir = cfg.run_dir or Path("runs") / f"{Path(str(cfg.env.hand)).stem}-{'rse' if cfg.env.rse else 'norse'}-seed{cfg.env.seed}"
     run_dir = Path(run_dir)
     hand = load_hand(cfg.env.hand)
-    per_action = cfg.ppo.init_noise_std_per_action
-    if per_action and len(per_action) != 6 + hand.num_actuated:  # checked before the env is built
+    per_action, num_actions = cfg.ppo.init_noise_std_per_action, 6 + hand.num_actuated  # dexplore.sim.control
+    if per_action and len(per_action) != num_actions:  # checked before the env is built
         from dexplore.learn.errors import LearnConfigError
 
         raise LearnConfigError(f"--ppo.init-noise-std-per-action has {len(per_action)} entries; {hand.name} has "
-                               f"{6 + hand.num_actuated} actions (6 wrist, then {hand.num_actuated} actuated finger joints)")
+                               f"{num_actions} actions (6 wrist, then {hand.num_actuated} actuated finger joints)")
     corpus = _load_corpus(cfg)
     train = _subset(corpus, cfg.split, cfg.max_sequences)
     if cfg.resume is None:  # after the inputs are checked, before anything is written

@@ -56,8 +56,8 @@ class PPOConfig:
     near ``desired_kl``, and a Gaussian's KL for a mean step d is d^2 / (2 std^2), so a lower std
     alone slows the mean down (std 0.3, H200: training success 12.6 % at 420 s against 16.1 and
     25.2 % for two seeds at 0.5), while a larger ``desired_kl`` with a learned std lets the
-    entropy bonus inflate the std (desired_kl 0.02: 0.50 -> 0.95 in 400 s). Holding the std lets a run trade noise for KL
-    (experiments/results/h200-2026-12-13-s11/)."""
+    entropy bonus inflate the std (desired_kl 0.02: 0.50 -> 0.95 in 400 s). Holding the std
+    lets a run trade noise for KL (experiments/results/h200-2026-12-13-s11/)."""
     init_noise_std_per_action: tuple[float, ...] = ()
     """Initial std of each action channel, one entry per action; empty: ``init_noise_std`` on
     every channel. For the Inspire the first 6 channels drive the wrist and the last 6 the
