@@ -130,6 +130,16 @@ def test_train_resume_eval_plot(tmp_path):
         plot_cli.main([str(packed)])
     with pytest.raises(FileNotFoundError, match=r"no metrics.jsonl \(or .gz\)"):
         plot_cli.read_metrics(tmp_path / "nowhere")
+    # a malformed metrics file ends the command with one line naming it, before any plot is written
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "metrics.jsonl.gz").write_bytes(b"not gzip")
+    with pytest.raises(SystemExit, match="metrics.jsonl.gz: not a readable gzip file"):
+        plot_cli.main([str(bad)])
+    (bad / "metrics.jsonl.gz").write_bytes(gzip.compress(b'{"iteration": 1}\nnot json\n'))
+    with pytest.raises(SystemExit, match=r"metrics.jsonl.gz:2: not a JSON line"):
+        plot_cli.main([str(run), "--compare", str(bad), "--out", str(tmp_path / "bad_plots")])
+    assert not (tmp_path / "bad_plots").exists() and not (bad / "plots").exists()
 
 
 def test_resume_of_a_non_run_fails(tmp_path):

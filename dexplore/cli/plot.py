@@ -211,12 +211,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="output folder (default: RUN/plots)")
     a = p.parse_args(argv)
     out = a.out or a.run / "plots"
-    if a.compare:
-        out.mkdir(parents=True, exist_ok=True)
-        runs = {r.name: read_metrics(r) for r in (a.run, *a.compare)}
-        print(plot_success_vs_time(runs, out / "success_vs_time.png"))
+    try:  # every run's metrics are read (once) before any plot is written
+        rows = read_metrics(a.run)
+        others = {r.name: read_metrics(r) for r in a.compare}
+    except (FileNotFoundError, ValueError) as e:
+        raise SystemExit(f"dexplore-plot: {e}") from e
     out.mkdir(parents=True, exist_ok=True)
-    rows = read_metrics(a.run)
+    if a.compare:
+        print(plot_success_vs_time({a.run.name: rows, **others}, out / "success_vs_time.png"))
     print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))
     from dexplore.learn.checkpoint import latest_checkpoint
 
