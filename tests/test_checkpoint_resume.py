@@ -34,6 +34,7 @@ def make_runner(run_dir, save_interval=2, step_sleep_s=0.0, keep=3, ppo: PPOConf
 def full_state(r: OnPolicyRunner) -> dict[str, torch.Tensor]:
     out = {f"model.{k}": v for k, v in r.actor_critic.state_dict().items()}
     out |= {f"norm.{k}": v for k, v in r.normalizer.state_dict().items()}
+    out |= {f"value_norm.{k}": v for k, v in r.value_normalizer.state_dict().items()}
     out |= {f"env.{k}": v for k, v in r.env.state_dict().items()}
     for i, s in r.ppo.optimizer.state_dict()["state"].items():
         out |= {f"adam.{i}.{k}": v for k, v in s.items()}
@@ -89,6 +90,20 @@ def test_resume_is_exact_with_a_fixed_std(tmp_path: Path):
     assert_same_run(tmp_path / "a", straight, tmp_path / "b", resumed)
     assert torch.equal(resumed.actor_critic.log_std, torch.full((1,), 0.3).log())
     assert not resumed.actor_critic.log_std.requires_grad
+
+
+def test_resume_is_exact_with_value_normalization(tmp_path: Path):
+    normalized = dataclasses.replace(SMALL, normalize_value=True)
+    straight = make_runner(tmp_path / "a", ppo=normalized)
+    straight.learn(4)
+    half = make_runner(tmp_path / "b", ppo=normalized)
+    half.learn(2)
+    half.close()
+    resumed = make_runner(tmp_path / "b", ppo=normalized)
+    assert resumed.resume() == 2
+    resumed.learn(4)
+    assert_same_run(tmp_path / "a", straight, tmp_path / "b", resumed)
+    assert float(resumed.value_normalizer.count) == 4 * 8 * 16  # every iteration's returns
 
 
 SCRIPT = """

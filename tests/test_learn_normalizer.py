@@ -57,3 +57,18 @@ def test_state_dict_round_trip():
     a.update(torch.tensor(_data(3, (11,))[0]))
     b.load_state_dict(a.state_dict())
     assert all(torch.equal(a.state_dict()[k], b.state_dict()[k]) for k in ("count", "mean", "m2"))
+
+
+def test_denormalize_inverts_the_unclipped_map():
+    norm = EmpiricalNormalizer(1, clip=None)
+    norm.update(torch.tensor([[40.0], [80.0], [60.0], [100.0]], dtype=torch.float64))
+    # mean 70, population variance 500: a return of 170 is 100 / sqrt(500) = 4.47 std away
+    y = norm(torch.tensor([[170.0], [70.0]]))
+    torch.testing.assert_close(y, torch.tensor([[100.0 / 500**0.5], [0.0]]))
+    torch.testing.assert_close(norm.denormalize(y), torch.tensor([[170.0], [70.0]]))
+    clipped = EmpiricalNormalizer(1, clip=2.0)
+    clipped.load_state_dict(norm.state_dict())
+    assert float(clipped(torch.tensor([[170.0]]))) == 2.0  # the default normalizer clips; clip=None does not
+    off = EmpiricalNormalizer(1, enabled=False)
+    x = torch.tensor([[3.0]])
+    assert torch.equal(off.denormalize(x), x) and off.denormalize(x).data_ptr() != x.data_ptr()

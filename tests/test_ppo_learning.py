@@ -47,6 +47,25 @@ def test_ppo_solves_point_reaching(tmp_path: Path):
     assert json.loads((tmp_path / "config.json").read_text())["ppo"]["num_steps_per_env"] == 20
 
 
+def test_value_normalization_lets_the_critic_keep_up(tmp_path: Path):
+    """The critic on normalized returns still solves the task, and it explains most of the
+    return variance after 40 iterations, where the critic on raw returns (values up to ~100
+    here, under the +-0.2 value clip) explains little: the returns it bootstraps stay low."""
+    fit = {}
+    for normalize in (False, True):
+        env = PointEnv(num_envs=64, seed=0)
+        cfg = PPOConfig(num_steps_per_env=20, num_mini_batches=4, actor_hidden_dims=(32, 32),
+                        critic_hidden_dims=(32, 32), learning_rate=3e-3, entropy_coef=0.0, normalize_value=normalize)
+        runner = OnPolicyRunner(env, cfg, tmp_path / str(normalize),
+                                RunnerConfig(save_interval=100, progress_bar=False, tensorboard=False))
+        last = runner.learn(40)
+        runner.close()
+        assert final_distance(runner.inference_policy()) < 0.08
+        fit[normalize] = (last["value_explained_variance"], last["mean_return_target"])
+    assert fit[True][0] > 0.6 and fit[False][0] < 0.4, fit  # measured: 0.90 against 0.14
+    assert fit[True][1] > fit[False][1] + 20.0, fit  # 80.6 against 38.2 (the true value is ~95)
+
+
 def test_fixed_noise_std_holds_while_the_mean_learns(tmp_path: Path):
     """learn_noise_std=False: the std stays at init_noise_std through every update (also
     under the entropy bonus, which would raise a learned std), and the mean still improves."""

@@ -73,7 +73,17 @@ class PPOConfig:
     normalize_observations: bool = True
     """Normalize observations with running mean/var (updated during rollouts only)."""
     use_clipped_value_loss: bool = True
-    """Clip the value update to +-clip_param around the rollout's value (PPO2 style)."""
+    """Clip the value update to +-clip_param around the rollout's value (PPO2 style). Without
+    ``normalize_value`` the clip is in return units."""
+    normalize_value: bool = False
+    """Train the critic on normalized returns (rl_games' ``normalize_value``): a running
+    mean/variance of the returns, updated once per iteration before the update; the critic
+    predicts (V - mean) / std, and GAE uses its output mapped back to return units. Why: the
+    returns here are survival sums (a step reward near 0.85 for up to 1 / (1 - gamma) steps),
+    and in return units the value clip of +-clip_param lets a value move 0.2 per iteration
+    toward targets of 40-85; session 10's value loss grew from 2.6 to 50 while episodes
+    lengthened (experiments/results/h100-2026-12-13-s10/rse_seed1). Normalized, the clip and
+    the shared KL-limited learning rate act on a unit-scale target."""
 
     def validate(self) -> "PPOConfig":
         """Raise LearnConfigError naming the first broken rule; return self."""

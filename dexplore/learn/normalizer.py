@@ -13,11 +13,11 @@ SyncFn = Callable[[Sequence[torch.Tensor]], None]
 
 
 class EmpiricalNormalizer(nn.Module):
-    """y = (x - mean) / sqrt(var + eps), clipped to +-clip; stats in float64 buffers so long
-    runs (1e10 samples) keep their precision. Buffers: count (), mean (D,), m2 (D,), where
+    """y = (x - mean) / sqrt(var + eps), clipped to +-clip (``clip=None``: not clipped); stats in
+    float64 buffers so long runs (1e10 samples) keep their precision. Buffers: count (), mean (D,), m2 (D,), where
     m2 is the sum of squared deviations from the mean. Before any sample: mean 0, var 1."""
 
-    def __init__(self, num_features: int, eps: float = 1e-8, clip: float = 10.0, enabled: bool = True):
+    def __init__(self, num_features: int, eps: float = 1e-8, clip: float | None = 10.0, enabled: bool = True):
         super().__init__()
         self.num_features, self.eps, self.clip, self.enabled = int(num_features), eps, clip, enabled
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
@@ -35,7 +35,15 @@ class EmpiricalNormalizer(nn.Module):
         if not self.enabled:
             return x.clone()
         mean, std = self.mean.to(x.dtype), (self.var + self.eps).sqrt().to(x.dtype)
-        return ((x - mean) / std).clamp(-self.clip, self.clip)
+        y = (x - mean) / std
+        return y if self.clip is None else y.clamp(-self.clip, self.clip)
+
+    def denormalize(self, y: torch.Tensor) -> torch.Tensor:
+        """The inverse of forward (without its clip): y (B, D) -> y * sqrt(var + eps) + mean,
+        a new tensor (y itself when disabled is cloned)."""
+        if not self.enabled:
+            return y.clone()
+        return y * (self.var + self.eps).sqrt().to(y.dtype) + self.mean.to(y.dtype)
 
     @torch.no_grad()
     def update(self, x: torch.Tensor, sync: SyncFn | None = None) -> None:

@@ -86,6 +86,8 @@ class OnPolicyRunner:
         self.actor_critic.log_std.requires_grad_(cfg.learn_noise_std)  # PPO optimizes what requires grad
         distributed.broadcast_module_(self.actor_critic)
         self.normalizer = EmpiricalNormalizer(env.num_obs, enabled=cfg.normalize_observations).to(self.device)
+        self.value_normalizer = EmpiricalNormalizer(1, clip=None, enabled=cfg.normalize_value).to(self.device)
+        """Running stats of the returns; the critic predicts returns normalized by them."""
         self.ppo = PPO(self.actor_critic, cfg)
         self.storage = RolloutStorage(t, n, env.num_obs, env.num_actions, self.device)
         self.episodes = EpisodeStats(n, self.device)
@@ -97,6 +99,7 @@ class OnPolicyRunner:
         self.iteration, self.total_env_steps, self.total_time_s = 0, 0, 0.0
         self._obs_ready, self._resumed_at, self._logger = False, None, None
         self._step_hooks: list = []
+        self._value_stats: dict[str, torch.Tensor] = {}
         self._step_index = 0
         seed_everything(runner_cfg.seed + self.rank)
         if self.is_main:
@@ -160,7 +163,7 @@ class OnPolicyRunner:
             self.normalizer.update(self.obs, sync)
             obs_n = self.normalizer(self.obs)
             actions, log_probs, mean, std = ac.act(obs_n)
-            values = ac.evaluate(obs_n)
+            values = self._values(obs_n)
             obs, rewards, dones, extras = env.step(actions.clamp(-1.0, 1.0))
             for hook in self._step_hooks:
                 hook(env, self._step_index)
@@ -172,13 +175,35 @@ class OnPolicyRunner:
             self.episodes.step(rewards, dones)
             self._accumulate_log(extras.get("log", {}), log_sums)
             self.obs.copy_(obs)
-        last_values = ac.evaluate(self.normalizer(self.obs))
+        last_values = self._values(self.normalizer(self.obs))
         self.storage.compute_returns(last_values, cfg.gamma, cfg.lam)
+        self._value_stats = self._value_fit()
+        if cfg.normalize_value:
+            # The update fits the critic's raw output to normalized targets: fold this
+            # rollout's returns into the stats, then express returns and old values with them.
+            self.value_normalizer.update(self.storage.returns.reshape(-1, 1), sync)
+            for buf in (self.storage.returns, self.storage.values):
+                buf.copy_(self.value_normalizer(buf.reshape(-1, 1)).reshape(buf.shape))
         if hasattr(env, "scope_counters"):
             distributed.sync_tensors_(env.scope_counters())
             if hasattr(env, "on_scope_counters_synced"):
                 env.on_scope_counters_synced()
         return {k: s / c for k, (s, c) in self._log_means(log_sums).items()}
+
+    def _values(self, obs_n: torch.Tensor) -> torch.Tensor:
+        """V(obs) in return units (N,): the critic's output, mapped back from normalized
+        returns when ``normalize_value`` is on."""
+        v = self.actor_critic.evaluate(obs_n)
+        return self.value_normalizer.denormalize(v.unsqueeze(-1)).squeeze(-1) if self.cfg.normalize_value else v
+
+    def _value_fit(self) -> dict[str, torch.Tensor]:
+        """How well the rollout's values (return units) predicted its returns: the explained
+        variance 1 - Var(returns - values) / Var(returns), and the mean return (0-dim tensors,
+        read once per iteration with the other metrics)."""
+        returns, values = self.storage.returns, self.storage.values
+        var = returns.var()
+        explained = 1.0 - (returns - values).var() / var.clamp(min=1e-12)
+        return {"value_explained_variance": explained, "mean_return_target": returns.mean()}
 
     def _accumulate_log(self, log: dict, sums: dict) -> None:
         """Add one step's extras["log"] to the running sums, on the device (no host sync), as one
@@ -221,7 +246,8 @@ class OnPolicyRunner:
                              "time_s": self.total_time_s, "iteration_time_s": collect_s + learn_s,
                              "collection_time_s": collect_s, "learn_time_s": learn_s,
                              "env_steps_per_s": steps / max(collect_s + learn_s, 1e-9), **losses,
-                             "action_std": float(self.actor_critic.action_std.detach().mean()), **self.episodes.summary()}
+                             "action_std": float(self.actor_critic.action_std.detach().mean()), **self.episodes.summary(),
+                             **{k: float(v) for k, v in self._value_stats.items()}}
         # the env's "success_rate" (else its first key naming success) is the run's success rate
         named = [k for k in keys if "success" in k.lower()]
         if named:
@@ -247,6 +273,7 @@ class OnPolicyRunner:
             "format_version": 1, "iteration": self.iteration, "total_env_steps": self.total_env_steps,
             "total_time_s": self.total_time_s, "world_size": self.world_size,
             "model": self.actor_critic.state_dict(), "normalizer": self.normalizer.state_dict(),
+            "value_normalizer": self.value_normalizer.state_dict(),
             "ppo": self.ppo.state_dict(), "per_rank": per_rank,
             "metrics_lines": self._logger.lines if self._logger is not None else 0,
             "config": {"ppo": config_to_dict(self.cfg), "runner": config_to_dict(self.runner_cfg)},
@@ -270,8 +297,14 @@ class OnPolicyRunner:
         if path is None:
             raise CheckpointError(f"{self.checkpoint_dir}: no `latest` checkpoint to resume from")
         ckpt = load_checkpoint(path, map_location="cpu")  # load_state_dict moves to the device
+        trained = bool(ckpt.get("config", {}).get("ppo", {}).get("normalize_value", False))
+        if trained != self.cfg.normalize_value:  # the critic's output would change meaning
+            raise CheckpointError(f"{path}: its critic was trained with normalize_value={trained}; resume it with "
+                                  f"the same setting (this run has normalize_value={self.cfg.normalize_value})")
         self.actor_critic.load_state_dict(ckpt["model"])
         self.normalizer.load_state_dict(ckpt["normalizer"])
+        if "value_normalizer" in ckpt:
+            self.value_normalizer.load_state_dict(ckpt["value_normalizer"])
         self.ppo.load_state_dict(ckpt["ppo"])
         self.iteration, self.total_env_steps = int(ckpt["iteration"]), int(ckpt["total_env_steps"])
         self.total_time_s = float(ckpt["total_time_s"])
