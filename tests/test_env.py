@@ -121,6 +121,25 @@ def test_scope_counts_rollouts_in_the_step(env):
     assert float(env.scope_counters()[2].abs().sum()) == 0.0  # folded in
 
 
+def test_scope_counts_decay_per_control_step(env):
+    """The counts decay by scope_decay per scope_update_interval (24) control steps, so a fold
+    after 3 steps decays them by 0.99 ** (3 / 24), one after 24 steps by exactly 0.99."""
+    env.reset()
+    env.on_scope_counters_synced()
+    assert env.scopes.pending_steps == 0
+    for steps in (3, 24):
+        for _ in range(steps):
+            env.step(torch.zeros(env.num_envs, env.num_actions))
+        assert env.scopes.pending_steps == steps
+        assert env.scopes.decay_factor() == pytest.approx(0.99 ** (steps / 24), rel=1e-12)
+        before = env.scopes.visits.numpy() + env.scopes.visits_delta.numpy()
+        assert before.sum() > 0
+        env.on_scope_counters_synced()
+        np.testing.assert_allclose(env.scopes.visits.numpy(), before * 0.99 ** (steps / 24), rtol=1e-5)
+        assert env.scopes.pending_steps == 0
+    assert env.scopes.state_dict()["pending_steps"] == 0
+
+
 def test_diverged_world_is_reset_and_counted(env):
     env.reset()
     q = wp.to_torch(env.world.state.joint_q).view(3, -1)

@@ -81,14 +81,18 @@ class EnvConfig:
     """A state is cached as a start only when each error of criteria I-IV is also below this
     (absolute) bound."""
     scope_decay: float = 0.99
-    """Decay of the failure/visit counts at every scope update (old statistics fade)."""
+    """Decay of the failure/visit counts per ``scope_update_interval`` control steps (old
+    statistics fade); an update after k steps decays them by ``scope_decay ** (k / interval)``."""
     scope_min_visits: float = 20.0
     """Frames with fewer (decayed) finished rollouts through them keep kappa_init."""
     scope_rollout_window: int = 0
     """A finished rollout counts (as N_total, and N_fail if it failed) at the frames it visited:
     all of them (0, the paper's reading), or only its last this-many frames."""
     scope_update_interval: int = 24
-    """Control steps between envelope updates (once per PPO rollout by default)."""
+    """Control steps over which the counts decay once by ``scope_decay``. The envelopes update
+    once per PPO rollout (after the runner syncs the counts); with the default rollout of 24
+    steps that is one ``scope_decay`` per update, and a rollout of 12 steps decays by
+    sqrt(scope_decay) per update, so the counts fade at the same rate per control step."""
     contact_patience: int = 10
     """Criterion V fires after this many consecutive control steps of contact mismatch."""
     ref_contact_dist: float = 0.015

@@ -3,7 +3,9 @@
 Counts arrive as per-step increments (``visits_delta``, ``fails_delta``, ``rollouts_delta``,
 written by ``dexplore_kernels.scope_record`` and ``scope_record_rollouts`` inside the step) so that a distributed run can sum the
 increments of every rank before they are folded in: all ranks then share one set of scopes.
-``fold_and_update`` (once per PPO iteration) adds the increments, recomputes the envelopes
+``fold_and_update`` (once per PPO iteration) adds the increments, decays the counts by
+``scope_decay ** (steps / scope_update_interval)`` for the ``steps`` control steps since the last
+update (so the statistics fade at one rate per control step, whatever the rollout length), recomputes the envelopes
 (``dexplore_kernels.scope_update``; frozen at ``kappa_fixed`` without RSE) and the prioritized
 start distribution (uniform without RSE or prioritization).
 """
@@ -41,6 +43,8 @@ class ReferenceScopes:
             dk.scope_reset(self.kappa_init, self.visits, self.fails, self.rollouts, self.envelope)
             self._update_weights()
         self.updates = 0
+        self.pending_steps = 0
+        """Control steps since the last fold (the env counts them; they set the decay)."""
 
     @property
     def frozen(self) -> bool:
@@ -54,6 +58,11 @@ class ReferenceScopes:
     def delta_tensors(self) -> list[torch.Tensor]:
         return [wp.to_torch(self.visits_delta), wp.to_torch(self.fails_delta), wp.to_torch(self.rollouts_delta)]
 
+    def decay_factor(self) -> float:
+        """The factor the next fold decays the counts by: ``scope_decay`` per
+        ``scope_update_interval`` control steps (1 when no step was taken)."""
+        return float(self.cfg.scope_decay) ** (self.pending_steps / self.cfg.scope_update_interval)
+
     def fold_and_update(self) -> None:
         wp.launch(sk.add_inplace_2d, dim=self.visits.shape, inputs=[self.visits_delta], outputs=[self.visits])
         wp.launch(sk.add_inplace_3d, dim=self.fails.shape, inputs=[self.fails_delta], outputs=[self.fails])
@@ -62,10 +71,11 @@ class ReferenceScopes:
         self.fails_delta.zero_()
         self.rollouts_delta.zero_()
         dk.scope_update(self.kappa_init, self.kappa_min, self.bank.arrays.length, self.visits, self.fails,
-                        self.rollouts, self.envelope, min_visits=self.cfg.scope_min_visits, decay=self.cfg.scope_decay,
+                        self.rollouts, self.envelope, min_visits=self.cfg.scope_min_visits, decay=self.decay_factor(),
                         freeze=self.frozen)
         self._update_weights()
         self.updates += 1
+        self.pending_steps = 0
 
     def _update_weights(self) -> None:
         mix = self.cfg.priority_uniform_mix if (self.cfg.rse and self.cfg.prioritized) else 1.0
@@ -78,7 +88,8 @@ class ReferenceScopes:
                 "visits_delta": t(self.visits_delta), "fails_delta": t(self.fails_delta),
                 "rollouts": t(self.rollouts), "rollouts_delta": t(self.rollouts_delta),
                 "lengths": torch.as_tensor(self.bank.lengths), "sequence_names": list(self.bank.names),
-                "criteria": list(SCOPE_CRITERIA), "updates": int(self.updates), "rse": bool(self.cfg.rse)}
+                "criteria": list(SCOPE_CRITERIA), "updates": int(self.updates), "rse": bool(self.cfg.rse),
+                "pending_steps": int(self.pending_steps)}
 
     def load_state_dict(self, state: dict) -> None:
         if list(state["sequence_names"]) != list(self.bank.names):
@@ -99,4 +110,5 @@ class ReferenceScopes:
         for key, arr in pairs:
             wp.to_torch(arr).copy_(state[key].to(wp.to_torch(arr).device))
         self.updates = int(state["updates"])
+        self.pending_steps = int(state.get("pending_steps", 0))  # older checkpoints: saved right after a fold
         self._update_weights()

@@ -399,6 +399,7 @@ class DexploreEnv:
             else:
                 self._simulate_step()
         self.steps += 1
+        self.scopes.pending_steps += 1
         return self._t_obs, self._t_reward, self._t_done.bool(), {"time_outs": self._t_time_out.bool(),
                                                                    "log": self._log()}
 
