@@ -13,7 +13,8 @@ measures, in one run on one device,
 - ``env``: ``DexploreEnv.step`` with actions from a fixed random tensor (world + all our
   kernels + resets, one graph);
 - ``train``: full PPO iterations (policy inference, env steps, GAE, updates), as
-  env-steps per second of wall time;
+  env-steps per second of wall time, and as PPO updates per second: with ``--rollout-steps
+  24 12 8`` once per rollout length, since a shorter rollout makes more updates in the same time;
 
 and prints a table (env-steps/s = control steps x worlds per second) with the ratios, and
 writes JSON. Example::
@@ -121,7 +122,9 @@ def env_rate(env, steps: int) -> float:
     return _rate(env, lambda i: env.step(acts[i % 16]), steps)
 
 
-def train_rate(env, iterations: int, ppo: PPOConfig) -> tuple[float, dict]:
+def train_rate(env, iterations: int, ppo: PPOConfig) -> tuple[float, dict, float]:
+    """(env-steps/s, the last iteration's metrics, PPO updates/s) of ``iterations`` timed
+    iterations after one warm-up iteration."""
     with tempfile.TemporaryDirectory() as d:
         runner = OnPolicyRunner(env, ppo, d, RunnerConfig(progress_bar=False, tensorboard=False, save_interval=10**9))
         runner.learn(num_iterations=1)  # warm-up: graph capture, cuBLAS handles
@@ -131,7 +134,7 @@ def train_rate(env, iterations: int, ppo: PPOConfig) -> tuple[float, dict]:
         _sync(env.device)
         dt = time.perf_counter() - t0
         runner.close()
-    return iterations * ppo.num_steps_per_env * env.num_envs / dt, m
+    return iterations * ppo.num_steps_per_env * env.num_envs / dt, m, iterations / dt
 
 
 def main() -> None:
@@ -142,6 +145,8 @@ def main() -> None:
     p.add_argument("--substeps", type=int, default=4)
     p.add_argument("--steps", type=int, default=200, help="timed env / bare steps")
     p.add_argument("--iterations", type=int, default=10, help="timed PPO iterations")
+    p.add_argument("--rollout-steps", type=int, nargs="+", default=[24],
+                   help="PPO rollout lengths to time training at (the first is the table's 'train')")
     p.add_argument("--out", default="bench_train.json")
     a = p.parse_args()
     corpus = load_corpus().split("train")
@@ -159,8 +164,16 @@ def main() -> None:
         r_env = env_rate(env, a.steps)
         print(f"env step: {r_env:,.0f} env-steps/s", flush=True)
         traj = record_trajectory(env, a.steps)
-        r_train, m = train_rate(env, a.iterations, ppo)
-        print(f"training: {r_train:,.0f} env-steps/s", flush=True)
+        rollouts = []
+        for t in a.rollout_steps:
+            r, m_t, ups = train_rate(env, a.iterations, replace(ppo, num_steps_per_env=t))
+            rollouts.append({"num_steps_per_env": t, "train_env_steps_per_s": r, "updates_per_s": ups,
+                             "collection_time_s": m_t["collection_time_s"], "learn_time_s": m_t["learn_time_s"]})
+            print(f"training, rollouts of {t} steps: {r:,.0f} env-steps/s, {ups:.2f} updates/s "
+                  f"(last iteration: collect {m_t['collection_time_s']:.3f} s, learn {m_t['learn_time_s']:.3f} s)",
+                  flush=True)
+            if len(rollouts) == 1:
+                r_train, m = r, m_t
         r_bare = bare_replay_rate(env, traj)
         del traj
         r_hold = bare_rate(env, a.steps)
@@ -169,8 +182,8 @@ def main() -> None:
                "bare_env_steps_per_s": r_bare, "bare_hold_env_steps_per_s": r_hold,
                "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
                "env_over_bare": r_env / r_bare, "train_over_bare": r_train / r_bare, "build_s": build,
-               "obs_dim": env.num_obs, "last_iteration_metrics": {k: v for k, v in m.items()
-                                                                  if isinstance(v, (int, float))}}
+               "obs_dim": env.num_obs, "rollouts": rollouts,
+               "last_iteration_metrics": {k: v for k, v in m.items() if isinstance(v, (int, float))}}
         rows.append(row)
         print(f"{a.hand} N={n} sub={a.substeps}: bare {r_bare:,.0f}  env {r_env:,.0f} ({r_env / r_bare:.2f})  "
               f"train {r_train:,.0f} ({r_train / r_bare:.2f}) env-steps/s, build {build:.0f} s", flush=True)
@@ -181,6 +194,11 @@ def main() -> None:
     for r in rows:
         print(f"{r['device']:<28} {r['worlds']:>6} {r['bare_env_steps_per_s']:>12,.0f} {r['env_env_steps_per_s']:>12,.0f} "
               f"{r['train_env_steps_per_s']:>12,.0f} {r['env_over_bare']:>9.2f} {r['train_over_bare']:>10.2f}")
+    print(f"\n{'device':<28} {'N':>6} {'rollout':>8} {'train':>12} {'train/bare':>10} {'updates/s':>10}")
+    for r in rows:
+        for ro in r["rollouts"]:
+            print(f"{r['device']:<28} {r['worlds']:>6} {ro['num_steps_per_env']:>8} {ro['train_env_steps_per_s']:>12,.0f} "
+                  f"{ro['train_env_steps_per_s'] / r['bare_env_steps_per_s']:>10.2f} {ro['updates_per_s']:>10.2f}")
 
 
 if __name__ == "__main__":
