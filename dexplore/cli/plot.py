@@ -103,14 +103,19 @@ def plot_learning_curves(rows: list[dict], out: Path, title: str = "") -> Path:
     keys = sorted({k for r in rows for k in r})
     reward_terms = [k for k in keys if "Episode_Reward/" in k]
     term_causes = [k for k in keys if "Episode_Termination/" in k]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    fig, axes = plt.subplots(3, 2, figsize=(12, 11))
     panels = [
         (axes[0, 0], [_find(rows, "success_rate", "env/success_rate"), _find(rows, "env/success_from_frame_0")],
          "success rate (episodes reaching the end)"),
         (axes[0, 1], [_find(rows, "mean_episode_return", "mean_reward")], "mean episode return"),
         (axes[1, 0], reward_terms, "reward terms (per step)"),
         (axes[1, 1], term_causes, "termination causes (rate)"),
+        (axes[2, 0], [_find(rows, "value_explained_variance"), _find(rows, "action_std")],
+         "critic: explained variance of the returns; action std"),
+        (axes[2, 1], [_find(rows, "learning_rate")], "learning rate (adaptive)"),
     ]
+    if _find(rows, "learning_rate"):
+        axes[2, 1].set_yscale("log")
     for ax, ks, name in panels:
         for k in ks:
             if k is None:
