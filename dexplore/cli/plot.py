@@ -1,8 +1,9 @@
 """``dexplore-plot RUN``: turn a training run into PNGs.
 
-- ``learning_curves.png``: success rate, total reward and env-steps/s per iteration,
-  each reward term (``Episode_Reward/<term>``) and each termination cause
-  (``Episode_Termination/<criterion>``), from ``metrics.jsonl``.
+- ``learning_curves.png``: success rate (also from frame 0) and episode return per iteration,
+  each reward term (``Episode_Reward/<term>``), each termination cause
+  (``Episode_Termination/<criterion>``), the critic's explained variance with the action std,
+  and the adaptive learning rate, from ``metrics.jsonl``.
 - ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame),
   from the newest checkpoint, or from ``RUN/scopes.pt`` (the env's scope state alone, as
   ``export_scopes`` writes it) when the run folder has no checkpoints.
