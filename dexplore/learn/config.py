@@ -83,7 +83,10 @@ class PPOConfig:
     and in return units the value clip of +-clip_param lets a value move 0.2 per iteration
     toward targets of 40-85; session 10's value loss grew from 2.6 to 50 while episodes
     lengthened (experiments/results/h100-2026-12-13-s10/rse_seed1). Normalized, the clip and
-    the shared KL-limited learning rate act on a unit-scale target."""
+    the shared KL-limited learning rate act on a unit-scale target. Off by default: on an H100
+    (session 12, seed 0) it trained worse, 8.3 % pooled train success against 34.7 and 43.1 % for
+    two default seeds, and without it the critic already explains 0.89-0.99 of the return
+    variance (``value_explained_variance``; experiments/results/h100-2026-12-13-s12)."""
 
     def validate(self) -> "PPOConfig":
         """Raise LearnConfigError naming the first broken rule; return self."""
