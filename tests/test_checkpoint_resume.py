@@ -75,34 +75,31 @@ def test_resume_is_exact(tmp_path: Path):
     assert names == ["model_000003.pt", "model_000004.pt", "model_000006.pt"]
 
 
-def test_resume_is_exact_with_a_fixed_std(tmp_path: Path):
-    """learn_noise_std=False: the optimizer holds no log-std state, a resumed run matches the
-    straight one, and the std is still the initial one at the end."""
-    fixed = dataclasses.replace(SMALL, learn_noise_std=False, init_noise_std=0.3)
-    straight = make_runner(tmp_path / "a", ppo=fixed)
+def resumed_after_half(tmp_path: Path, ppo: PPOConfig) -> OnPolicyRunner:
+    """Train 4 iterations straight and 2 + a resume + 2 from fresh objects; check the two runs
+    are the same; return the resumed runner."""
+    straight = make_runner(tmp_path / "a", ppo=ppo)
     straight.learn(4)
-    half = make_runner(tmp_path / "b", ppo=fixed)
+    half = make_runner(tmp_path / "b", ppo=ppo)
     half.learn(2)
     half.close()
-    resumed = make_runner(tmp_path / "b", ppo=fixed)
+    resumed = make_runner(tmp_path / "b", ppo=ppo)
     assert resumed.resume() == 2
     resumed.learn(4)
     assert_same_run(tmp_path / "a", straight, tmp_path / "b", resumed)
+    return resumed
+
+
+def test_resume_is_exact_with_a_fixed_std(tmp_path: Path):
+    """learn_noise_std=False: the optimizer holds no log-std state, a resumed run matches the
+    straight one, and the std is still the initial one at the end."""
+    resumed = resumed_after_half(tmp_path, dataclasses.replace(SMALL, learn_noise_std=False, init_noise_std=0.3))
     assert torch.equal(resumed.actor_critic.log_std, torch.full((1,), 0.3).log())
     assert not resumed.actor_critic.log_std.requires_grad
 
 
 def test_resume_is_exact_with_value_normalization(tmp_path: Path):
-    normalized = dataclasses.replace(SMALL, normalize_value=True)
-    straight = make_runner(tmp_path / "a", ppo=normalized)
-    straight.learn(4)
-    half = make_runner(tmp_path / "b", ppo=normalized)
-    half.learn(2)
-    half.close()
-    resumed = make_runner(tmp_path / "b", ppo=normalized)
-    assert resumed.resume() == 2
-    resumed.learn(4)
-    assert_same_run(tmp_path / "a", straight, tmp_path / "b", resumed)
+    resumed = resumed_after_half(tmp_path, dataclasses.replace(SMALL, normalize_value=True))
     assert float(resumed.value_normalizer.count) == 4 * 8 * 16  # every iteration's returns
 
 
