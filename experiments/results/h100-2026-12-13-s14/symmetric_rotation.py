@@ -1,0 +1,54 @@
+"""Post-hoc: how many failures are spin about an object's symmetry axis (meaningless)?"""
+import dataclasses, sys
+from pathlib import Path
+import numpy as np
+import warp as wp
+wp.config.quiet = True
+from dexplore.assets import load_hand
+from dexplore.cli.evaluate import load_policy, resolve_run
+from dexplore.cli.train import _load_corpus
+import dexplore.eval.rollout as RO
+from dexplore.eval.rollout import evaluate
+CAP = []
+_fe = RO.frame_errors
+def _cap(*a):
+    CAP.append(a); return _fe(*a)
+RO.frame_errors = _cap
+from dexplore.eval.metrics import SuccessCriteria, FrameErrors, sequence_result, quat_angle
+from dexplore.data.rotations import quat_rotate
+
+AX = {"bottle": "z", "cylinder": "z", "torus": "z", "plate": "z", "cup": "z", "wine_glass": "z", "apple": "z",
+      "flashlight": "x", "sphere": "all"}
+run = Path(sys.argv[1])
+_, ckpt, cfg = resolve_run(run, "sym")
+policy, _ = load_policy(ckpt, "cpu")
+sub = _load_corpus(cfg).split(sys.argv[2] if len(sys.argv) > 2 else "train")
+hand = load_hand(cfg.env.hand)
+res = evaluate(policy, hand, sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim, record=False)
+from dexplore.env import DexploreEnv
+crit = SuccessCriteria(max_rotation_err=float(sys.argv[3]) if len(sys.argv) > 3 else 1.2)
+ok_full = ok_sym = 0
+for ref, row, args in zip(sub.references, res["sequences"], CAP):
+    opos, oq, rpos, refq, tips, rtips = args
+    kind = AX.get(ref.object_id, None)
+    full = quat_angle(oq, refq)
+    if kind == "all":
+        rot = np.zeros_like(full)
+    elif kind in ("x", "z"):
+        a = np.array([1.0, 0, 0]) if kind == "x" else np.array([0, 0, 1.0])
+        u = quat_rotate(oq.astype(np.float64), np.broadcast_to(a, (len(oq), 3)))
+        v = quat_rotate(refq.astype(np.float64), np.broadcast_to(a, (len(oq), 3)))
+        rot = np.arccos(np.clip(np.sum(u * v, -1), -1, 1))
+    else:
+        rot = full
+    e = _fe(*args)
+    n = len(opos)
+    r_full = sequence_result(ref.name, e, n, crit)
+    r_sym = sequence_result(ref.name, FrameErrors(rot, e.translation, e.finger), n, crit)
+    ok_full += r_full.success; ok_sym += r_sym.success
+    if len(sys.argv) <= 3 and r_full.success != row["success"]:
+        print("MISMATCH", ref.name, r_full.success, row["success"])
+    print(f"{ref.name:<16} {ref.object_id:<11} sym={kind!s:<5} full: {r_full.success!s:<5} {r_full.ended_by:<30} "
+          f"sym: {r_sym.success!s:<5} {r_sym.ended_by:<30} played {r_full.frames_played}/{r_sym.frames_played}")
+m = len(sub.references)
+print(f"success full {100*ok_full/m:.1f} %  symmetric {100*ok_sym/m:.1f} %")
