@@ -1,8 +1,8 @@
-"""Which hand bodies touch the object from the release on, with the finger joint angles and
+"""Which hand bodies touch the object from the release (or another phase) on, with the finger joint angles and
 the fingertips' place in the object frame (radius from its z axis, height above its base),
 for named train sequences. CPU replay, as dexplore-eval plays it:
 
-    python retreat_contacts.py RUN cup_000,cup_002
+    python retreat_contacts.py RUN cup_000,cup_002 [PHASE]   (from PHASE on; default: release)
 """
 import dataclasses
 import sys
@@ -21,6 +21,7 @@ from dexplore.data.rotations import quat_conj, quat_rotate  # noqa: E402
 from dexplore.eval.rollout import evaluate  # noqa: E402
 
 names = sys.argv[2].split(",")
+START = sys.argv[3] if len(sys.argv) > 3 else "release"
 _, ckpt, cfg = resolve_run(Path(sys.argv[1]), "retreat_contacts")
 policy, _ = load_policy(ckpt, "cpu")
 train = _load_corpus(cfg).split("train")
@@ -54,7 +55,7 @@ for i, ref in enumerate(sub.references):
           f"release {ph['release']} retreat {ph['retreat']}")
     for frame, contact, obj, q, kp in spy.log:
         f = int(frame[i])
-        if f < ph["release"][0] - 4 or f > row["frames_played"] or f % 2:
+        if f < ph[START][0] - 2 or f > row["frames_played"] or f % 2:
             continue
         rel = quat_rotate(np.repeat(quat_conj(obj[i, 3:].astype(np.float64))[None], len(tips), 0),
                           kp[i, tips].astype(np.float64) - obj[i, :3])
