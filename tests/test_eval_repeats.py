@@ -12,6 +12,7 @@ from dexplore.assets import load_hand
 from dexplore.data.corpus import Corpus, load_corpus
 from dexplore.data.processing import trim
 from dexplore.env import EnvConfig
+from dexplore.eval.metrics import SuccessCriteria, frame_errors, sequence_result
 from dexplore.eval.rollout import evaluate
 from dexplore.sim.config import SimConfig
 
@@ -37,7 +38,7 @@ def test_repeats_start_near_the_single_start_and_pool_their_rollouts():
     corpus = Corpus(tuple(trim(load_corpus().get(n), 0, 12) for n in ("box_000", "cylinder_000")))  # 11 steps
     policy = HoldStill()
     res = evaluate(policy, load_hand("inspire"), corpus, EnvConfig(device="cpu"), SIM, repeats=3, perturb=0.004,
-                   seed=5)
+                   seed=5, record=True)
     m, k = 2, 3
     start, root = policy.start, policy.bank_root
     np.testing.assert_allclose(start[:m], root[:m], atol=1e-4)  # repeat 0: the palm initialization
@@ -52,6 +53,18 @@ def test_repeats_start_near_the_single_start_and_pool_their_rollouts():
     per = [100.0 * np.mean([r["success"] for r in rows if r["repeat"] == j]) for j in range(k)]
     assert o["success_rate_per_repeat"] == pytest.approx(per)
     assert o["success_rate_sem"] == pytest.approx(np.std(per, ddof=1) / np.sqrt(k))
+    # the recorded arrays are what the metrics were computed from
+    assert [r["name"] for r in res["rollouts"]] == [r["name"] for r in rows]
+    for row, ro in zip(rows, res["rollouts"]):
+        t = len(ro["frames"])
+        assert t == 11 and ro["object_pose"].shape == ro["ref_object_pose"].shape == (t, 7)
+        assert ro["fingertips"].shape == ro["ref_fingertips"].shape and ro["fingertips"].shape[0] == t
+        e = frame_errors(ro["object_pose"][:, :3], ro["object_pose"][:, 3:], ro["ref_object_pose"][:, :3],
+                         ro["ref_object_pose"][:, 3:], ro["fingertips"], ro["ref_fingertips"])
+        again = sequence_result(row["name"], e, t, SuccessCriteria())
+        assert (again.success, again.frames_played, again.ended_by) == (row["success"], row["frames_played"],
+                                                                        row["ended_by"])
+        assert again.translation_err == pytest.approx(row["translation_err"])
 
 
 def test_repeats_need_a_perturbation():

@@ -37,8 +37,11 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     and adds ``success_rate_per_repeat`` and its standard error ``success_rate_sem``.
 
     Returns ``{"overall": Table-1 row, "sequences": [per-rollout dicts], "rollouts": ...}``;
-    with ``record``, ``rollouts`` holds per-rollout arrays (object pose, fingertips, frames)
-    for the viewer/export.
+    with ``record``, ``rollouts`` holds per-rollout arrays over every step of the sequence (also
+    past the rollout's first violation): ``frames`` (the reference frame of each step),
+    ``object_pose`` (T, 7) and ``fingertips`` (T, F, 3) of the simulation, and the reference's
+    ``ref_object_pose`` and ``ref_fingertips`` at those frames (the inputs of
+    :func:`dexplore.eval.metrics.frame_errors`), for the viewer, export and diagnostics.
     """
     from dexplore.env import DexploreEnv
 
@@ -101,7 +104,8 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         errs.append(e)
         if record:
             rollouts.append({"name": ref.name, "frames": f, "object_pose": obj[:played, col],
-                             "fingertips": tip_pos[:played, col]})
+                             "fingertips": tip_pos[:played, col], "ref_object_pose": ref_obj,
+                             "ref_fingertips": ref_tips})
     overall = aggregate(results, errs)
     overall["sequences"] = m
     if repeats > 1:
