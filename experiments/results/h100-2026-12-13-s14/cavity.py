@@ -16,24 +16,13 @@ import trimesh
 import warp as wp
 
 wp.config.quiet = True
-import dexplore.eval.rollout as RO  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
 from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
 from dexplore.cli.train import _load_corpus  # noqa: E402
 from dexplore.data.corpus import Corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_rotate  # noqa: E402
-
-CAPTURED = []
-_frame_errors = RO.frame_errors
-
-
-def _capture(*args):
-    CAPTURED.append(args)
-    return _frame_errors(*args)
-
-
-RO.frame_errors = _capture
+from dexplore.eval.rollout import evaluate  # noqa: E402
 
 run = Path(sys.argv[1])
 _, ckpt, cfg = resolve_run(run, "cavity")
@@ -41,7 +30,8 @@ policy, _ = load_policy(ckpt, "cpu")
 train = _load_corpus(cfg).split("train")
 names = sys.argv[2:] or [r.name for r in train.references if r.object_id in ("cup", "wine_glass")]
 sub = Corpus(tuple(train.get(n) for n in names), tuple("train" for _ in names))
-res = RO.evaluate(policy, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim)
+res = evaluate(policy, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim,
+               record=True)
 
 
 def in_cavity(obj_id: str, pts_obj: np.ndarray) -> np.ndarray:
@@ -58,7 +48,10 @@ def to_object(pos, quat, pts):
 
 
 total = {"robot": 0, "reference": 0, "frames": 0}
-for ref, row, (opos, oq, rpos, rq, tips, rtips) in zip(sub.references, res["sequences"], CAPTURED):
+for ref, row, ro in zip(sub.references, res["sequences"], res["rollouts"]):
+    opos, oq = ro["object_pose"][:, :3], ro["object_pose"][:, 3:]
+    rpos, rq = ro["ref_object_pose"][:, :3], ro["ref_object_pose"][:, 3:]
+    tips, rtips = ro["fingertips"], ro["ref_fingertips"]
     ph = ref.meta["phases"]
     n = row["frames_played"]
     robot = to_object(opos, oq, tips)

@@ -5,24 +5,22 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 wp.config.quiet = True
-import dexplore.eval.rollout as RO
 from dexplore.assets import load_hand
 from dexplore.cli.evaluate import load_policy, resolve_run
 from dexplore.cli.train import _load_corpus
 from dexplore.data.rotations import quat_rotate
-CAP = []
-_fe = RO.frame_errors
-def _cap(*a):
-    CAP.append(a); return _fe(*a)
-RO.frame_errors = _cap
+from dexplore.eval.rollout import evaluate
 run = Path(sys.argv[1])
 _, ckpt, cfg = resolve_run(run, "tilt")
 policy, _ = load_policy(ckpt, "cpu")
 sub = _load_corpus(cfg).split("train")
-res = RO.evaluate(policy, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim)
+res = evaluate(policy, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim,
+               record=True)
 z = np.array([0, 0, 1.0])
 rows = []
-for ref, row, (opos, oq, rpos, rq, *_ ) in zip(sub.references, res["sequences"], CAP):
+for ref, row, ro in zip(sub.references, res["sequences"], res["rollouts"]):
+    opos, oq = ro["object_pose"][:, :3], ro["object_pose"][:, 3:]
+    rpos, rq = ro["ref_object_pose"][:, :3], ro["ref_object_pose"][:, 3:]
     f_rel = ref.meta["phases"]["release"][0]
     played = row["frames_played"]
     # the rollout's frame index t plays reference frame t+1 (the first step starts at frame 0)

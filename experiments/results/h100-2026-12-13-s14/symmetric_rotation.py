@@ -1,4 +1,10 @@
-"""Post-hoc: how many failures are spin about an object's symmetry axis (meaningless)?"""
+"""Post-hoc: how many failures are spin about an object's symmetry axis (meaningless)?
+
+    python symmetric_rotation.py RUN [SPLIT [MAX_ROTATION_ERR]]
+
+Replays the run's policy (CPU, as dexplore-eval plays it) and judges every rollout twice: with
+the full rotation error, and with the error of the object's symmetry axis only (none for a
+sphere)."""
 import dataclasses, sys
 from pathlib import Path
 import numpy as np
@@ -7,14 +13,8 @@ wp.config.quiet = True
 from dexplore.assets import load_hand
 from dexplore.cli.evaluate import load_policy, resolve_run
 from dexplore.cli.train import _load_corpus
-import dexplore.eval.rollout as RO
+from dexplore.eval.metrics import FrameErrors, SuccessCriteria, frame_errors, quat_angle, sequence_result
 from dexplore.eval.rollout import evaluate
-CAP = []
-_fe = RO.frame_errors
-def _cap(*a):
-    CAP.append(a); return _fe(*a)
-RO.frame_errors = _cap
-from dexplore.eval.metrics import SuccessCriteria, FrameErrors, sequence_result, quat_angle
 from dexplore.data.rotations import quat_rotate
 
 AX = {"bottle": "z", "cylinder": "z", "torus": "z", "plate": "z", "cup": "z", "wine_glass": "z", "apple": "z",
@@ -24,12 +24,12 @@ _, ckpt, cfg = resolve_run(run, "sym")
 policy, _ = load_policy(ckpt, "cpu")
 sub = _load_corpus(cfg).split(sys.argv[2] if len(sys.argv) > 2 else "train")
 hand = load_hand(cfg.env.hand)
-res = evaluate(policy, hand, sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim, record=False)
-from dexplore.env import DexploreEnv
+res = evaluate(policy, hand, sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim, record=True)
 crit = SuccessCriteria(max_rotation_err=float(sys.argv[3]) if len(sys.argv) > 3 else 1.2)
 ok_full = ok_sym = 0
-for ref, row, args in zip(sub.references, res["sequences"], CAP):
-    opos, oq, rpos, refq, tips, rtips = args
+for ref, row, ro in zip(sub.references, res["sequences"], res["rollouts"]):
+    opos, oq = ro["object_pose"][:, :3], ro["object_pose"][:, 3:]
+    rpos, refq = ro["ref_object_pose"][:, :3], ro["ref_object_pose"][:, 3:]
     kind = AX.get(ref.object_id, None)
     full = quat_angle(oq, refq)
     if kind == "all":
@@ -41,7 +41,7 @@ for ref, row, args in zip(sub.references, res["sequences"], CAP):
         rot = np.arccos(np.clip(np.sum(u * v, -1), -1, 1))
     else:
         rot = full
-    e = _fe(*args)
+    e = frame_errors(opos, oq, rpos, refq, ro["fingertips"], ro["ref_fingertips"])
     n = len(opos)
     r_full = sequence_result(ref.name, e, n, crit)
     r_sym = sequence_result(ref.name, FrameErrors(rot, e.translation, e.finger), n, crit)
