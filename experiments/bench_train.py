@@ -164,16 +164,16 @@ def main() -> None:
         r_env = env_rate(env, a.steps)
         print(f"env step: {r_env:,.0f} env-steps/s", flush=True)
         traj = record_trajectory(env, a.steps)
-        rollouts = []
+        rollouts, metrics = [], []
         for t in a.rollout_steps:
             r, m_t, ups = train_rate(env, a.iterations, replace(ppo, num_steps_per_env=t))
             rollouts.append({"num_steps_per_env": t, "train_env_steps_per_s": r, "updates_per_s": ups,
                              "collection_time_s": m_t["collection_time_s"], "learn_time_s": m_t["learn_time_s"]})
+            metrics.append(m_t)
             print(f"training, rollouts of {t} steps: {r:,.0f} env-steps/s, {ups:.2f} updates/s "
                   f"(last iteration: collect {m_t['collection_time_s']:.3f} s, learn {m_t['learn_time_s']:.3f} s)",
                   flush=True)
-            if len(rollouts) == 1:
-                r_train, m = r, m_t
+        r_train, m = rollouts[0]["train_env_steps_per_s"], metrics[0]  # the first rollout length is the table's
         r_bare = bare_replay_rate(env, traj)
         del traj
         r_hold = bare_rate(env, a.steps)
