@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import shutil
 import subprocess
 import sys
 
@@ -58,7 +59,7 @@ def test_bad_preset(tmp_path):
         load_preset("no-such-preset")
 
 
-def test_train_resume_eval_plot(tmp_path):
+def test_train_resume_eval_plot(tmp_path, capsys):
     run = tmp_path / "run"
     assert train_cli.main(TINY + ["--iterations", "2", "--run-dir", str(run)]) == 0
     for f in ("train_config.json", "provenance.json", "metrics.jsonl", "checkpoints/latest", "eval/summary.json",
@@ -109,6 +110,25 @@ def test_train_resume_eval_plot(tmp_path):
     assert (slim / "scopes.pt").stat().st_size < 1_000_000
     assert plot_cli.main([str(slim)]) == 0
     assert (slim / "plots/scopes.png").stat().st_size > 5_000
+    # an unpacked run.tgz: an exported policy (no scope state) in checkpoints/ beside scopes.pt;
+    # the heatmap comes from scopes.pt, and without it is skipped with a line saying why
+    from dexplore.learn.checkpoint import latest_checkpoint, write_latest
+
+    (slim / "checkpoints").mkdir()
+    eval_cli.export_policy(latest_checkpoint(run / "checkpoints"), slim / "checkpoints/policy.pt")
+    write_latest(slim / "checkpoints", "policy.pt")
+    (slim / "plots/scopes.png").unlink()
+    assert plot_cli.main([str(slim)]) == 0
+    assert (slim / "plots/scopes.png").stat().st_size > 5_000
+    with pytest.raises(ValueError, match=r"policy.pt: holds no scope state"):
+        plot_cli.export_scopes(slim, tmp_path / "none.pt")
+    (slim / "scopes.pt").rename(tmp_path / "kept_scopes.pt")
+    (slim / "plots/scopes.png").unlink()
+    assert plot_cli.main([str(slim)]) == 0
+    assert "no scope state in policy.pt and no scopes.pt" in capsys.readouterr().out
+    assert not (slim / "plots/scopes.png").exists()
+    shutil.rmtree(slim / "checkpoints")
+    (tmp_path / "kept_scopes.pt").rename(slim / "scopes.pt")
     (slim / "scopes.pt").write_bytes(b"not a torch file")
     with pytest.raises(SystemExit, match="scopes.pt: not a readable scope state"):
         plot_cli.main([str(slim)])

@@ -6,7 +6,8 @@
   and the adaptive learning rate, from ``metrics.jsonl``.
 - ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame),
   from the newest checkpoint, or from ``RUN/scopes.pt`` (the env's scope state alone, as
-  ``export_scopes`` writes it) when the run folder has no checkpoints.
+  ``export_scopes`` writes it) when the run folder has no checkpoint holding one (none, or only
+  an exported policy, as a GPU run's ``run.tgz`` unpacks to).
 
 A results folder may keep either file gzip-compressed (``metrics.jsonl.gz``, ``scopes.pt.gz``,
 as `experiments/results/` does to keep the tree small); both are read the same way.
@@ -45,11 +46,17 @@ def _read_bytes(path: Path) -> bytes:
         raise ValueError(f"{path}: not a readable gzip file ({e})") from e
 
 
-def _checkpoint_scopes(ckpt: Path) -> dict:
-    """The env's scope state (rank 0) saved in a checkpoint."""
+def _checkpoint_scopes(ckpt: Path) -> dict | None:
+    """The env's scope state (rank 0) saved in a training checkpoint; None for a checkpoint
+    that holds none (a policy exported by ``dexplore.cli.evaluate.export_policy``, as a GPU
+    run's ``run.tgz`` carries)."""
     from dexplore.learn.checkpoint import load_checkpoint
 
-    return load_checkpoint(ckpt)["per_rank"][0]["extra_state"]["env"]["scopes"]
+    ck = load_checkpoint(ckpt)
+    try:
+        return ck["per_rank"][0]["extra_state"]["env"]["scopes"]
+    except (KeyError, IndexError, TypeError):
+        return None
 
 
 def export_scopes(run_dir: Path, out: Path) -> Path:
@@ -62,7 +69,10 @@ def export_scopes(run_dir: Path, out: Path) -> Path:
     ckpt = latest_checkpoint(Path(run_dir) / "checkpoints")
     if ckpt is None:
         raise FileNotFoundError(f"{run_dir}: no checkpoint to export scopes from")
-    torch.save(_checkpoint_scopes(ckpt), out)
+    scopes = _checkpoint_scopes(ckpt)
+    if scopes is None:
+        raise ValueError(f"{ckpt}: holds no scope state (a policy-only checkpoint?)")
+    torch.save(scopes, out)
     return Path(out)
 
 
@@ -209,6 +219,27 @@ def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: P
     return out
 
 
+def _read_scopes_file(run_dir: Path) -> dict | None:
+    """``run_dir/scopes.pt`` (or ``.gz``) as ``export_scopes`` wrote it; None when absent.
+    A file that is not a scope state ends the command with one line naming it."""
+    path = _run_file(run_dir, SCOPES_FILE)
+    if path is None:
+        return None
+    import io
+
+    import torch
+
+    try:
+        scopes = torch.load(io.BytesIO(_read_bytes(path)), map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 (truncated, not a torch file, unsafe pickle...)
+        raise SystemExit(f"dexplore-plot: {path}: not a readable scope state ({type(e).__name__}: {e})") from e
+    missing = [k for k in ("kappa", "lengths", "sequence_names", "criteria")
+               if not isinstance(scopes, dict) or k not in scopes]
+    if missing:
+        raise SystemExit(f"dexplore-plot: {path}: not a scope state (missing {missing})")
+    return scopes
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="dexplore-plot", description=__doc__.splitlines()[0])
     p.add_argument("run", type=Path, help="run folder (holds metrics.jsonl and checkpoints/)")
@@ -229,23 +260,12 @@ def main(argv: list[str] | None = None) -> int:
     from dexplore.learn.checkpoint import latest_checkpoint
 
     ckpt = latest_checkpoint(a.run / "checkpoints")
-    if ckpt is not None:
-        scopes = _checkpoint_scopes(ckpt)
-    elif (path := _run_file(a.run, SCOPES_FILE)) is not None:
-        import io
-
-        import torch
-
-        try:
-            scopes = torch.load(io.BytesIO(_read_bytes(path)), map_location="cpu", weights_only=True)
-        except Exception as e:  # noqa: BLE001 (truncated, not a torch file, unsafe pickle...)
-            raise SystemExit(f"dexplore-plot: {path}: not a readable scope state ({type(e).__name__}: {e})") from e
-        missing = [k for k in ("kappa", "lengths", "sequence_names", "criteria")
-                   if not isinstance(scopes, dict) or k not in scopes]
-        if missing:
-            raise SystemExit(f"dexplore-plot: {path}: not a scope state (missing {missing})")
-    else:
-        print(f"no checkpoint or {SCOPES_FILE} (or .gz) in {a.run}: skipped the scope heatmap")
+    scopes = _checkpoint_scopes(ckpt) if ckpt is not None else None
+    if scopes is None:
+        scopes = _read_scopes_file(a.run)
+    if scopes is None:
+        held = "no checkpoint" if ckpt is None else f"no scope state in {ckpt.name}"
+        print(f"{held} and no {SCOPES_FILE} (or .gz) in {a.run}: skipped the scope heatmap")
         return 0
     kappa = scopes["kappa"].cpu().numpy()
     print(
