@@ -1,6 +1,7 @@
 """Where the failed rollouts of a `dexplore-eval` split stop, by the corpus' phase labels.
 
     python experiments/eval_phases.py RUN/eval/train.csv [MORE.csv ...] [--corpus FOLDER]
+    python experiments/eval_phases.py A.csv B.csv ... --per-sequence [--labels A B ...]
 
 Each CSV is a per-sequence table of `dexplore-eval` (`name`, `success`, `frames_played`). A
 failed rollout is counted in the phase (approach, close, lift, move, place, release, retreat)
@@ -9,6 +10,12 @@ the lift phase (successes included). Phase labels come from each reference's ``m
 (the bundled synthetic corpus has them); a sequence without labels counts as "unlabelled".
 Where the CSV has `dexplore-eval`'s ``ended_by`` column, a second line splits each phase's
 failures by the limit that ended them.
+
+``--per-sequence`` compares policies instead: one row per sequence, one column per CSV, each
+cell the successes over the rollouts of that sequence (4 for a `--repeats 4` evaluation) and,
+where some failed, the phase most of its failures stop in. A last line gives the best CSV per
+sequence pooled ("best of"): what a policy that did as well as the best one on every sequence
+would reach. Columns are labelled by ``--labels`` or else by each CSV's folder name.
 """
 
 from __future__ import annotations
@@ -55,16 +62,82 @@ def phase_counts(rows: list[dict], phases: dict[str, dict]) -> tuple[dict[str, i
     return {k: count[k] for k in order if count[k]}, past_lift
 
 
+def per_sequence(tables: dict[str, list[dict]], phases: dict[str, dict]) -> dict[str, dict[str, tuple[int, int, str]]]:
+    """sequence -> label -> (successes, rollouts, the phase most of its failures stop in, or "").
+    Sequences in the order first met; a sequence missing from a table has no entry for it."""
+    out: dict[str, dict[str, tuple[int, int, str]]] = {}
+    for label, rows in tables.items():
+        by_seq: dict[str, list[dict]] = {}
+        for r in rows:
+            by_seq.setdefault(r["name"], []).append(r)
+        for name, rs in by_seq.items():
+            fails = collections.Counter(phase_of(r, phases) for r in rs if r["success"] != "True")
+            top = fails.most_common(1)[0][0] if fails else ""
+            out.setdefault(name, {})[label] = (sum(r["success"] == "True" for r in rs), len(rs), top)
+    return out
+
+
+def best_of(table: dict[str, dict[str, tuple[int, int, str]]]) -> tuple[int, int]:
+    """(successes, rollouts) pooled over the sequences, each at its best table's success rate."""
+    won = total = 0
+    for cells in table.values():
+        ok, n, _ = max(cells.values(), key=lambda c: c[0] / c[1])
+        won, total = won + ok, total + n
+    return won, total
+
+
+def _read_rows(path: Path, phases: dict[str, dict]) -> list[dict]:
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError as e:
+        sys.exit(f"{path}: cannot read it ({e.strerror or e})")
+    missing = {"name", "success", "frames_played"} - set(rows[0] if rows else ())
+    if missing:
+        sys.exit(f"{path}: not a dexplore-eval per-sequence CSV (no column {', '.join(sorted(missing))})")
+    unknown = sorted({r["name"] for r in rows} - set(phases))
+    if unknown:
+        sys.exit(f"{path}: sequence {unknown[0]!r} is not in the corpus (evaluated on another corpus? pass --corpus)")
+    return rows
+
+
+def _print_per_sequence(paths: list[Path], labels: list[str] | None, phases: dict[str, dict]) -> None:
+    labels = labels or [p.parent.name or str(p) for p in paths]
+    if len(labels) != len(paths):
+        sys.exit(f"eval_phases: {len(labels)} labels for {len(paths)} CSVs")
+    if len(set(labels)) != len(labels):
+        sys.exit(f"eval_phases: column labels must differ (got {labels}); pass --labels")
+    tables = {lab: _read_rows(p, phases) for lab, p in zip(labels, paths)}
+    table = per_sequence(tables, phases)
+    w = max(16, *(len(lab) + 2 for lab in labels))
+    print(f"{'sequence':<18}" + "".join(f"{lab:>{w}}" for lab in labels))
+    for name, cells in table.items():
+        print(f"{name:<18}" + "".join(
+            f"{(f'{cells[lab][0]}/{cells[lab][1]}' + (f' {cells[lab][2]}' if cells[lab][2] else '')) if lab in cells else '-':>{w}}"
+            for lab in labels))
+    totals = [(sum(c[lab][0] for c in table.values() if lab in c), sum(c[lab][1] for c in table.values() if lab in c))
+              for lab in labels]
+    print(f"{'all':<18}" + "".join(f"{f'{ok}/{n} ({100 * ok / n:.1f} %)':>{w}}" for ok, n in totals))
+    won, total = best_of(table)
+    print(f"best of the {len(labels)} per sequence: {won}/{total} ({100 * won / total:.1f} %)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
+    ap.add_argument("--per-sequence", action="store_true",
+                    help="one row per sequence, one column per CSV (successes / rollouts, and where failures stop)")
+    ap.add_argument("--labels", nargs="+", default=None, help="column labels for --per-sequence (default: folder names)")
     args = ap.parse_args(argv)
     try:
         corpus = load_corpus(args.corpus)
     except ReferenceError as e:
         sys.exit(f"eval_phases: {e}")
     phases = {r.name: (r.meta.get("phases", {}) if isinstance(r.meta, dict) else {}) for r in corpus.references}
+    if args.per_sequence:
+        _print_per_sequence(args.csv, args.labels, phases)
+        return 0
     for path in args.csv:
         try:
             with open(path, newline="") as f:

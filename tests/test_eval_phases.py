@@ -86,3 +86,45 @@ def test_cli_bad_input_names_the_file(tmp_path, case):
     assert res.returncode != 0 and "Traceback" not in res.stderr
     named = {"missing_file": "train.csv", "unknown_sequence": "not_a_sequence", "bad_corpus": "no_such_corpus"}[case]
     assert named in res.stderr
+
+
+def test_per_sequence_counts_and_best_of():
+    phases = {"a": PHASES, "b": PHASES}
+    tables = {
+        "p": [row("a", True, 50), row("a", False, 25), row("b", False, 45), row("b", False, 35)],
+        "q": [row("a", False, 25), row("a", False, 26), row("b", True, 50), row("b", False, 45)],
+    }
+    table = eval_phases.per_sequence(tables, phases)
+    assert table == {"a": {"p": (1, 2, "lift"), "q": (0, 2, "lift")},
+                     "b": {"p": (0, 2, "retreat"), "q": (1, 2, "retreat")}}
+    assert eval_phases.best_of(table) == (2, 4)  # a from p, b from q
+
+
+def _csv(path, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["name", "success", "frames_played"])
+        w.writeheader()
+        w.writerows(rows)
+
+
+def test_cli_per_sequence_on_the_bundled_corpus(tmp_path):
+    from dexplore.data.corpus import load_corpus
+
+    refs = [r for r in load_corpus().references if "lift" in r.meta.get("phases", {})][:2]
+    n0, n1 = refs[0].name, refs[1].name
+    lift_end = refs[0].meta["phases"]["lift"][1]
+    (tmp_path / "rse").mkdir()
+    (tmp_path / "norse").mkdir()
+    _csv(tmp_path / "rse" / "train.csv", [row(n0, True, 100), row(n1, False, lift_end + 2)])
+    _csv(tmp_path / "norse" / "train.csv", [row(n0, False, lift_end + 2), row(n1, True, 100)])
+    cmd = [sys.executable, str(REPO / "experiments" / "eval_phases.py"), "--per-sequence",
+           str(tmp_path / "rse" / "train.csv"), str(tmp_path / "norse" / "train.csv")]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, check=True).stdout
+    lines = out.splitlines()
+    assert lines[0].split() == ["sequence", "rse", "norse"]
+    assert lines[1].split()[:2] == [n0, "1/1"] and lines[1].split()[2] == "0/1"
+    assert "best of the 2 per sequence: 2/2 (100.0 %)" in out
+    labelled = subprocess.run(cmd + ["--labels", "A", "B"], capture_output=True, text=True, cwd=REPO, check=True).stdout
+    assert labelled.splitlines()[0].split() == ["sequence", "A", "B"]
+    bad = subprocess.run(cmd + ["--labels", "A"], capture_output=True, text=True, cwd=REPO, check=False)
+    assert bad.returncode != 0 and "1 labels for 2 CSVs" in bad.stderr
