@@ -87,6 +87,8 @@ def best_of(table: dict[str, dict[str, tuple[int, int, str]]]) -> tuple[int, int
 
 
 def _read_rows(path: Path, phases: dict[str, dict]) -> list[dict]:
+    """The rows of a dexplore-eval per-sequence CSV; a missing file, a missing column or a
+    sequence the corpus lacks ends the command with one line naming the file."""
     try:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
@@ -98,6 +100,9 @@ def _read_rows(path: Path, phases: dict[str, dict]) -> list[dict]:
     unknown = sorted({r["name"] for r in rows} - set(phases))
     if unknown:
         sys.exit(f"{path}: sequence {unknown[0]!r} is not in the corpus (evaluated on another corpus? pass --corpus)")
+    for i, r in enumerate(rows, start=2):  # line 1 is the header
+        if not (r["frames_played"] or "").isdigit():
+            sys.exit(f"{path}:{i}: frames_played must be a whole number, got {r['frames_played']!r}")
     return rows
 
 
@@ -139,18 +144,8 @@ def main(argv: list[str] | None = None) -> int:
         _print_per_sequence(args.csv, args.labels, phases)
         return 0
     for path in args.csv:
-        try:
-            with open(path, newline="") as f:
-                rows = list(csv.DictReader(f))
-        except OSError as e:
-            sys.exit(f"{path}: cannot read it ({e.strerror or e})")
-        missing = {"name", "success", "frames_played"} - set(rows[0] if rows else ())
-        if missing:
-            sys.exit(f"{path}: not a dexplore-eval per-sequence CSV (no column {', '.join(sorted(missing))})")
-        try:
-            counts, past = phase_counts(rows, phases)
-        except (KeyError, ValueError) as e:
-            sys.exit(f"{path}: {e.args[0] if e.args else e} (evaluated on another corpus? pass --corpus)")
+        rows = _read_rows(path, phases)
+        counts, past = phase_counts(rows, phases)
         print(f"{path}: {len(rows)} rollouts; " + ", ".join(f"{k} {v}" for k, v in counts.items())
               + f"; past the lift {past}")
         if "ended_by" in rows[0]:

@@ -72,19 +72,25 @@ def test_ended_by_split_per_phase():
     assert split == {("lift", "fingers"): 2, ("move", "object_position"): 1}
 
 
-@pytest.mark.parametrize("case", ["missing_file", "unknown_sequence", "bad_corpus"])
-def test_cli_bad_input_names_the_file(tmp_path, case):
+@pytest.mark.parametrize("per_sequence", [False, True])
+@pytest.mark.parametrize("case", ["missing_file", "unknown_sequence", "bad_corpus", "bad_frames"])
+def test_cli_bad_input_names_the_file(tmp_path, case, per_sequence):
     csv_path = tmp_path / "train.csv"
-    args = [str(csv_path)]
+    args = [str(csv_path)] + (["--per-sequence"] if per_sequence else [])
     if case == "unknown_sequence":
         csv_path.write_text("name,success,frames_played\nnot_a_sequence,False,3\n")
+    elif case == "bad_frames":
+        from dexplore.data.corpus import load_corpus
+
+        csv_path.write_text(f"name,success,frames_played\n{load_corpus().references[0].name},False,abc\n")
     elif case == "bad_corpus":
         csv_path.write_text("name,success,frames_played\nx,False,3\n")
         args += ["--corpus", str(tmp_path / "no_such_corpus")]
     res = subprocess.run([sys.executable, str(REPO / "experiments" / "eval_phases.py"), *args],
                          check=False, capture_output=True, text=True, cwd=REPO)
     assert res.returncode != 0 and "Traceback" not in res.stderr
-    named = {"missing_file": "train.csv", "unknown_sequence": "not_a_sequence", "bad_corpus": "no_such_corpus"}[case]
+    named = {"missing_file": "train.csv", "unknown_sequence": "not_a_sequence", "bad_corpus": "no_such_corpus",
+             "bad_frames": "train.csv:2: frames_played must be a whole number, got 'abc'"}[case]
     assert named in res.stderr
 
 
