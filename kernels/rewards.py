@@ -23,7 +23,8 @@ Distance scaling s_t (the paper scales the lambdas, i.e. inside the exponent): w
 ``D_min`` = min over all reference keypoints of ``max(ref.surf_dist, 0)`` at the world's current
 reference frame, the kinematic weight is ``w = min(1, D_min / dist_scale)`` (dist_scale = 0.20 m)
 and applies to ``hand_keypoints`` and ``hand_rotation``: far from the object the hand must follow
-the human, near it the tracking is relaxed. The energy terms use ``w_E = floor / max(w, floor)``
+the human, near it the tracking is relaxed. ``weight_floor`` (default 0, the paper's) bounds it
+from below, ``w = max(weight_floor, min(1, D_min / dist_scale))``; 1 gives a uniform weight. The energy terms use ``w_E = floor / max(w, floor)``
 ("inversely proportional": ``w_E ∝ 1/w`` clamped to [floor, 1]; 1 near the object, ``floor`` far
 away). Object, D and C terms use s = 1. Energy terms are thus rewards in (0, 1], not negative
 penalties; they pay most for smooth motion near the object.
@@ -36,7 +37,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from .checks import check_array, common_device
+from .checks import KernelArgumentError, check_array, common_device
 from .quat import quat_geodesic
 from .reference import KeypointMap, ReferenceArrays
 
@@ -98,6 +99,7 @@ def _reward_kernel(
     lambdas: wp.array(dtype=float),
     dist_scale: float,
     energy_floor: float,
+    weight_floor: float,
     # outputs
     reward_terms: wp.array(dtype=float, ndim=2),
     reward: wp.array(dtype=float),
@@ -114,7 +116,7 @@ def _reward_kernel(
     d_min = float(1.0e10)
     for k in range(ref_surf_dist.shape[2]):
         d_min = wp.min(d_min, wp.max(ref_surf_dist[s, f, k], 0.0))
-    w_kin = wp.min(1.0, d_min / dist_scale)
+    w_kin = wp.max(weight_floor, wp.min(1.0, d_min / dist_scale))
     w_energy = energy_floor / wp.max(w_kin, energy_floor)
 
     nm = map_robot.shape[0]
@@ -203,6 +205,7 @@ def compute_rewards(
     errors: wp.array,
     dist_scale: float = 0.20,
     energy_floor: float = 0.1,
+    weight_floor: float = 0.0,
 ) -> None:
     """Fused reward for ``N`` worlds (one launch).
 
@@ -221,7 +224,12 @@ def compute_rewards(
         reward_terms: output (N, T) float32; reward: output (N,) float32;
         errors: output (N, 5) float32, columns :data:`ERROR_TERMS`.
         dist_scale: D at which the kinematic weight reaches 1 [m]; energy_floor: w_E far away.
+        weight_floor: lower bound of the kinematic weight, ``w = max(weight_floor, min(1, D_min /
+            dist_scale))`` in [0, 1]: 0 is the paper's weight, 1 a uniform one (full hand tracking
+            everywhere, the w/o-RSE ablation's).
     """
+    if not 0.0 <= weight_floor <= 1.0:
+        raise KernelArgumentError(f"compute_rewards: weight_floor must be in [0, 1], got {weight_floor}")
     check_array("seq", seq, wp.int32, (None,))
     n = seq.shape[0]
     check_array("kp_pos", kp_pos, wp.vec3, (n, None))
@@ -250,5 +258,6 @@ def compute_rewards(
               inputs=[seq, frame, kp_pos, root_pose, obj_pose, surf_vec, contact, action, prev_action, joint_qd,
                       prev_joint_qd, float(dt), ref.keypoints, ref.wrist_rot, ref.obj_pose, ref.surf_vec,
                       ref.surf_dist, ref.contact, ref.length, kmap.robot, kmap.ref, kmap.contact_robot,
-                      kmap.contact_ref, kmap.align_quat, weights, lambdas, float(dist_scale), float(energy_floor)],
+                      kmap.contact_ref, kmap.align_quat, weights, lambdas, float(dist_scale), float(energy_floor),
+                      float(weight_floor)],
               outputs=[reward_terms, reward, errors])

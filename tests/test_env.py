@@ -421,3 +421,26 @@ def test_action_smoothing_applies_a_moving_average_of_the_policy_actions():
     torch.testing.assert_close(e._t_obs[:, off:off + size], applied)
     with pytest.raises(Exception, match="action_smoothing"):
         EnvConfig(action_smoothing=0.0).validate()
+
+
+def test_kinematic_weight_floor_reaches_the_reward():
+    """RSE with a kinematic weight floor of 1 rewards the hand as --no-rse does (uniform weight),
+    step for step from the same start; the paper's weight (floor 0) is more lenient where the
+    human's hand is within dist_scale of the object."""
+    hand, corpus = load_hand("inspire"), _small_corpus(("box_000",))
+    envs = {name: DexploreEnv(hand, corpus, EnvConfig(world_count=1, device="cpu", **kw), SIM)
+            for name, kw in (("paper", {}), ("floor1", {"kinematic_weight_floor": 1.0}), ("norse", {"rse": False}))}
+    a = torch.zeros((1, envs["paper"].num_actions))
+    terms = {}
+    for name, e in envs.items():
+        e.reset_for_evaluation(np.array([0]))
+        rows = []
+        for _ in range(3):
+            e.step(a)
+            rows.append(e._t_terms.clone())
+        terms[name] = torch.cat(rows)
+    i_kp = list(dk.REWARD_TERMS).index("hand_keypoints")
+    torch.testing.assert_close(terms["floor1"], terms["norse"])
+    assert torch.all(terms["paper"][:, i_kp] > terms["floor1"][:, i_kp])
+    with pytest.raises(Exception, match="kinematic_weight_floor"):
+        EnvConfig(kinematic_weight_floor=1.5).validate()

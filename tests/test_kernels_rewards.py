@@ -48,13 +48,13 @@ def geodesic(q0, q1):
     return (Rotation.from_quat(q0).inv() * Rotation.from_quat(q1)).magnitude()
 
 
-def reward_oracle(c, weights, lambdas, dt, dist_scale, floor):
+def reward_oracle(c, weights, lambdas, dt, dist_scale, floor, wfloor=0.0):
     n = c["seq"].shape[0]
     terms, total, errors = np.zeros((n, 9)), np.zeros(n), np.zeros((n, 5))
     for w in range(n):
         s = c["seq"][w]
         f = min(c["frame"][w], c["length"][s] - 1)
-        wk = min(1.0, np.maximum(c["rdist"][s, f], 0).min() / dist_scale)
+        wk = max(wfloor, min(1.0, np.maximum(c["rdist"][s, f], 0).min() / dist_scale))
         we = floor / max(wk, floor)
         ej2 = np.mean(np.sum((c["rkp"][s, f, c["mref"]] - c["kp"][w, c["mrobot"]]) ** 2, -1))
         ed2 = np.mean(np.sum((c["rD"][s, f, c["mref"]] - c["D"][w, c["mrobot"]]) ** 2, -1))
@@ -72,7 +72,7 @@ def reward_oracle(c, weights, lambdas, dt, dist_scale, floor):
     return terms, total, errors
 
 
-def run_rewards(c, ref, kmap, weights, lambdas, dt=1 / 30, dist_scale=0.2, floor=0.1):
+def run_rewards(c, ref, kmap, weights, lambdas, dt=1 / 30, dist_scale=0.2, floor=0.1, wfloor=0.0):
     n = c["seq"].shape[0]
     f32 = lambda x: wp.array(np.asarray(x, np.float32), dtype=float)
     out_t, out_r, out_e = wp.zeros((n, 9), dtype=float), wp.zeros(n, dtype=float), wp.zeros((n, 5), dtype=float)
@@ -81,7 +81,7 @@ def run_rewards(c, ref, kmap, weights, lambdas, dt=1 / 30, dist_scale=0.2, floor
                        wp.array(c["obj"], dtype=wp.transform), wp.array(c["D"], dtype=wp.vec3),
                        wp.array(c["C"], dtype=float), f32(c["act"]), f32(c["pact"]), f32(c["qd"]), f32(c["pqd"]), dt,
                        ref, kmap, f32(weights), f32(lambdas), out_t, out_r, out_e, dist_scale=dist_scale,
-                       energy_floor=floor)
+                       energy_floor=floor, weight_floor=wfloor)
     return out_t.numpy(), out_r.numpy(), out_e.numpy()
 
 
@@ -98,6 +98,30 @@ def test_rewards_match_oracle(seed, n):
     np.testing.assert_allclose(terms, t0, rtol=2e-4, atol=1e-6)
     np.testing.assert_allclose(total, r0, rtol=2e-4, atol=1e-6)
     np.testing.assert_allclose(errors, e0, rtol=2e-4, atol=2e-6)
+
+
+@pytest.mark.parametrize("wfloor", [0.3, 1.0])
+def test_kinematic_weight_floor_matches_oracle(wfloor):
+    """A floor on w(D): the hand terms and energy terms follow w = max(floor, min(1, D / scale));
+    near the object (D = 1 mm, w(D) = 0.005) the floor decides the hand terms."""
+    rng = np.random.default_rng(7)
+    c, ref, kmap = make_case(rng, n=3)
+    c["rdist"][:] = 0.001
+    ref = dk.ReferenceArrays(**{**ref.__dict__, "surf_dist": wp.array(c["rdist"], dtype=float)})
+    weights = np.full(9, 1 / 9)
+    lambdas = np.array([400, 4, 400, 4, 100, 2, 2, 0.05, 5e-4], float)
+    terms, total, _ = run_rewards(c, ref, kmap, weights, lambdas, wfloor=wfloor)
+    t0, r0, _ = reward_oracle(c, weights, lambdas, 1 / 30, 0.2, 0.1, wfloor=wfloor)
+    np.testing.assert_allclose(terms, t0, rtol=2e-4, atol=1e-6)
+    np.testing.assert_allclose(total, r0, rtol=2e-4, atol=1e-6)
+    paper, _, _ = run_rewards(c, ref, kmap, weights, lambdas)  # floor 0: the hand terms nearly free
+    # a larger w: the hand terms pay less for the same error, the energy terms (w_E ~ 1/w) more
+    assert np.all(terms[:, :2] < paper[:, :2]) and np.all(terms[:, 6:] >= paper[:, 6:])
+    if wfloor == 1.0:  # the uniform weight, as a vanishing dist_scale gave it before the floor
+        tiny, _, _ = run_rewards(c, ref, kmap, weights, lambdas, dist_scale=1e-9)
+        np.testing.assert_allclose(terms, tiny, rtol=1e-6)
+    with pytest.raises(dk.KernelArgumentError, match="weight_floor"):
+        run_rewards(c, ref, kmap, weights, lambdas, wfloor=1.5)
 
 
 def test_perfect_tracking_far_from_object():

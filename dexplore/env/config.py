@@ -51,6 +51,16 @@ class EnvConfig:
     """D at which the kinematic weight w(D) = min(1, D / dist_scale) reaches 1 [m] (paper: 0.20)."""
     energy_floor: float = 0.1
     """Energy-term scale far from the object (1 near it): inversely proportional to w(D)."""
+    kinematic_weight_floor: float = 0.0
+    """Lower bound of the kinematic weight with RSE, w = max(floor, min(1, D / dist_scale)), in
+    [0, 1]: 0 is the paper's weight; 1 is the uniform weight of --no-rse (whatever this is set
+    to, --no-rse uses 1). The energy terms follow w as without a floor. Between the two: w(D) is
+    under 0.05 on 66 % of the bundled train frames, since D is the closest of the human's 21
+    keypoints, so with the paper's weight the hand's tracking counts for nothing while the
+    human touches the object. In session 15's GPU runs the RSE policies then grasped thin
+    objects 3-5 cm wider than the human and lost them, and picked up plates with a grasp of
+    their own, while the w/o-RSE policy closed as the human does and dropped the plates
+    (experiments/results/h100-2026-12-13-s15/)."""
 
     kappa_init: tuple[float, float, float, float, float] = (0.12, 0.10, 1.2, 0.25, 4.0)
     """Initial (widest) envelopes of criteria I-V. Each is capped where evaluation has a limit
@@ -173,6 +183,8 @@ class EnvConfig:
         need(self.scope_rollout_window >= 0, "scope_rollout_window must be >= 0 (0: the whole rollout)")
         need(self.contact_patience >= 1, "contact_patience must be >= 1")
         need(self.dist_scale > 0 and 0 < self.energy_floor <= 1, "dist_scale > 0 and energy_floor in (0, 1]")
+        need(0 <= self.kinematic_weight_floor <= 1,
+             f"kinematic_weight_floor must be in [0, 1], got {self.kinematic_weight_floor}")
         need(0 <= self.cache_probability <= 1 and 0 < self.cache_error_fraction <= 1,
              "cache_probability in [0, 1] and cache_error_fraction in (0, 1]")
         need(0 <= self.priority_uniform_mix <= 1, "priority_uniform_mix must be in [0, 1]")

@@ -251,11 +251,12 @@ class DexploreEnv:
         n = cfg.world_count
         wp.launch(sk.advance_frame, dim=n, inputs=[self.seq, bank.arrays.length], outputs=[self.frame, self.episode_len])
         self._sense()
-        dist_scale = cfg.dist_scale if cfg.rse else 1e-9  # w/o RSE: uniform kinematic weight
+        weight_floor = cfg.kinematic_weight_floor if cfg.rse else 1.0  # w/o RSE: uniform kinematic weight
         dk.compute_rewards(self.seq, self.frame, w.keypoints, self.root_pose, self.obj_pose, self.surf_vec,
                            self.contact, w.actions, self.prev_action, w.joint_qd, self.prev_qd, self.control_dt,
                            bank.arrays, self.kmap, self.reward_weights, self.reward_lambdas, self.reward_terms,
-                           self.reward, self.errors, dist_scale=dist_scale, energy_floor=cfg.energy_floor)
+                           self.reward, self.errors, dist_scale=cfg.dist_scale, energy_floor=cfg.energy_floor,
+                           weight_floor=weight_floor)
         dk.compute_terminations(self.errors, self.seq, self.frame, self.scopes.envelope, bank.arrays, w.diverged,
                                 self.enabled, self.mismatch, self.done, self.time_out, self.criterion,
                                 contact_patience=cfg.contact_patience)
