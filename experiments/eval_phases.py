@@ -116,10 +116,14 @@ def _print_per_sequence(paths: list[Path], labels: list[str] | None, phases: dic
     table = per_sequence(tables, phases)
     w = max(16, *(len(lab) + 2 for lab in labels))
     print(f"{'sequence':<18}" + "".join(f"{lab:>{w}}" for lab in labels))
+    def cell(c: tuple[int, int, str] | None) -> str:
+        if c is None:
+            return "-"
+        ok, n, stop = c
+        return f"{ok}/{n} {stop}".rstrip()
+
     for name, cells in table.items():
-        print(f"{name:<18}" + "".join(
-            f"{(f'{cells[lab][0]}/{cells[lab][1]}' + (f' {cells[lab][2]}' if cells[lab][2] else '')) if lab in cells else '-':>{w}}"
-            for lab in labels))
+        print(f"{name:<18}" + "".join(f"{cell(cells.get(lab)):>{w}}" for lab in labels))
     totals = [(sum(c[lab][0] for c in table.values() if lab in c), sum(c[lab][1] for c in table.values() if lab in c))
               for lab in labels]
     print(f"{'all':<18}" + "".join(f"{f'{ok}/{n} ({100 * ok / n:.1f} %)':>{w}}" for ok, n in totals))
