@@ -25,8 +25,8 @@ reference frame, the kinematic weight is ``w = min(1, D_min / dist_scale)`` (dis
 and applies to ``hand_keypoints`` and ``hand_rotation``: far from the object the hand must follow
 the human, near it the tracking is relaxed. ``weight_floor`` (default 0, the paper's) bounds it
 from below, ``w = max(weight_floor, min(1, D_min / dist_scale))``; 1 gives a uniform weight.
-The energy terms use ``w_E = floor / max(w, floor)`` ("inversely proportional": ``w_E ∝ 1/w`` clamped to [floor, 1]; 1 near the object, ``floor`` far
-away). Object, D and C terms use s = 1. Energy terms are thus rewards in (0, 1], not negative
+The energy terms use ``w_E = energy_floor / max(w, energy_floor)`` ("inversely proportional":
+``w_E ∝ 1/w`` clamped to [energy_floor, 1]; 1 near the object, ``energy_floor`` far away). Object, D and C terms use s = 1. Energy terms are thus rewards in (0, 1], not negative
 penalties; they pay most for smooth motion near the object.
 
 ``errors[w]`` = (e_J [m], e_p [m], e_Ro [rad], e_D [m], contact mismatches [count]): the inputs of

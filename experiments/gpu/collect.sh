@@ -5,22 +5,23 @@
 # experiments/results/h100-2026-12-13-s16; RUNS (default /tmp/dexplore_runs): where run.tgz is
 # unpacked, outside the repository (the policy is 13 MB). Writes
 #   RESULTS/MODE/{metrics.jsonl.gz, scopes.pt.gz, summary.json, table1.md, train.csv, test.csv, train.log}
-#   RESULTS/cpu_eval_repeatsN/MODE/ (N = REPEATS){summary.json, table1.md, train.csv, test.csv, eval.log}
+#   RESULTS/cpu_eval_repeatsN/MODE/{summary.json, table1.md, train.csv, test.csv, eval.log} (N = REPEATS)
 # The evaluation is `dexplore-eval --repeats 4` on the CPU (2-4 minutes on 2 cores); REPEATS=0
 # skips it. Stops at the first missing input, naming it.
 set -euo pipefail
 [ $# -ge 3 ] || { echo "usage: collect.sh FILES_AT MODE RESULTS [RUNS]" >&2; exit 2; }
 src=$1/$2; mode=$2; results=$3; runs=${4:-/tmp/dexplore_runs}; rep=${REPEATS:-4}
-for f in metrics.jsonl scopes.pt summary.json table1.md train.csv test.csv train.log run.tgz; do
+kept=(metrics.jsonl scopes.pt summary.json table1.md train.csv test.csv train.log)
+for f in "${kept[@]}" run.tgz; do
   [ -f "$src/$f" ] || { echo "collect.sh: $src/$f is missing (did the call end early?)" >&2; exit 1; }
 done
 dst=$results/$mode; mkdir -p "$dst"
-cp "$src"/{metrics.jsonl,scopes.pt,summary.json,table1.md,train.csv,test.csv,train.log} "$dst/"
+for f in "${kept[@]}"; do cp "$src/$f" "$dst/"; done
 chmod u+w "$dst"/*  # the run tool hands its files back read-only
 gzip -9 -n -f "$dst/metrics.jsonl" "$dst/scopes.pt"
 run=$runs/$mode; rm -rf "$run"; mkdir -p "$run"
 tar xzf "$src/run.tgz" -C "$run"
-cp "$dst/metrics.jsonl.gz" "$run/" && gzip -d -f "$run/metrics.jsonl.gz"  # for dexplore-plot
+cp "$src/metrics.jsonl" "$run/"  # for dexplore-plot
 echo "collect.sh: $dst written, run unpacked in $run"
 if [ "$rep" -gt 0 ]; then
   ev=$results/cpu_eval_repeats$rep/$mode; mkdir -p "$ev"

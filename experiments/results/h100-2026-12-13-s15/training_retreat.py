@@ -23,20 +23,23 @@ RUNS = {"RSE s1": "../h100-2026-12-13-s10/rse_seed1/scopes.pt.gz",
         "RSE s0 wrist4": "rse_wrist4/scopes.pt.gz"}
 GROUPS = {"cups": "cup_", "tubes": "toothpaste_", "bottles": "bottle_", "plates": "plate_"}
 phases = {r.name: r.meta["phases"] for r in load_corpus().references}
+
+
+def passed_failed(ro, idx):
+    """Rollouts that passed the (sequence, frame) pairs of idx, and those of them that failed."""
+    return sum(ro[i, f, 0] for i, f in idx), sum(ro[i, f, 1] for i, f in idx)
+
+
 print(f"{'run':<14} {'first lift frame':>26} {'first retreat frame':>26}   failed at the retreat, by group")
 for label, rel in RUNS.items():
     s = torch.load(io.BytesIO(gzip.decompress((here / rel).read_bytes())), weights_only=True)
     ro, names = s["rollouts"].numpy(), list(s["sequence_names"])
     cells = {}
     for phase in ("lift", "retreat"):
-        idx = [(i, phases[n][phase][0]) for i, n in enumerate(names)]
-        tot = sum(ro[i, f, 0] for i, f in idx)
-        bad = sum(ro[i, f, 1] for i, f in idx)
+        tot, bad = passed_failed(ro, [(i, phases[n][phase][0]) for i, n in enumerate(names)])
         cells[phase] = f"{tot:9.0f} rollouts, {100 * bad / tot:4.1f} % fail"
     groups = []
     for g, pre in GROUPS.items():
-        idx = [(i, phases[n]["retreat"][0]) for i, n in enumerate(names) if n.startswith(pre)]
-        tot = sum(ro[i, f, 0] for i, f in idx)
-        bad = sum(ro[i, f, 1] for i, f in idx)
+        tot, bad = passed_failed(ro, [(i, phases[n]["retreat"][0]) for i, n in enumerate(names) if n.startswith(pre)])
         groups.append(f"{g} {100 * bad / tot:3.0f} %")
     print(f"{label:<14} {cells['lift']:>26} {cells['retreat']:>26}   " + ", ".join(groups))
