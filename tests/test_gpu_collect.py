@@ -1,7 +1,7 @@
 """experiments/gpu/collect.sh: the files one GPU training call brings back go into a results
 folder (large ones gzipped, byte for byte) and the run's policy folder is unpacked outside it;
-a missing file stops it with a message naming the file. The CPU evaluation step is skipped
-here (REPEATS=0): `dexplore-eval --repeats` has its own tests."""
+a missing file or an unreadable run.tgz stops it with a message naming the file. The CPU
+evaluation step is skipped here (REPEATS=0): `dexplore-eval --repeats` has its own tests."""
 
 from __future__ import annotations
 
@@ -66,6 +66,17 @@ def test_collect_names_a_missing_file(tmp_path):
     assert res.returncode == 1
     assert "norse/run.tgz is missing" in res.stderr
     assert not (tmp_path / "results" / "norse").exists()
+
+
+def test_collect_names_a_truncated_run_archive_and_keeps_the_rest(tmp_path):
+    content = _brought_back(tmp_path / "files", "rse_y")
+    tgz = tmp_path / "files" / "rse_y" / "run.tgz"
+    tgz.chmod(0o644)
+    tgz.write_bytes(tgz.read_bytes()[:20])
+    res = _collect(str(tmp_path / "files"), "rse_y", str(tmp_path / "results"), str(tmp_path / "runs"))
+    assert res.returncode == 1
+    assert "rse_y/run.tgz is not a readable .tgz" in res.stderr
+    assert (tmp_path / "results" / "rse_y" / "summary.json").read_bytes() == content["summary.json"]
 
 
 def test_collect_without_arguments_prints_its_usage():

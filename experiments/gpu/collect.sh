@@ -7,7 +7,7 @@
 #   RESULTS/MODE/{metrics.jsonl.gz, scopes.pt.gz, summary.json, table1.md, train.csv, test.csv, train.log}
 #   RESULTS/cpu_eval_repeatsN/MODE/{summary.json, table1.md, train.csv, test.csv, eval.log} (N = REPEATS)
 # The evaluation is `dexplore-eval --repeats 4` on the CPU (2-4 minutes on 2 cores); REPEATS=0
-# skips it. Stops at the first missing input, naming it.
+# skips it. Stops at the first missing or unreadable input, naming it.
 set -euo pipefail
 [ $# -ge 3 ] || { echo "usage: collect.sh FILES_AT MODE RESULTS [RUNS]" >&2; exit 2; }
 src=$1/$2; mode=$2; results=$3; runs=${4:-/tmp/dexplore_runs}; rep=${REPEATS:-4}
@@ -20,7 +20,7 @@ for f in "${kept[@]}"; do cp "$src/$f" "$dst/"; done
 chmod u+w "$dst"/*  # the run tool hands its files back read-only
 gzip -9 -n -f "$dst/metrics.jsonl" "$dst/scopes.pt"
 run=$runs/$mode; rm -rf "$run"; mkdir -p "$run"
-tar xzf "$src/run.tgz" -C "$run"
+tar xzf "$src/run.tgz" -C "$run" 2>/dev/null || { echo "collect.sh: $src/run.tgz is not a readable .tgz (the files above are kept in $dst)" >&2; exit 1; }
 cp "$src/metrics.jsonl" "$run/"  # for dexplore-plot
 echo "collect.sh: $dst written, run unpacked in $run"
 if [ "$rep" -gt 0 ]; then
