@@ -8,6 +8,11 @@
   from the newest checkpoint, or from ``RUN/scopes.pt`` (the env's scope state alone, as
   ``export_scopes`` writes it) when the run folder has no checkpoint holding one (none, or only
   an exported policy, as a GPU run's ``run.tgz`` unpacks to).
+- ``--at T [T ...]``: a table of the training curves at those times (seconds of training):
+  per run, the success rate over all starts and from frame 0 and the mean episode length, each
+  the mean of the last ``--window`` iterations finished by then, with the iteration count and
+  env steps; printed, and written to ``success_at.json`` in the output folder. This is how
+  runs of different lengths are set side by side at equal training time.
 
 A results folder may keep either file gzip-compressed (``metrics.jsonl.gz``, ``scopes.pt.gz``,
 as `experiments/results/` does to keep the tree small); both are read the same way.
@@ -21,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "export_scopes", "main"]
+__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "success_at",
+           "format_success_at", "export_scopes", "main"]
 
 SCOPES_FILE = "scopes.pt"
 METRICS_FILE = "metrics.jsonl"
@@ -190,6 +196,56 @@ def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
     return out
 
 
+AT_COLUMNS = (("success", "success_rate"), ("from_frame_0", "env/success_from_frame_0"),
+              ("episode_length", "mean_episode_length"))
+"""(name in the result, key in ``metrics.jsonl``) of the columns ``success_at`` averages."""
+
+
+def success_at(rows: list[dict], times: list[float], window: int = 10) -> list[dict | None]:
+    """The training curves of one run at the given training times [s].
+
+    For each time t, the iterations finished by t (``time_s <= t``) are taken, and the last
+    ``window`` of them averaged: ``success``, ``from_frame_0`` and ``episode_length`` (None where
+    the run logged no value). ``iteration``, ``env_steps`` and ``time_s`` are the last such
+    iteration's. None for a time before the first iteration finished. Rows without a ``time_s``
+    (none in a ``dexplore-train`` run) are skipped.
+    """
+    if window < 1:
+        raise ValueError(f"success_at: window must be at least 1, got {window}")
+    timed = [r for r in rows if r.get("time_s") is not None]
+    out: list[dict | None] = []
+    for t in times:
+        done = [r for r in timed if r["time_s"] <= t]
+        if not done:
+            out.append(None)
+            continue
+        last = done[-window:]
+        entry: dict = {"time_s": float(done[-1]["time_s"]), "iteration": done[-1].get("iteration"),
+                       "env_steps": done[-1].get("env_steps")}
+        for name, key in AT_COLUMNS:
+            values = [r[key] for r in last if r.get(key) is not None]
+            entry[name] = float(np.mean(values)) if values else None
+        out.append(entry)
+    return out
+
+
+def format_success_at(runs: dict[str, list[dict | None]], times: list[float]) -> str:
+    """A markdown table of ``success_at`` results: one row per run and time."""
+    pct = lambda v: "-" if v is None else f"{100.0 * v:.1f} %"
+    lines = ["| run | at [s] | success (all starts) | from frame 0 | episode length | iteration | env steps |",
+             "|---|---|---|---|---|---|---|"]
+    for label, entries in runs.items():
+        for t, e in zip(times, entries):
+            if e is None:
+                lines.append(f"| {label} | {t:g} | no iteration yet | - | - | - | - |")
+                continue
+            length = "-" if e["episode_length"] is None else f"{e['episode_length']:.1f}"
+            steps = "-" if e["env_steps"] is None else f"{e['env_steps'] / 1e6:.1f}M"
+            lines.append(f"| {label} | {t:g} | {pct(e['success'])} | {pct(e['from_frame_0'])} | {length} | "
+                         f"{e['iteration']} | {steps} |")
+    return "\n".join(lines)
+
+
 def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: Path, criteria: list[str]) -> Path:
     """kappa: (S, F, C) envelopes; lengths: (S,) frames per sequence (frames past a
     sequence's end are masked)."""
@@ -246,7 +302,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--compare", type=Path, nargs="*", default=(),
                    help="more run folders: also plot success against time for RUN and these")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: RUN/plots)")
+    p.add_argument("--at", type=float, nargs="+", default=None, metavar="T",
+                   help="also print the training curves of RUN (and --compare) at these training times [s], "
+                        "and write them to success_at.json")
+    p.add_argument("--window", type=int, default=10,
+                   help="iterations averaged for --at (the last this many finished by each time)")
     a = p.parse_args(argv)
+    if a.at is not None and (a.window < 1 or any(t < 0 for t in a.at)):
+        raise SystemExit(f"dexplore-plot: --at wants times >= 0 and --window at least 1, got {a.at} and {a.window}")
     out = a.out or a.run / "plots"
     try:  # every run's metrics are read (once) before any plot is written
         rows = read_metrics(a.run)
@@ -254,6 +317,12 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as e:
         raise SystemExit(f"dexplore-plot: {e}") from e
     out.mkdir(parents=True, exist_ok=True)
+    if a.at is not None:
+        runs = {a.run.name: rows, **others}
+        at = {label: success_at(r, a.at, a.window) for label, r in runs.items()}
+        print(format_success_at(at, a.at))
+        (out / "success_at.json").write_text(
+            json.dumps({"times_s": a.at, "window": a.window, "runs": at}, indent=1) + "\n")
     if a.compare:
         print(plot_success_vs_time({a.run.name: rows, **others}, out / "success_vs_time.png"))
     print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))
