@@ -317,14 +317,14 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as e:
         raise SystemExit(f"dexplore-plot: {e}") from e
     out.mkdir(parents=True, exist_ok=True)
+    runs = {a.run.name: rows, **others}
     if a.at is not None:
-        runs = {a.run.name: rows, **others}
         at = {label: success_at(r, a.at, a.window) for label, r in runs.items()}
         print(format_success_at(at, a.at))
         (out / "success_at.json").write_text(
             json.dumps({"times_s": a.at, "window": a.window, "runs": at}, indent=1) + "\n")
     if a.compare:
-        print(plot_success_vs_time({a.run.name: rows, **others}, out / "success_vs_time.png"))
+        print(plot_success_vs_time(runs, out / "success_vs_time.png"))
     print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))
     from dexplore.learn.checkpoint import latest_checkpoint
 

@@ -14,7 +14,7 @@ from dexplore.cli.train import _load_corpus
 from dexplore.data.corpus import Corpus
 from dexplore.env import DexploreEnv
 import dexplore_kernels as dk
-_, ckpt, cfg = resolve_run(Path(sys.argv[1]), "ed")
+_, ckpt, cfg = resolve_run(Path(sys.argv[1]), "surface_term")
 policy, _ = load_policy(ckpt, "cpu")
 names = sys.argv[2].split(",")
 train = _load_corpus(cfg).split("train")
