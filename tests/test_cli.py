@@ -78,6 +78,12 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     assert train_cli.main(["--resume", str(run), "--iterations", "3", "--no-evaluate"]) == 0
     lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
     assert [x["iteration"] for x in lines] == [1, 2, 3]
+    # a flag that would change the resumed run is refused, named, before anything is written
+    with pytest.raises(SystemExit, match=r"--seed: the run has \d+, given 5; --no-rse: the run has True"):
+        train_cli.main(["--resume", str(run), "--seed", "5", "--no-rse"])
+    with pytest.raises(SystemExit, match=r"--run-dir .*other names another"):
+        train_cli.main(["--resume", str(run), "--run-dir", str(tmp_path / "other")])
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu"]) == 0
     # two rollouts per sequence: one row per rollout, the overall row says how many
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--repeats", "2",

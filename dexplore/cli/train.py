@@ -179,16 +179,21 @@ def run_training(cfg, preset: str | None = None) -> Path:
     from dexplore.learn import OnPolicyRunner
     from dexplore.learn import distributed
 
-    from .train_config import config_from_json
+    from .train_config import config_from_json, load_preset, resume_config
 
     if cfg.resume is not None:
         saved = Path(cfg.resume) / "train_config.json"
         if not saved.is_file():
             raise SystemExit(f"dexplore-train: {saved} not found: not a run folder")
-        new_iters, new_budget = cfg.iterations, cfg.time_budget_s
-        cfg = config_from_json(saved.read_text(), str(saved))
-        cfg = dataclasses.replace(cfg, iterations=new_iters, time_budget_s=new_budget, resume=Path(saved.parent),
-                                  run_dir=Path(saved.parent))
+        if cfg.run_dir is not None and Path(cfg.run_dir).resolve() != saved.parent.resolve():
+            raise SystemExit(f"dexplore-train: --resume {cfg.resume} continues that run in its own folder; "
+                             f"--run-dir {cfg.run_dir} names another (give one of the two)")
+        saved_cfg = config_from_json(saved.read_text(), str(saved))
+        try:
+            cfg = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None)
+        except ValueError as e:
+            raise SystemExit(f"dexplore-train: {e}") from None
+        cfg = dataclasses.replace(cfg, resume=Path(saved.parent), run_dir=Path(saved.parent))
     device = resolve_device(cfg.env.device)
     distributed.init_from_env(device)
     rank = distributed.rank()

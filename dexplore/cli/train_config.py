@@ -22,7 +22,7 @@ from dexplore.learn.config import PPOConfig, RunnerConfig
 from dexplore.sim.config import SimConfig
 
 __all__ = ["TrainConfig", "PresetError", "PRESET_DIR", "load_preset", "preset_names", "config_to_json",
-           "config_from_json"]
+           "config_from_json", "resume_config", "RESUME_OVERRIDES"]
 
 PRESET_DIR = Path(__file__).resolve().parents[2] / "experiments" / "presets"
 
@@ -52,7 +52,9 @@ class TrainConfig:
     run_dir: Path | None = None
     """Run folder (default: runs/<hand>-<rse|norse>-seed<seed>)."""
     resume: Path | None = None
-    """Continue the run in this folder from its latest checkpoint (its saved config is used)."""
+    """Continue the run in this folder from its latest checkpoint, with its saved config. Only
+    --iterations, --time-budget-s, the evaluation and viewer flags and --device may be given with
+    it; a flag that would change anything else about the run is refused, naming it."""
     overwrite: bool = False
     """Start afresh in a run folder that already holds a run, deleting that run's files first
     (metrics, checkpoints, evaluation, plots, TensorBoard events, configs). Without it such a
@@ -150,3 +152,73 @@ def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig
         if isinstance(data.get(section), dict) and name not in data[section]:
             data[section][name] = before
     return _apply(TrainConfig(), data, where)
+
+
+# What a resumed run may change: how long it goes on, how it ends (evaluation), what watches it, and
+# where it runs (a sweep hands a resumed run whichever device is free). Everything else is the run's.
+RESUME_OVERRIDES = (("iterations",), ("time_budget_s",), ("evaluate",), ("eval_splits",), ("eval_max_sequences",),
+                    ("viewer",), ("viewer_port",), ("viewer_worlds",), ("env", "device"))
+_NOT_COMPARED = (("resume",), ("run_dir",), ("overwrite",))  # where the run is: handled by the caller
+
+
+def _leaves(cfg, prefix: tuple[str, ...] = ()):
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(v):
+            yield from _leaves(v, prefix + (f.name,))
+        else:
+            yield prefix + (f.name,), v
+
+
+def _get(cfg, path: tuple[str, ...]):
+    for name in path:
+        cfg = getattr(cfg, name)
+    return cfg
+
+
+def _replace(cfg, path: tuple[str, ...], value):
+    if len(path) == 1:
+        return dataclasses.replace(cfg, **{path[0]: value})
+    return dataclasses.replace(cfg, **{path[0]: _replace(getattr(cfg, path[0]), path[1:], value)})
+
+
+def _flag(path: tuple[str, ...], value=None) -> str:
+    """The command-line flag of a config field (the task's fields have no prefix); a switch set
+    to False is named by its --no- form."""
+    parts = [p.replace("_", "-") for p in (path[1:] if path[0] == "env" else path)]
+    if value is False:
+        parts[-1] = "no-" + parts[-1]
+    return "--" + ".".join(parts)
+
+
+def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: str | None = None,
+                  preset_cfg: TrainConfig | None = None) -> TrainConfig:
+    """The config of a resumed run: ``saved`` (the run's train_config.json, ``where``) with those
+    fields of ``RESUME_OVERRIDES`` that ``given`` (the command line's config) sets away from its
+    defaults (or its preset's); the others keep the run's values, so a run resumed with only
+    ``--time-budget-s`` keeps its own total of iterations. Any other field
+    the command line (or its ``--preset``, whose config is ``preset_cfg``) sets to a value other
+    than the run's is refused, naming its flag, the run's value and the given one: a resumed run
+    that silently dropped ``--seed 2`` or ``--no-rse`` would not be the run its command says."""
+    default = TrainConfig()
+    base = preset_cfg if preset_cfg is not None else default
+    conflicts = []
+    for path, value in _leaves(given):
+        if path in RESUME_OVERRIDES or path in _NOT_COMPARED or path[0] == "sim" and path[1] in ("device", "seed", "world_count"):
+            continue
+        if value == _get(default, path) and value == _get(base, path):
+            continue  # left at its default: not asked for
+        was = _get(saved, path)
+        if _plain(value) != _plain(was):
+            src = f" (from --preset {preset})" if preset and value == _get(base, path) else ""
+            conflicts.append(f"{_flag(path, value)}{src}: the run has {_plain(was)!r}, given {_plain(value)!r}")
+    if conflicts:
+        allowed = ", ".join(_flag(p) for p in RESUME_OVERRIDES)
+        raise ValueError(f"{where}: --resume continues this run with its saved config, which these flags would "
+                         f"change: " + "; ".join(conflicts) + f". A resumed run takes only {allowed}; start a new run "
+                         f"(--run-dir) to change anything else")
+    out = saved
+    for path in RESUME_OVERRIDES:
+        if _get(given, path) != _get(base, path):  # asked for on the command line
+            out = _replace(out, path, _get(given, path))
+    return out

@@ -3,32 +3,41 @@
 # in a 10-minute device call):
 #   source experiments/gpu/setup.sh && MODE=rse BUDGET=400 bash experiments/gpu/training.sh
 # EXTRA holds further dexplore-train flags (e.g. EXTRA="--ppo.init-noise-std 0.5"). Only MODE=norse
-# adds --no-rse by itself: another w/o-RSE label needs the flag in EXTRA.
-out=${OUT:-out}; mode=${MODE:-rse}; budget=${BUDGET:-400}; hand=${HAND:-inspire}
-mkdir -p "$out/$mode" /root/runs
+# adds --no-rse by itself: another w/o-RSE label needs the flag in EXTRA. RESUME=1 (below) goes on
+# with an earlier call's run of the same MODE for BUDGET more seconds.
+out=${OUT:-out}; mode=${MODE:-rse}; budget=${BUDGET:-400}; hand=${HAND:-inspire}; runs=${RUNS:-/root/runs}
+mkdir -p "$out/$mode" "$runs"
 flag=""; [ "$mode" = norse ] && flag="--no-rse"
-timeout $((budget + 170)) python3 -m dexplore.cli.train --preset gpu $flag --hand "$hand" \
-  --time-budget-s "$budget" --run-dir "/root/runs/$mode" --overwrite $EXTRA 2>&1 | tee "$out/$mode/train.log" | tail -15
+# RESUME=1 continues $runs/$mode (an earlier call's run on the same warm machine) for
+# BUDGET more seconds with its saved config; its curve's time axis goes on from where it stopped.
+if [ "${RESUME:-0}" = 1 ]; then
+  [ -z "$EXTRA" ] || { echo "training.sh: RESUME=1 continues the run with its saved config; EXTRA ('$EXTRA') would be ignored" >&2; exit 2; }
+  [ -f "$runs/$mode/train_config.json" ] || { echo "training.sh: RESUME=1 but $runs/$mode holds no run (the machine went back?)" >&2; exit 2; }
+  train=(--resume "$runs/$mode" --time-budget-s "$budget")
+else
+  train=(--preset gpu $flag --hand "$hand" --time-budget-s "$budget" --run-dir "$runs/$mode" --overwrite $EXTRA)
+fi
+timeout $((budget + 170)) python3 -m dexplore.cli.train "${train[@]}" 2>&1 | tee "$out/$mode/train.log" | tail -15
 # a steadier evaluation figure: EVAL_REPEATS rollouts per sequence in one batch, all but the
 # first with the palm start moved by up to 2 mm (dexplore-eval --repeats); its summary lines go
 # to train.log (a call brings back at most 8 files). Off by default since session 11 (device
 # time is scarce): run `dexplore-eval RUN --split train test --device cpu --repeats 4` on the
 # unpacked run.tgz instead (about 4 minutes on 2 cores). EVAL_REPEATS=4 turns it on.
 rep=${EVAL_REPEATS:-1}
-[ "$rep" -gt 1 ] && python3 -m dexplore.cli.evaluate /root/runs/$mode --repeats "$rep" --out /root/rep/$mode 2>&1 |
+[ "$rep" -gt 1 ] && python3 -m dexplore.cli.evaluate $runs/$mode --repeats "$rep" --out /root/rep/$mode 2>&1 |
   grep "dexplore-eval" | tee -a "$out/$mode/train.log"
-python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('/root/runs/$mode', '$out/$mode/scopes.pt')"
-cp /root/runs/$mode/metrics.jsonl /root/runs/$mode/eval/summary.json /root/runs/$mode/eval/table1.md \
-   /root/runs/$mode/eval/*.csv "$out/$mode/" 2>/dev/null
+python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('$runs/$mode', '$out/$mode/scopes.pt')"
+cp $runs/$mode/metrics.jsonl $runs/$mode/eval/summary.json $runs/$mode/eval/table1.md \
+   $runs/$mode/eval/*.csv "$out/$mode/" 2>/dev/null
 # run.tgz: a run folder dexplore-eval and dexplore-view read on any machine (the final policy
 # alone, ~13 MB, since a call brings back files of at most 16 MiB; its config; provenance)
-slim=/root/slim/$mode; rm -rf "$slim"; mkdir -p "$slim/checkpoints"
+slim=${SLIM:-/root/slim}/$mode; rm -rf "$slim"; mkdir -p "$slim/checkpoints"
 python3 -c "
 from pathlib import Path
 from dexplore.cli.evaluate import export_policy
 from dexplore.learn.checkpoint import latest_checkpoint, write_latest
-ck = latest_checkpoint(Path('/root/runs/$mode/checkpoints'))
+ck = latest_checkpoint(Path('$runs/$mode/checkpoints'))
 export_policy(ck, Path('$slim/checkpoints/policy.pt')); write_latest(Path('$slim/checkpoints'), 'policy.pt')" &&
-  cp /root/runs/$mode/train_config.json /root/runs/$mode/provenance.json "$slim/" &&
+  cp $runs/$mode/train_config.json $runs/$mode/provenance.json "$slim/" &&
   tar czf "$out/$mode/run.tgz" -C "$slim" .
 ls -la "$out/$mode"  # 8 files: metrics.jsonl scopes.pt summary.json table1.md train.csv test.csv train.log run.tgz
