@@ -231,6 +231,9 @@ def run_training(cfg, preset: str | None = None) -> Path:
         it = runner.resume()
         if rank == 0:
             print(f"dexplore-train: resumed at iteration {it}", flush=True)
+            if it >= cfg.iterations:
+                print(f"dexplore-train: iteration {it} is at or past the run's total of {cfg.iterations}, so there "
+                      f"is nothing to train (--iterations N sets a larger total)", flush=True)
     viewer = None
     if cfg.viewer and rank == 0:
         from dexplore.viewer import LiveViewer
