@@ -83,6 +83,8 @@ def test_train_resume_eval_plot(tmp_path, capsys):
         train_cli.main(["--resume", str(run), "--seed", "5", "--no-rse"])
     with pytest.raises(SystemExit, match=r"--run-dir .*other names another"):
         train_cli.main(["--resume", str(run), "--run-dir", str(tmp_path / "other")])
+    with pytest.raises(SystemExit, match=r"--overwrite would delete it"):
+        train_cli.main(["--resume", str(run), "--overwrite"])
     assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
     # resumed without --iterations it keeps the total of its train_config.json (2), and says
     # that there is nothing left to train

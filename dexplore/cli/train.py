@@ -185,6 +185,9 @@ def run_training(cfg, preset: str | None = None) -> Path:
         saved = Path(cfg.resume) / "train_config.json"
         if not saved.is_file():
             raise SystemExit(f"dexplore-train: {saved} not found: not a run folder")
+        if cfg.overwrite:
+            raise SystemExit(f"dexplore-train: --resume {cfg.resume} continues that run and --overwrite would delete "
+                             f"it (give one of the two)")
         if cfg.run_dir is not None and Path(cfg.run_dir).resolve() != saved.parent.resolve():
             raise SystemExit(f"dexplore-train: --resume {cfg.resume} continues that run in its own folder; "
                              f"--run-dir {cfg.run_dir} names another (give one of the two)")
