@@ -170,7 +170,9 @@ def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | Non
     atomic_write(run_dir / "provenance.json", lambda f: f.write(json.dumps(prov, indent=2).encode()))
 
 
-def run_training(cfg, preset: str | None = None) -> Path:
+def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) -> Path:
+    """Train (or with ``cfg.resume``, continue) a run; ``argv``, the command line ``cfg`` was
+    parsed from, tells a resume which flags were given (see ``train_config.resume_config``)."""
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
@@ -193,7 +195,7 @@ def run_training(cfg, preset: str | None = None) -> Path:
                              f"--run-dir {cfg.run_dir} names another (give one of the two)")
         saved_cfg = config_from_json(saved.read_text(), str(saved))
         try:
-            cfg = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None)
+            cfg = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None, argv)
         except ValueError as e:
             raise SystemExit(f"dexplore-train: {e}") from None
         cfg = dataclasses.replace(cfg, resume=Path(saved.parent), run_dir=Path(saved.parent))
@@ -263,8 +265,9 @@ def main(argv: list[str] | None = None) -> int:
     from .errors import run_cli
 
     def go() -> int:
-        cfg, preset = parse_args(argv)
-        run_training(cfg, preset)
+        args = sys.argv[1:] if argv is None else list(argv)
+        cfg, preset = parse_args(args)
+        run_training(cfg, preset, args)
         return 0
 
     return run_cli("dexplore-train", go)

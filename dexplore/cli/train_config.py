@@ -22,7 +22,7 @@ from dexplore.learn.config import PPOConfig, RunnerConfig
 from dexplore.sim.config import SimConfig
 
 __all__ = ["TrainConfig", "PresetError", "PRESET_DIR", "load_preset", "preset_names", "config_to_json",
-           "config_from_json", "resume_config", "RESUME_OVERRIDES"]
+           "config_from_json", "resume_config", "flags_given", "RESUME_OVERRIDES"]
 
 PRESET_DIR = Path(__file__).resolve().parents[2] / "experiments" / "presets"
 
@@ -191,26 +191,56 @@ def _flag(path: tuple[str, ...], value=None) -> str:
     return "--" + ".".join(parts)
 
 
+def flags_given(argv: list[str]) -> set[tuple[str, ...]]:
+    """The config fields a command line names (``--seed 2``, ``--no-rse``, ``--eval-splits=train``),
+    whatever their values: a flag repeating a default is still asked for."""
+    names = {}
+    for path, value in _leaves(TrainConfig()):
+        names[_flag(path)] = path
+        if isinstance(value, bool):
+            names[_flag(path, False)] = path
+    given = set()
+    for token in argv:
+        if token.startswith("--"):
+            name = "--" + token[2:].split("=", 1)[0].replace("_", "-")
+            if name in names:
+                given.add(names[name])
+    return given
+
+
 def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: str | None = None,
-                  preset_cfg: TrainConfig | None = None) -> TrainConfig:
+                  preset_cfg: TrainConfig | None = None, argv: list[str] | None = None) -> TrainConfig:
     """The config of a resumed run: ``saved`` (the run's train_config.json, ``where``) with those
-    fields of ``RESUME_OVERRIDES`` that ``given`` (the command line's config) sets away from its
-    defaults (or its preset's); the others keep the run's values, so a run resumed with only
-    ``--time-budget-s`` keeps its own total of iterations. Any other field
-    the command line (or its ``--preset``, whose config is ``preset_cfg``) sets to a value other
-    than the run's is refused, naming its flag, the run's value and the given one: a resumed run
-    that silently dropped ``--seed 2`` or ``--no-rse`` would not be the run its command says."""
+    fields of ``RESUME_OVERRIDES`` that the command line asks for, taken from ``given`` (its
+    config); the others keep the run's values, so a run resumed with only ``--time-budget-s`` keeps
+    its own total of iterations. Any other field the command line asks for, or its ``--preset``
+    (whose config is ``preset_cfg``) sets, to a value other than the run's is refused, naming its
+    flag, the run's value and the given one: a resumed run that silently dropped ``--seed 2`` or
+    ``--no-rse`` would not be the run its command says.
+
+    What the command line asks for is read from ``argv`` (the flags it names, see
+    :func:`flags_given`) when given; without it (a config built in Python), from the fields of
+    ``given`` that differ from the defaults or the preset."""
     default = TrainConfig()
     base = preset_cfg if preset_cfg is not None else default
+    named = flags_given(argv) if argv is not None else None
+
+    def asked(path) -> bool:
+        if preset and _get(base, path) != _get(default, path):
+            return True  # set by the preset
+        if named is not None:
+            return path in named
+        return _get(given, path) != _get(default, path) or _get(given, path) != _get(base, path)
+
     conflicts = []
     for path, value in _leaves(given):
         if path in RESUME_OVERRIDES or path in _NOT_COMPARED or path[0] == "sim" and path[1] in ("device", "seed", "world_count"):
             continue
-        if value == _get(default, path) and value == _get(base, path):
-            continue  # left at its default: not asked for
+        if not asked(path):
+            continue
         was = _get(saved, path)
         if _plain(value) != _plain(was):
-            src = f" (from --preset {preset})" if preset and value == _get(base, path) else ""
+            src = f" (from --preset {preset})" if preset and (named is None or path not in named) else ""
             conflicts.append(f"{_flag(path, value)}{src}: the run has {_plain(was)!r}, given {_plain(value)!r}")
     if conflicts:
         allowed = ", ".join(_flag(p) for p in RESUME_OVERRIDES)
@@ -219,6 +249,6 @@ def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: st
                          f"(--run-dir) to change anything else")
     out = saved
     for path in RESUME_OVERRIDES:
-        if _get(given, path) != _get(base, path):  # asked for on the command line
+        if path in named if named is not None else _get(given, path) != _get(base, path):
             out = _replace(out, path, _get(given, path))
     return out

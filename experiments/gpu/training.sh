@@ -10,6 +10,7 @@ mkdir -p "$out/$mode" "$runs"
 flag=""; [ "$mode" = norse ] && flag="--no-rse"
 # RESUME=1 continues $runs/$mode (an earlier call's run on the same warm machine) for
 # BUDGET more seconds with its saved config; its curve's time axis goes on from where it stopped.
+case "${RESUME:-0}" in 0|1) ;; *) echo "training.sh: RESUME must be 0 or 1, got '$RESUME'" >&2; exit 2 ;; esac
 if [ "${RESUME:-0}" = 1 ]; then
   [ -z "$EXTRA" ] || { echo "training.sh: RESUME=1 continues the run with its saved config; EXTRA ('$EXTRA') would be ignored" >&2; exit 2; }
   [ -f "$runs/$mode/train_config.json" ] || { echo "training.sh: RESUME=1 but $runs/$mode holds no run (the machine went back?)" >&2; exit 2; }
@@ -24,20 +25,23 @@ timeout $((budget + 170)) python3 -m dexplore.cli.train "${train[@]}" 2>&1 | tee
 # time is scarce): run `dexplore-eval RUN --split train test --device cpu --repeats 4` on the
 # unpacked run.tgz instead (about 4 minutes on 2 cores). EVAL_REPEATS=4 turns it on.
 rep=${EVAL_REPEATS:-1}
-[ "$rep" -gt 1 ] && python3 -m dexplore.cli.evaluate $runs/$mode --repeats "$rep" --out /root/rep/$mode 2>&1 |
+[ "$rep" -gt 1 ] && python3 -m dexplore.cli.evaluate "$runs/$mode" --repeats "$rep" --out "$(dirname "$runs")/rep/$mode" 2>&1 |
   grep "dexplore-eval" | tee -a "$out/$mode/train.log"
-python3 -c "from dexplore.cli.plot import export_scopes; export_scopes('$runs/$mode', '$out/$mode/scopes.pt')"
-cp $runs/$mode/metrics.jsonl $runs/$mode/eval/summary.json $runs/$mode/eval/table1.md \
-   $runs/$mode/eval/*.csv "$out/$mode/" 2>/dev/null
+python3 -c "import sys; from dexplore.cli.plot import export_scopes; export_scopes(sys.argv[1], sys.argv[2])" \
+  "$runs/$mode" "$out/$mode/scopes.pt"
+cp "$runs/$mode/metrics.jsonl" "$runs/$mode/eval/summary.json" "$runs/$mode/eval/table1.md" \
+   "$runs/$mode"/eval/*.csv "$out/$mode/" 2>/dev/null
 # run.tgz: a run folder dexplore-eval and dexplore-view read on any machine (the final policy
 # alone, ~13 MB, since a call brings back files of at most 16 MiB; its config; provenance)
 slim=${SLIM:-/root/slim}/$mode; rm -rf "$slim"; mkdir -p "$slim/checkpoints"
 python3 -c "
+import sys
 from pathlib import Path
 from dexplore.cli.evaluate import export_policy
 from dexplore.learn.checkpoint import latest_checkpoint, write_latest
-ck = latest_checkpoint(Path('$runs/$mode/checkpoints'))
-export_policy(ck, Path('$slim/checkpoints/policy.pt')); write_latest(Path('$slim/checkpoints'), 'policy.pt')" &&
-  cp $runs/$mode/train_config.json $runs/$mode/provenance.json "$slim/" &&
+run, slim = Path(sys.argv[1]), Path(sys.argv[2])
+export_policy(latest_checkpoint(run / 'checkpoints'), slim / 'checkpoints' / 'policy.pt')
+write_latest(slim / 'checkpoints', 'policy.pt')" "$runs/$mode" "$slim" &&
+  cp "$runs/$mode/train_config.json" "$runs/$mode/provenance.json" "$slim/" &&
   tar czf "$out/$mode/run.tgz" -C "$slim" .
 ls -la "$out/$mode"  # 8 files: metrics.jsonl scopes.pt summary.json table1.md train.csv test.csv train.log run.tgz
