@@ -86,11 +86,13 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     with pytest.raises(SystemExit, match=r"--overwrite would delete it"):
         train_cli.main(["--resume", str(run), "--overwrite"])
     assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
-    # resumed without --iterations it keeps the total of its train_config.json (2), and says
-    # that there is nothing left to train
+    # the resumed plan (3 iterations, no evaluation) is now the run's: resumed again without flags,
+    # it has nothing left to train and says so
+    saved = json.loads((run / "train_config.json").read_text())
+    assert (saved["iterations"], saved["evaluate"]) == (3, False)
     capsys.readouterr()
-    assert train_cli.main(["--resume", str(run), "--no-evaluate"]) == 0
-    assert "iteration 3 is at or past the run's total of 2, so there is nothing to train" in capsys.readouterr().out
+    assert train_cli.main(["--resume", str(run)]) == 0
+    assert "iteration 3 is at or past the run's total of 3, so there is nothing to train" in capsys.readouterr().out
     assert len((run / "metrics.jsonl").read_text().splitlines()) == 3
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu"]) == 0
     # two rollouts per sequence: one row per rollout, the overall row says how many

@@ -195,10 +195,10 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
                              f"--run-dir {cfg.run_dir} names another (give one of the two)")
         saved_cfg = config_from_json(saved.read_text(), str(saved))
         try:
-            cfg = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None, argv)
+            plan = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None, argv)
         except ValueError as e:
             raise SystemExit(f"dexplore-train: {e}") from None
-        cfg = dataclasses.replace(cfg, resume=Path(saved.parent), run_dir=Path(saved.parent))
+        cfg = dataclasses.replace(plan, resume=Path(saved.parent), run_dir=Path(saved.parent))
     device = resolve_device(cfg.env.device)
     distributed.init_from_env(device)
     rank = distributed.rank()
@@ -223,6 +223,12 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         run_dir.mkdir(parents=True, exist_ok=True)
         if cfg.resume is None:
             _write_provenance(run_dir, cfg, train, device, preset)
+        elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
+            from dexplore.learn.checkpoint import atomic_write
+
+            from .train_config import config_to_json
+
+            atomic_write(saved, lambda f: f.write(config_to_json(plan).encode()))
         print(f"dexplore-train: {hand.name}, {len(train)} sequences, {cfg.env.world_count} worlds on {device} "
               f"({wp.get_device(device).name}), RSE {'on' if cfg.env.rse else 'off'} -> {run_dir}", flush=True)
     t0 = time.time()

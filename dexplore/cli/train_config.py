@@ -54,7 +54,8 @@ class TrainConfig:
     resume: Path | None = None
     """Continue the run in this folder from its latest checkpoint, with its saved config. Only
     --iterations, --time-budget-s, the evaluation and viewer flags and --device may be given with
-    it; a flag that would change anything else about the run is refused, naming it."""
+    it (they become the run's: its train_config.json is updated); a flag that would change
+    anything else about the run is refused, naming it."""
     overwrite: bool = False
     """Start afresh in a run folder that already holds a run, deleting that run's files first
     (metrics, checkpoints, evaluation, plots, TensorBoard events, configs). Without it such a
