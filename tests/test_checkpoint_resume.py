@@ -54,7 +54,10 @@ def assert_same_run(a: Path, ra: OnPolicyRunner, b: Path, rb: OnPolicyRunner):
     ma, mb = metrics(a), metrics(b)
     assert [m["iteration"] for m in mb] == list(range(1, len(ma) + 1))
     for x, y in zip(ma, mb):
-        assert {k: v for k, v in x.items() if k not in TIMING} == {k: v for k, v in y.items() if k not in TIMING}
+        # the resumed run marks its first iteration after a resume ("resumed", for the plots)
+        assert {k: v for k, v in x.items() if k not in TIMING} == {k: v for k, v in y.items()
+                                                                   if k not in TIMING and k != "resumed"}
+    assert not any("resumed" in m for m in ma) and any(m.get("resumed") == 1.0 for m in mb)
 
 
 def test_resume_is_exact(tmp_path: Path):

@@ -78,6 +78,8 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     assert train_cli.main(["--resume", str(run), "--iterations", "3", "--no-evaluate"]) == 0
     lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
     assert [x["iteration"] for x in lines] == [1, 2, 3]
+    assert [x.get("resumed") for x in lines] == [None, None, 1.0]  # marked for the plots
+    assert plot_cli.resume_times(lines) == [lines[2]["time_s"]]
     # a flag that would change the resumed run is refused, named, before anything is written
     with pytest.raises(SystemExit, match=r"--seed: the run has \d+, given 5; --no-rse: the run has True"):
         train_cli.main(["--resume", str(run), "--seed", "5", "--no-rse"])

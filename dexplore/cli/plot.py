@@ -160,10 +160,15 @@ def success_axis_top(peak: float) -> float:
     return max(0.05, float(np.ceil(peak * 1.25 * 20.0 - 1e-9)) / 20.0)
 
 
+def resume_times(rows: list[dict]) -> list[float]:
+    """Training times [s] at which a run was resumed (the rows the runner marks "resumed")."""
+    return [float(r["time_s"]) for r in rows if r.get("resumed") and r.get("time_s") is not None]
+
+
 def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
     """Success rate (episodes reaching the end of their reference) against wall time, one line
     per run (e.g. RSE vs w/o RSE), and dashed the same for the episodes that started at frame 0
-    where a run logged it."""
+    where a run logged it; a dotted vertical line in the run's colour where it was resumed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -181,6 +186,8 @@ def plot_success_vs_time(runs: dict[str, list[dict]], out: Path) -> Path:
             # episodes that started at frame 0, as the evaluation's rollouts do (dashed, same colour)
             ys.append(column("env/success_from_frame_0"))
             ax.plot(t, ys[1], linestyle="--", color=line.get_color(), label=f"{label}, from frame 0")
+        for i, when in enumerate(resume_times(rows)):
+            ax.axvline(when / 60.0, linestyle=":", color=line.get_color(), label=f"{label}, resumed" if i == 0 else None)
         for y in ys:
             if np.isfinite(y).any():
                 peak = max(peak, float(np.nanmax(y)))

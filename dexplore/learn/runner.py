@@ -253,6 +253,8 @@ class OnPolicyRunner:
         if named:
             m["success_rate"] = env_values[keys.index("success_rate" if "success_rate" in named else named[0])]
         m.update({f"env/{k}": v for k, v in zip(keys, env_values)})
+        if self._resumed_at is not None and self.iteration == self._resumed_at + 1:
+            m["resumed"] = 1.0  # the first iteration of a resumed run (its worlds were re-reset)
         return m
 
     # ---------------------------------------------------------------- checkpoints
