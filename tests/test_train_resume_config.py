@@ -31,8 +31,10 @@ def test_only_what_is_asked_for_changes():
     assert cfg.ppo == SAVED.ppo and cfg.sim == SAVED.sim
     kept = _resume(SAVED, ["--resume", "RUN"])
     assert kept == SAVED  # nothing asked: the run's own plan, budget included
-    moved = _resume(SAVED, ["--resume", "RUN", "--iterations", "7", "--evaluate", "--device", "cuda:1", "--viewer"])
+    moved = _resume(SAVED, ["--resume", "RUN", "--iterations", "7", "--evaluate", "--device", "cuda:1", "--viewer",
+                            "--runner.no-progress-bar"])
     assert (moved.iterations, moved.evaluate, moved.env.device, moved.viewer) == (7, True, "cuda:1", True)
+    assert moved.runner.progress_bar is False and moved.runner.save_interval == SAVED.runner.save_interval
     # a flag given at its default value is still asked for (the bare default total is 1500, the
     # run's 100000; "auto" is the default device, the run's cuda:0)
     back = _resume(SAVED, ["--resume", "RUN", "--iterations", "1500", "--device=auto"])

@@ -53,9 +53,9 @@ class TrainConfig:
     """Run folder (default: runs/<hand>-<rse|norse>-seed<seed>)."""
     resume: Path | None = None
     """Continue the run in this folder from its latest checkpoint, with its saved config. Only
-    --iterations, --time-budget-s, the evaluation and viewer flags and --device may be given with
-    it (they become the run's: its train_config.json is updated); a flag that would change
-    anything else about the run is refused, naming it."""
+    --iterations, --time-budget-s, the evaluation, viewer and progress-bar flags and --device may
+    be given with it (they become the run's: its train_config.json is updated); a flag that would
+    change anything else about the run is refused, naming it."""
     overwrite: bool = False
     """Start afresh in a run folder that already holds a run, deleting that run's files first
     (metrics, checkpoints, evaluation, plots, TensorBoard events, configs). Without it such a
@@ -155,10 +155,11 @@ def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig
     return _apply(TrainConfig(), data, where)
 
 
-# What a resumed run may change: how long it goes on, how it ends (evaluation), what watches it, and
-# where it runs (a sweep hands a resumed run whichever device is free). Everything else is the run's.
+# What a resumed run may change: how long it goes on, how it ends (evaluation), what watches it
+# (viewer, progress bar), and where it runs (a sweep hands a resumed run whichever device is
+# free). Everything else is the run's.
 RESUME_OVERRIDES = (("iterations",), ("time_budget_s",), ("evaluate",), ("eval_splits",), ("eval_max_sequences",),
-                    ("viewer",), ("viewer_port",), ("viewer_worlds",), ("env", "device"))
+                    ("viewer",), ("viewer_port",), ("viewer_worlds",), ("runner", "progress_bar"), ("env", "device"))
 _NOT_COMPARED = (("resume",), ("run_dir",), ("overwrite",))  # where the run is: handled by the caller
 
 
