@@ -1,4 +1,4 @@
-"""Shared test fixtures: quiet Warp, reference-asset location, GPU marker."""
+"""Shared test fixtures: quiet Warp, reference-asset location, GPU marker, a tiny training run's flags."""
 
 from __future__ import annotations
 
@@ -12,6 +12,10 @@ os.environ.setdefault("WARP_LOG_LEVEL", "warning")
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("DEXPLORE_SHARED", REPO.parent / "shared"))
 REFERENCE_ASSETS = SHARED / "reference-assets"
+
+TINY_TRAIN = ["--preset", "quickstart", "--world-count", "4", "--max-sequences", "2", "--eval-max-sequences", "1",
+              "--eval-splits", "train", "--runner.no-progress-bar", "--ppo.num-steps-per-env", "8"]
+"""`dexplore-train` flags of a CPU run small enough for a test (seconds per iteration)."""
 
 
 def _cuda_available() -> bool:

@@ -17,9 +17,7 @@ from dexplore.cli import info as info_cli
 from dexplore.cli import plot as plot_cli
 from dexplore.cli import train as train_cli
 from dexplore.cli.train_config import PresetError, load_preset, preset_names
-
-TINY = ["--preset", "quickstart", "--world-count", "4", "--max-sequences", "2", "--eval-max-sequences", "1",
-        "--eval-splits", "train", "--runner.no-progress-bar", "--ppo.num-steps-per-env", "8"]
+from conftest import TINY_TRAIN as TINY
 
 
 @pytest.mark.parametrize("module", ["dexplore.cli.train", "dexplore.cli.evaluate", "dexplore.cli.plot",

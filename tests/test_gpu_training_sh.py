@@ -15,10 +15,9 @@ import tarfile
 from pathlib import Path
 
 from dexplore.cli import train as train_cli
+from conftest import TINY_TRAIN as TINY
 
 SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "gpu" / "training.sh"
-TINY = ["--preset", "quickstart", "--world-count", "4", "--max-sequences", "2", "--eval-max-sequences", "1",
-        "--eval-splits", "train", "--runner.no-progress-bar", "--ppo.num-steps-per-env", "8"]
 
 
 def _training(tmp_path: Path, **env: str) -> subprocess.CompletedProcess:

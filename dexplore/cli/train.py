@@ -154,12 +154,19 @@ def _claim_run_dir(run_dir: Path, overwrite: bool, rank: int) -> None:
         print(f"dexplore-train: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
 
 
-def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | None) -> None:
+def _write_config(path: Path, cfg) -> None:
+    """The run's resolved config, written atomically (what --resume and dexplore-eval read)."""
     from dexplore.learn.checkpoint import atomic_write
 
     from .train_config import config_to_json
 
-    atomic_write(run_dir / "train_config.json", lambda f: f.write(config_to_json(cfg).encode()))
+    atomic_write(path, lambda f: f.write(config_to_json(cfg).encode()))
+
+
+def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | None) -> None:
+    from dexplore.learn.checkpoint import atomic_write
+
+    _write_config(run_dir / "train_config.json", cfg)
     import warp as wp
 
     prov = {"command": sys.argv, "preset": preset, "corpus_hash": corpus.content_hash(),
@@ -224,11 +231,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         if cfg.resume is None:
             _write_provenance(run_dir, cfg, train, device, preset)
         elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
-            from dexplore.learn.checkpoint import atomic_write
-
-            from .train_config import config_to_json
-
-            atomic_write(saved, lambda f: f.write(config_to_json(plan).encode()))
+            _write_config(saved, plan)
         print(f"dexplore-train: {hand.name}, {len(train)} sequences, {cfg.env.world_count} worlds on {device} "
               f"({wp.get_device(device).name}), RSE {'on' if cfg.env.rse else 'off'} -> {run_dir}", flush=True)
     t0 = time.time()

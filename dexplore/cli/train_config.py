@@ -160,7 +160,8 @@ def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig
 # free). Everything else is the run's.
 RESUME_OVERRIDES = (("iterations",), ("time_budget_s",), ("evaluate",), ("eval_splits",), ("eval_max_sequences",),
                     ("viewer",), ("viewer_port",), ("viewer_worlds",), ("runner", "progress_bar"), ("env", "device"))
-_NOT_COMPARED = (("resume",), ("run_dir",), ("overwrite",))  # where the run is: handled by the caller
+# where the run is (handled by the caller), and the world's fields that the task's flags set
+_NOT_COMPARED = (("resume",), ("run_dir",), ("overwrite",), ("sim", "device"), ("sim", "seed"), ("sim", "world_count"))
 
 
 def _leaves(cfg, prefix: tuple[str, ...] = ()):
@@ -227,22 +228,19 @@ def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: st
     base = preset_cfg if preset_cfg is not None else default
     named = flags_given(argv) if argv is not None else None
 
-    def asked(path) -> bool:
-        if preset and _get(base, path) != _get(default, path):
-            return True  # set by the preset
-        if named is not None:
-            return path in named
-        return _get(given, path) != _get(default, path) or _get(given, path) != _get(base, path)
+    def on_command_line(path) -> bool:
+        return path in named if named is not None else _get(given, path) != _get(base, path)
 
     conflicts = []
     for path, value in _leaves(given):
-        if path in RESUME_OVERRIDES or path in _NOT_COMPARED or path[0] == "sim" and path[1] in ("device", "seed", "world_count"):
+        if path in RESUME_OVERRIDES or path in _NOT_COMPARED:
             continue
-        if not asked(path):
+        by_preset = bool(preset) and _get(base, path) != _get(default, path) and not on_command_line(path)
+        if not (by_preset or on_command_line(path)):
             continue
         was = _get(saved, path)
         if _plain(value) != _plain(was):
-            src = f" (from --preset {preset})" if preset and (named is None or path not in named) else ""
+            src = f" (from --preset {preset})" if by_preset else ""
             conflicts.append(f"{_flag(path, value)}{src}: the run has {_plain(was)!r}, given {_plain(value)!r}")
     if conflicts:
         allowed = ", ".join(_flag(p) for p in RESUME_OVERRIDES)
@@ -251,6 +249,6 @@ def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: st
                          f"(--run-dir) to change anything else")
     out = saved
     for path in RESUME_OVERRIDES:
-        if path in named if named is not None else _get(given, path) != _get(base, path):
+        if on_command_line(path):
             out = _replace(out, path, _get(given, path))
     return out
