@@ -181,6 +181,15 @@ def test_train_resume_eval_plot(tmp_path, capsys):
 def test_resume_of_a_non_run_fails(tmp_path):
     with pytest.raises(SystemExit, match="not a run folder"):
         train_cli.main(["--resume", str(tmp_path)])
+    # a damaged train_config.json is named, and left as it is
+    (tmp_path / "train_config.json").write_text("not json")
+    with pytest.raises(PresetError, match=r"train_config.json: not valid JSON"):
+        train_cli.run_training(train_cli.parse_args(["--resume", str(tmp_path)])[0])
+    assert train_cli.main(["--resume", str(tmp_path)]) == 2
+    (tmp_path / "train_config.json").write_text("[1, 2]")
+    with pytest.raises(PresetError, match=r"train_config.json: not a config"):
+        train_cli.run_training(train_cli.parse_args(["--resume", str(tmp_path)])[0])
+    assert (tmp_path / "train_config.json").read_text() == "[1, 2]"
 
 
 def test_info_prints_tables(capsys):

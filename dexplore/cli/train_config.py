@@ -148,7 +148,12 @@ _ADDED_FIELDS = {("env", "action_smoothing"): 1.0}
 
 
 def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig:
-    data = json.loads(text)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise PresetError(f"{where}: not valid JSON: {e}") from e
+    if not isinstance(data, dict):
+        raise PresetError(f"{where}: not a config (a JSON object of TrainConfig fields)")
     for (section, name), before in _ADDED_FIELDS.items():
         if isinstance(data.get(section), dict) and name not in data[section]:
             data[section][name] = before
