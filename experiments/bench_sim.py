@@ -25,7 +25,7 @@ wp.config.log_level = wp.LOG_WARNING
 
 from dexplore.assets.hands import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
-from dexplore.sim.config import SimConfig  # noqa: E402
+from dexplore.sim.config import SimConfig, SimConfigError, parse_overrides  # noqa: E402
 from dexplore.sim.world import HandObjectWorld  # noqa: E402
 
 
@@ -151,24 +151,12 @@ def run_config(world, wrist, obj, fq, substeps: int, steps: int) -> dict:
 
 
 def sim_overrides(items: list[str]) -> dict:
-    """``KEY=VALUE`` strings -> SimConfig fields, values coerced to the field's type."""
-    fields = {f.name: f for f in dataclasses.fields(SimConfig)}
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or key not in fields or key in ("world_count", "device", "substeps", "seed"):
-            raise SystemExit(f"bench_sim.py: --sim {item!r}: expected KEY=VALUE with KEY a SimConfig field "
-                             f"(not world_count/device/substeps/seed)")
-        default = getattr(SimConfig(world_count=1), key)
-        if isinstance(default, bool):
-            if value.lower() not in ("true", "false", "1", "0"):
-                raise SystemExit(f"bench_sim.py: --sim {item!r}: expected true or false")
-            out[key] = value.lower() in ("true", "1")
-        elif isinstance(default, (int, float, str)):
-            out[key] = type(default)(value)
-        else:
-            raise SystemExit(f"bench_sim.py: --sim {item!r}: only scalar fields can be overridden")
-    return out
+    """``KEY=VALUE`` strings -> SimConfig fields, values coerced to the field's type
+    (`dexplore.sim.parse_overrides`; substeps has its own flag here)."""
+    try:
+        return parse_overrides(items, fixed=("world_count", "device", "substeps", "seed"))
+    except SimConfigError as e:
+        raise SystemExit(f"bench_sim.py: {e}") from None
 
 
 def main():

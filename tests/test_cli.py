@@ -103,6 +103,19 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     with pytest.raises(SystemExit) as bad:
         eval_cli.main([str(run), "--repeats", "0"])
     assert bad.value.code == 2
+    # other physics (a sim-to-sim check): its own folder, the overrides recorded, the run's eval kept
+    own = (run / "eval/summary.json").read_text()
+    assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu",
+                          "--sim", "substeps=2", "friction=0.6"]) == 0
+    assert "physics changed from the run's: substeps 4 -> 2, friction" in capsys.readouterr().out
+    other = json.loads((run / "sim-substeps=2-friction=0.6/eval/summary.json").read_text())
+    assert other["sim_overrides"] == {"substeps": 2, "friction": 0.6}
+    assert "[sim substeps=2, friction=0.6]" in (run / "sim-substeps=2-friction=0.6/eval/table1.md").read_text()
+    assert (run / "eval/summary.json").read_text() == own
+    for bad_sim, said in ((["world_count=3"], "KEY one of the SimConfig fields"), (["substeps=zero"], "takes int"),
+                          (["substeps=0"], "--sim substeps=0: SimConfig: substeps must be >= 1")):
+        assert eval_cli.main([str(run), "--device", "cpu", "--sim", *bad_sim]) == 2
+        assert said in capsys.readouterr().err
     assert plot_cli.main([str(run)]) == 0
     assert (run / "plots/learning_curves.png").stat().st_size > 10_000
     assert (run / "plots/scopes.png").stat().st_size > 5_000

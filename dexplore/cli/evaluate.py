@@ -5,6 +5,12 @@ frame; writes ``<run>/eval/<split>.json`` and ``.csv`` (per sequence), ``summary
 and ``table1.md`` (the paper's layout: errors over successful rollouts / over all frames).
 The per-sequence tables name, for each failed rollout, the limit its first violating frame
 exceeded (``ended_by``), and the command prints their counts.
+
+``--sim KEY=VALUE ...`` evaluates the policy in other physics than it was trained in (a
+sim-to-sim check: ``--sim substeps=8`` asks whether the training physics was converged, and
+``--sim friction=0.6`` how robust the policy is). Its results go to
+``<run>/sim-KEY=VALUE.../eval/`` unless ``--out`` is given, so the run's own evaluation is
+kept, and ``summary.json`` lists the overrides.
 """
 
 from __future__ import annotations
@@ -84,9 +90,10 @@ def export_policy(checkpoint: Path, out: Path) -> Path:
 
 
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
-                 repeats: int = 1, perturb: float = 0.0) -> dict:
+                 repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None) -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
-    ``repeats`` / ``perturb``: see `dexplore.eval.rollout.evaluate`."""
+    ``repeats`` / ``perturb``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``:
+    `SimConfig` fields that replace the run's (validated here), recorded in the summary."""
     from dexplore.eval.rollout import evaluate, table1_markdown, write_eval
 
     from .train import _subset
@@ -95,14 +102,19 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
     splits = splits or cfg.eval_splits
     max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
     env_cfg = dataclasses.replace(cfg.env, device=device)
+    sim_cfg = dataclasses.replace(cfg.sim, **(sim_overrides or {})).validate()
     summary = {"hand": hand.name, "rse": cfg.env.rse, "splits": {}}
+    if sim_overrides:
+        summary["sim_overrides"] = dict(sim_overrides)
+        print("dexplore-eval: physics changed from the run's: "
+              + ", ".join(f"{k} {getattr(cfg.sim, k)} -> {v}" for k, v in sim_overrides.items()), flush=True)
     for split in splits:
         try:
             sub = _subset(corpus, split, max_sequences)
         except SystemExit as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
-        result = evaluate(policy, hand, sub, env_cfg, cfg.sim, repeats=repeats, perturb=perturb)
+        result = evaluate(policy, hand, sub, env_cfg, sim_cfg, repeats=repeats, perturb=perturb)
         write_eval(out, split, result)
         summary["splits"][split] = result["overall"]
         o = result["overall"]
@@ -116,6 +128,8 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
             print(f"dexplore-eval: {split}: failed rollouts ended by "
                   + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
     method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
+    if sim_overrides:
+        method += " [sim " + ", ".join(f"{k}={v}" for k, v in sim_overrides.items()) + "]"
     (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
@@ -148,17 +162,31 @@ def _main(argv: list[str] | None) -> int:
                         "the first with the palm start moved by up to --perturb")
     p.add_argument("--perturb", type=float, default=0.002,
                    help="radius [m] of the random palm offset of repeats 1.. (default 2 mm)")
+    p.add_argument("--sim", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="evaluate in other physics: SimConfig fields replacing the run's (e.g. substeps=8 "
+                        "friction=0.6); results go to RUN/sim-KEY=VALUE.../ unless --out is given")
     a = p.parse_args(argv)
     if a.repeats < 1 or a.perturb <= 0:
         p.error(f"--repeats must be >= 1 and --perturb > 0, got {a.repeats} and {a.perturb}")
+    from dexplore.sim import parse_overrides
+
+    overrides = parse_overrides(a.sim)  # a bad item fails here, before anything is built
     run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval")
+    if overrides:  # and a bad value before the policy is loaded
+        from dexplore.sim import SimConfigError
+
+        try:
+            dataclasses.replace(cfg.sim, **overrides).validate()
+        except SimConfigError as e:
+            raise SimConfigError(f"--sim {' '.join(a.sim)}: {e}") from None
+    out = a.out or (run_dir / ("sim-" + "-".join(f"{k}={v}" for k, v in overrides.items())) if overrides else run_dir)
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
     policy, _ = load_policy(ckpt, device)
-    evaluate_run(a.out or run_dir, policy, cfg, load_hand(cfg.env.hand), _load_corpus(cfg), device,
+    evaluate_run(out, policy, cfg, load_hand(cfg.env.hand), _load_corpus(cfg), device,
                  splits=a.split, max_sequences=a.max_sequences, repeats=a.repeats,
-                 perturb=a.perturb if a.repeats > 1 else 0.0)
+                 perturb=a.perturb if a.repeats > 1 else 0.0, sim_overrides=overrides)
     return 0
 
 

@@ -163,3 +163,33 @@ class SimConfig:
     def physics_dt(self) -> float:
         """Seconds per MuJoCo step."""
         return self.control_dt / self.substeps
+
+
+def parse_overrides(items, fixed=("world_count", "device", "seed")) -> dict:
+    """``KEY=VALUE`` strings (a CLI's ``--sim iterations=10 cone=pyramidal``) -> a dict of
+    `SimConfig` field values, each coerced to its field's type (booleans as true/false/1/0).
+    Fields in ``fixed`` (those the caller sets itself) and non-scalar fields are refused.
+    Raises `SimConfigError` naming the item; the values themselves are checked by
+    `SimConfig.validate` once applied."""
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(SimConfig)}
+    defaults = SimConfig(world_count=1)
+    allowed = sorted(k for k in fields if k not in fixed and isinstance(getattr(defaults, k), (bool, int, float, str)))
+    out = {}
+    for item in items:
+        key, sep, value = str(item).partition("=")
+        if not sep or key not in allowed:
+            raise SimConfigError(f"--sim {item!r}: expected KEY=VALUE with KEY one of the SimConfig fields "
+                                 f"{', '.join(allowed)}")
+        default = getattr(defaults, key)
+        try:
+            if isinstance(default, bool):
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError("expected true or false")
+                out[key] = value.lower() in ("true", "1")
+            else:
+                out[key] = type(default)(value)
+        except ValueError as e:
+            raise SimConfigError(f"--sim {item!r}: {key} takes {type(default).__name__} values ({e})") from None
+    return out
