@@ -17,9 +17,11 @@ measures, in one run on one device,
   24 12 8`` once per rollout length, since a shorter rollout makes more updates in the same time;
 
 and prints a table (env-steps/s = control steps x worlds per second) with the ratios, and
-writes JSON. Example::
+writes JSON. ``--sim KEY=VALUE ...`` changes solver settings (`SimConfig` fields) for all three
+sides, e.g. to time fewer solver iterations (the rows record them). Example::
 
     python experiments/bench_train.py --device cuda:0 --worlds 4096 --out bench_train.json
+    python experiments/bench_train.py --device cuda:0 --sim iterations=5 ls_iterations=5 --out it5.json
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import load_corpus  # noqa: E402
 from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig  # noqa: E402
-from dexplore.sim.config import SimConfig  # noqa: E402
+from dexplore.sim.config import SimConfig, SimConfigError, parse_overrides  # noqa: E402
 
 
 def _sync(device):
@@ -148,14 +150,23 @@ def main() -> None:
     p.add_argument("--rollout-steps", type=int, nargs="+", default=[24],
                    help="PPO rollout lengths to time training at (the first is the table's 'train')")
     p.add_argument("--out", default="bench_train.json")
+    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="SimConfig overrides (not world_count/device/substeps/seed)")
     a = p.parse_args()
+    try:
+        overrides = parse_overrides(a.sim, fixed=("world_count", "device", "substeps", "seed"))
+        SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
+    except SimConfigError as e:
+        raise SystemExit(f"bench_train.py: {e}") from None
+    if overrides:
+        print(f"solver overrides {overrides}", flush=True)
     corpus = load_corpus().split("train")
     hand = load_hand(a.hand)
     rows = []
     for n in a.worlds:
         t0 = time.perf_counter()
         env = DexploreEnv(hand, corpus, EnvConfig(hand=a.hand, world_count=n, device=a.device),
-                          SimConfig(world_count=n, substeps=a.substeps))
+                          SimConfig(world_count=n, substeps=a.substeps, **overrides))
         build = time.perf_counter() - t0
         print(f"built N={n} in {build:.0f} s (obs {env.num_obs})", flush=True)
         env.reset()
@@ -179,6 +190,7 @@ def main() -> None:
         r_hold = bare_rate(env, a.steps)
         print(f"bare replay: {r_bare:,.0f}, bare hold: {r_hold:,.0f} env-steps/s", flush=True)
         row = {"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": n, "substeps": a.substeps,
+               "sim_overrides": overrides,
                "bare_env_steps_per_s": r_bare, "bare_hold_env_steps_per_s": r_hold,
                "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
                "env_over_bare": r_env / r_bare, "train_over_bare": r_train / r_bare, "build_s": build,
