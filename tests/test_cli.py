@@ -55,6 +55,19 @@ def test_bad_preset(tmp_path):
         load_preset(bad)
     with pytest.raises(PresetError, match="not found"):
         load_preset("no-such-preset")
+    # the world's count, device and seed come from the task: naming them under [sim] is refused, not ignored
+    bad.write_text("[sim]\nsubsteps = 2\nworld_count = 3\nseed = 1\n")
+    with pytest.raises(PresetError, match=r"bad.toml: \[sim\] seed, world_count: the world takes these from the task"):
+        load_preset(bad)
+
+
+def test_sim_fields_set_by_the_task_are_refused():
+    from dexplore.cli.train import parse_args
+
+    with pytest.raises(SystemExit, match=r"--sim.world-count \(use --world-count\), --sim.device \(use --device\)"):
+        parse_args(["--preset", "quickstart", "--sim.world-count", "3", "--sim.device=cpu"])
+    cfg, _ = parse_args(["--preset", "quickstart", "--world-count", "3", "--sim.substeps", "2"])
+    assert (cfg.env.world_count, cfg.sim.substeps) == (3, 2)
 
 
 def test_train_resume_eval_plot(tmp_path, capsys):

@@ -125,6 +125,10 @@ def load_preset(name_or_path: str | Path, base: TrainConfig | None = None) -> Tr
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise PresetError(f"{path}: not valid TOML: {e}") from e
+    taken = sorted(k for k in ("world_count", "device", "seed") if isinstance(data.get("sim"), dict) and k in data["sim"])
+    if taken:  # the world is built from the task's values ([env] world_count / device, seed): refused, not ignored
+        raise PresetError(f"{path}: [sim] {', '.join(taken)}: the world takes these from the task "
+                          f"([env] world_count, device and seed)")
     return _apply(base or TrainConfig(), data, str(path))
 
 
