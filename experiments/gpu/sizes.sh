@@ -9,6 +9,7 @@ mib() { awk -v b="$1" 'BEGIN {printf "%.1f", b / 1048576}'; }
 size() { local s=0 p; for p in "$@"; do [ -e "$p" ] && s=$((s + $(du -sb "$p" | cut -f1))); done; echo "$s"; }
 echo "working tree (travels with every call): $(mib "$tree") MiB"
 if [ -s .gpu3/part3 ]; then calls=(".gpu1" ".gpu2" ".gpu3 .whl"); else calls=(".gpu1" ".gpu2 .whl"); fi
+for d in .ckpt*/; do [ -d "$d" ] && calls+=("${d%/}"); done  # a run staged by pack_run.py, one call per folder
 worst=0
 for i in "${!calls[@]}"; do
   # shellcheck disable=SC2086
