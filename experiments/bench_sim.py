@@ -14,7 +14,6 @@ Prints env-steps/s (control steps x worlds per second) side by side and writes J
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 
@@ -25,7 +24,7 @@ wp.config.log_level = wp.LOG_WARNING
 
 from dexplore.assets.hands import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
-from dexplore.sim.config import SimConfig, SimConfigError, parse_overrides  # noqa: E402
+from dexplore.sim.config import SET_BY_CALLER, SimConfig, SimConfigError, parse_overrides  # noqa: E402
 from dexplore.sim.world import HandObjectWorld  # noqa: E402
 
 
@@ -154,7 +153,7 @@ def sim_overrides(items: list[str]) -> dict:
     """``KEY=VALUE`` strings -> SimConfig fields, values coerced to the field's type
     (`dexplore.sim.parse_overrides`; substeps has its own flag here)."""
     try:
-        return parse_overrides(items, fixed=("world_count", "device", "substeps", "seed"))
+        return parse_overrides(items, fixed=SET_BY_CALLER + ("substeps",))
     except SimConfigError as e:
         raise SystemExit(f"bench_sim.py: {e}") from None
 

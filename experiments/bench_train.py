@@ -41,7 +41,7 @@ from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import load_corpus  # noqa: E402
 from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig  # noqa: E402
-from dexplore.sim.config import SimConfig, SimConfigError, parse_overrides  # noqa: E402
+from dexplore.sim.config import SET_BY_CALLER, SimConfig, SimConfigError, parse_overrides  # noqa: E402
 
 
 def _sync(device):
@@ -154,7 +154,7 @@ def main() -> None:
                    help="SimConfig overrides (not world_count/device/substeps/seed)")
     a = p.parse_args()
     try:
-        overrides = parse_overrides(a.sim, fixed=("world_count", "device", "substeps", "seed"))
+        overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
         SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
     except SimConfigError as e:
         raise SystemExit(f"bench_train.py: {e}") from None

@@ -39,24 +39,21 @@ def _split_preset(argv: list[str]) -> tuple[str | None, list[str]]:
 def parse_args(argv: list[str] | None = None):
     import tyro
 
-    from .train_config import TrainConfig, flags_given, load_preset, preset_names
+    from dexplore.sim.config import SET_BY_CALLER
+
+    from .train_config import TrainConfig, _flag, flags_given, load_preset, preset_names
 
     argv = sys.argv[1:] if argv is None else list(argv)
     preset, rest = _split_preset(argv)
     base = load_preset(preset) if preset else TrainConfig()
     desc = (__doc__ or "") + f"\nPresets (--preset NAME): {', '.join(preset_names())}."
     cfg = tyro.cli(TrainConfig, default=base, args=rest, description=desc)
-    taken = [f"--sim.{path[1].replace('_', '-')} (use {flag})" for path, flag in SIM_FROM_TASK.items()
-             if path in flags_given(rest)]
+    named = flags_given(rest)
+    taken = [f"{_flag(('sim', k))} (use {_flag(('env', k))})" for k in SET_BY_CALLER if ("sim", k) in named]
     if taken:  # the world is built from the task's values, so these would be silently ignored
         raise SystemExit(f"dexplore-train: {', '.join(taken)}: the world takes its world count, device and seed "
                          f"from the task flags")
     return cfg, preset
-
-
-SIM_FROM_TASK = {("sim", "world_count"): "--world-count", ("sim", "device"): "--device", ("sim", "seed"): "--seed"}
-"""The `SimConfig` fields set from the task's (`env`) fields when the world is built; naming them
-on the command line or in a preset is refused rather than ignored."""
 
 
 def _load_corpus(cfg):

@@ -19,7 +19,7 @@ import tyro
 
 from dexplore.env.config import EnvConfig
 from dexplore.learn.config import PPOConfig, RunnerConfig
-from dexplore.sim.config import SimConfig
+from dexplore.sim.config import SET_BY_CALLER, SimConfig
 
 __all__ = ["TrainConfig", "PresetError", "PRESET_DIR", "load_preset", "preset_names", "config_to_json",
            "config_from_json", "resume_config", "flags_given", "RESUME_OVERRIDES"]
@@ -125,7 +125,7 @@ def load_preset(name_or_path: str | Path, base: TrainConfig | None = None) -> Tr
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise PresetError(f"{path}: not valid TOML: {e}") from e
-    taken = sorted(k for k in ("world_count", "device", "seed") if isinstance(data.get("sim"), dict) and k in data["sim"])
+    taken = sorted(k for k in SET_BY_CALLER if isinstance(data.get("sim"), dict) and k in data["sim"])
     if taken:  # the world is built from the task's values ([env] world_count / device, seed): refused, not ignored
         raise PresetError(f"{path}: [sim] {', '.join(taken)}: the world takes these from the task "
                           f"([env] world_count, device and seed)")
@@ -170,7 +170,7 @@ def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig
 RESUME_OVERRIDES = (("iterations",), ("time_budget_s",), ("evaluate",), ("eval_splits",), ("eval_max_sequences",),
                     ("viewer",), ("viewer_port",), ("viewer_worlds",), ("runner", "progress_bar"), ("env", "device"))
 # where the run is (handled by the caller), and the world's fields that the task's flags set
-_NOT_COMPARED = (("resume",), ("run_dir",), ("overwrite",), ("sim", "device"), ("sim", "seed"), ("sim", "world_count"))
+_NOT_COMPARED = (("resume",), ("run_dir",), ("overwrite",)) + tuple(("sim", k) for k in SET_BY_CALLER)
 
 
 def _leaves(cfg, prefix: tuple[str, ...] = ()):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 
 class SimConfigError(ValueError):
@@ -165,17 +165,20 @@ class SimConfig:
         return self.control_dt / self.substeps
 
 
-def parse_overrides(items, fixed=("world_count", "device", "seed")) -> dict:
+SET_BY_CALLER = ("world_count", "device", "seed")
+"""The fields whoever builds the world sets itself (the env from its task config, the benchmarks
+from their flags), so neither a `--sim` override nor a preset's [sim] table may name them."""
+
+
+def parse_overrides(items, fixed=SET_BY_CALLER) -> dict:
     """``KEY=VALUE`` strings (a CLI's ``--sim iterations=10 cone=pyramidal``) -> a dict of
     `SimConfig` field values, each coerced to its field's type (booleans as true/false/1/0).
     Fields in ``fixed`` (those the caller sets itself) and non-scalar fields are refused.
     Raises `SimConfigError` naming the item; the values themselves are checked by
     `SimConfig.validate` once applied."""
-    import dataclasses
-
-    fields = {f.name for f in dataclasses.fields(SimConfig)}
     defaults = SimConfig(world_count=1)
-    allowed = sorted(k for k in fields if k not in fixed and isinstance(getattr(defaults, k), (bool, int, float, str)))
+    allowed = sorted(f.name for f in fields(SimConfig)
+                     if f.name not in fixed and isinstance(getattr(defaults, f.name), (bool, int, float, str)))
     out = {}
     for item in items:
         key, sep, value = str(item).partition("=")

@@ -40,15 +40,10 @@ class PackError(RuntimeError):
     """A run or a set of pieces that cannot be packed or joined; the message names the file."""
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _latest(run: Path) -> Path:
+    """The checkpoint `latest` points at, as `dexplore.learn.checkpoint.latest_checkpoint` reads
+    it. Not imported from there: this script runs in a device call of its own, where dexplore (and
+    torch's import time) is only there after `source experiments/gpu/setup.sh`."""
     pointer = run / "checkpoints" / "latest"
     if not pointer.is_file():
         raise PackError(f"{pointer}: not found (is {run} a training run folder?)")
@@ -63,6 +58,9 @@ def pack(run: Path, work: Path, chunk_mib: float = 15.0) -> dict:
     checkpoint is reused). Returns the manifest."""
     run, work = Path(run), Path(work)
     name = run.name
+    size = int(chunk_mib * (1 << 20))
+    if size < 1:
+        raise PackError(f"--chunk-mib must be > 0, got {chunk_mib}")
     ckpt = _latest(run)
     for f in KEPT:
         if not (run / f).is_file():
@@ -79,17 +77,15 @@ def pack(run: Path, work: Path, chunk_mib: float = 15.0) -> dict:
             t.add(run / f, arcname=f)
         t.add(run / "checkpoints" / "latest", arcname="checkpoints/latest")
         t.add(ckpt, arcname=f"checkpoints/{ckpt.name}")
-    size = int(chunk_mib * (1 << 20))
-    if size < 1:
-        raise PackError(f"--chunk-mib must be > 0, got {chunk_mib}")
-    pieces = []
+    pieces, whole = [], hashlib.sha256()
     with open(tar_path, "rb") as f:
         for i, block in enumerate(iter(lambda: f.read(size), b"")):
             piece = work / f"{name}.tar.{i:02d}"
             piece.write_bytes(block)
+            whole.update(block)
             pieces.append({"file": piece.name, "bytes": len(block), "sha256": hashlib.sha256(block).hexdigest()})
     manifest = {"run": name, "checkpoint": ckpt.name, "tar_bytes": tar_path.stat().st_size,
-                "tar_sha256": _sha256(tar_path), "pieces": pieces}
+                "tar_sha256": whole.hexdigest(), "pieces": pieces}
     tar_path.unlink()
     manifest_path.write_text(json.dumps(manifest, indent=1))
     return manifest
