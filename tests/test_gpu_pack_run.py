@@ -74,5 +74,9 @@ def test_pack_join_resume(tmp_path, capsys):
     # bad input
     assert pack_run.main(["pack", str(tmp_path / "nowhere"), str(work)]) == 2
     assert "checkpoints/latest: not found" in capsys.readouterr().err
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "rse_x.manifest.json").write_text("{not json")
+    with pytest.raises(pack_run.PackError, match=r"broken/rse_x.manifest.json: not a manifest of pack_run.py"):
+        pack_run.join([tmp_path / "broken"], tmp_path / "none")
     with pytest.raises(pack_run.PackError, match=r"--parts '9-': the run has pieces 0-"):
         pack_run.parse_parts("9-", 4)
