@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import tempfile
@@ -45,14 +47,17 @@ def screenshot(url: str, path: str | Path, *, size: tuple[int, int] = (1280, 800
     why = ""
     per_try = timeout_s / max(1, attempts)
     for _ in range(max(1, attempts)):
-        with tempfile.TemporaryDirectory(prefix="dexplore-chromium-") as profile:
+        # ignore_cleanup_errors: a Chromium helper that outlived the kill below may still be
+        # writing the profile; a leftover temp folder is better than an exception in the caller
+        with tempfile.TemporaryDirectory(prefix="dexplore-chromium-", ignore_cleanup_errors=True) as profile:
             port = _free_port()
             cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                    "--no-first-run", "--disable-background-networking", "--disable-component-update",
                    "--disable-sync", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                    f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}",
                    f"--remote-debugging-port={port}", "--remote-allow-origins=*", url]
-            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            # its own process group, so that the kill below reaches the renderer and GPU helpers too
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
             try:
                 png = _capture(port, size, budget_ms / 1000.0, time.monotonic() + per_try)
                 path.write_bytes(png)
@@ -60,7 +65,10 @@ def screenshot(url: str, path: str | Path, *, size: tuple[int, int] = (1280, 800
             except Exception as e:  # noqa: BLE001 (any failure: retry with a fresh browser)
                 why = f"{type(e).__name__}: {e}"
             finally:
-                proc.kill()
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:  # the whole group is gone already
+                    pass
                 try:
                     proc.wait(timeout=10)
                 except subprocess.TimeoutExpired:
