@@ -25,9 +25,24 @@ def test_success_at_means_the_last_window_finished_by_each_time():
     assert at[2]["iteration"] == 4 and at[2]["time_s"] == 8.0
     assert at[2]["success"] == pytest.approx(0.03) and at[2]["from_frame_0"] == pytest.approx(0.015)
     assert at[2]["episode_length"] == pytest.approx(13.0)
-    # t = 40 s: iterations 18, 19, 20; past the end: the run's last three
+    # t = 40 s: iterations 18, 19, 20
     assert at[3]["iteration"] == 20 and at[3]["success"] == pytest.approx(0.19)
-    assert at[4]["iteration"] == 30 and at[4]["success"] == pytest.approx(0.29) and at[4]["env_steps"] == 30_000
+    # long after the run stopped (its last iteration ended at 60 s): no values, only the end
+    assert at[4] == {"ended_at_s": 60.0}
+
+
+def test_success_at_marks_times_after_the_run_stopped():
+    rows = _rows(10)  # iterations end every 2 s, the last at 20 s; no iteration_time_s logged
+    at = plot_cli.success_at(rows, [20.0, 21.5, 22.0, 22.5], window=2)
+    # within one iteration's time of the end it is still the run's last value (a 420-s budget
+    # ends a little before 420 s); later it is "ended"
+    assert [a["iteration"] for a in at[:3]] == [10, 10, 10]
+    assert at[3] == {"ended_at_s": 20.0}
+    rows[-1]["iteration_time_s"] = 5.0  # a logged duration of the last iteration sets the grace
+    assert plot_cli.success_at(rows, [24.0, 25.5], window=2)[0]["iteration"] == 10
+    assert plot_cli.success_at(rows, [24.0, 25.5], window=2)[1] == {"ended_at_s": 20.0}
+    table = plot_cli.format_success_at({"r": plot_cli.success_at(rows, [25.5])}, [25.5])
+    assert "| r | 25.5 | run ended at 20 s | - | - | - | - |" in table
 
 
 def test_success_at_leaves_out_what_a_run_did_not_log():

@@ -12,7 +12,8 @@
   per run, the success rate over all starts and from frame 0 and the mean episode length, each
   the mean of the last ``--window`` iterations finished by then, with the iteration count and
   env steps; printed, and written to ``success_at.json`` in the output folder. This is how
-  runs of different lengths are set side by side at equal training time.
+  runs of different lengths are set side by side at equal training time; a time after a run
+  stopped reads "run ended at ... s" (no values) for that run.
 
 A results folder may keep either file gzip-compressed (``metrics.jsonl.gz``, ``scopes.pt.gz``,
 as `experiments/results/` does to keep the tree small); both are read the same way.
@@ -214,17 +215,29 @@ def success_at(rows: list[dict], times: list[float], window: int = 10) -> list[d
     For each time t, the iterations finished by t (``time_s <= t``) are taken, and the last
     ``window`` of them averaged: ``success``, ``from_frame_0`` and ``episode_length`` (None where
     the run logged no value). ``iteration``, ``env_steps`` and ``time_s`` are the last such
-    iteration's. None for a time before the first iteration finished. Rows without a ``time_s``
-    (none in a ``dexplore-train`` run) are skipped.
+    iteration's. None for a time before the first iteration finished. A time after the run had
+    stopped (later than its last iteration's end by more than that iteration took) gives
+    ``{"ended_at_s": <last time_s>}`` alone: the run has no value there, and repeating its last
+    one would set a stopped run beside one still training as if both had run that long. Rows
+    without a ``time_s`` (none in a ``dexplore-train`` run) are skipped.
     """
     if window < 1:
         raise ValueError(f"success_at: window must be at least 1, got {window}")
     timed = [r for r in rows if r.get("time_s") is not None]
+    end = float(timed[-1]["time_s"]) if timed else 0.0
+    if timed:
+        last_took = timed[-1].get("iteration_time_s")
+        if last_took is None:
+            last_took = end - float(timed[-2]["time_s"]) if len(timed) > 1 else 0.0
+        grace = max(float(last_took), 0.0)
     out: list[dict | None] = []
     for t in times:
         done = [r for r in timed if r["time_s"] <= t]
         if not done:
             out.append(None)
+            continue
+        if t > end + grace:
+            out.append({"ended_at_s": end})
             continue
         last = done[-window:]
         entry: dict = {"time_s": float(done[-1]["time_s"]), "iteration": done[-1].get("iteration"),
@@ -245,6 +258,9 @@ def format_success_at(runs: dict[str, list[dict | None]], times: list[float]) ->
         for t, e in zip(times, entries):
             if e is None:
                 lines.append(f"| {label} | {t:g} | no iteration yet | - | - | - | - |")
+                continue
+            if "ended_at_s" in e:
+                lines.append(f"| {label} | {t:g} | run ended at {e['ended_at_s']:.0f} s | - | - | - | - |")
                 continue
             length = "-" if e["episode_length"] is None else f"{e['episode_length']:.1f}"
             steps = "-" if e["env_steps"] is None else f"{e['env_steps'] / 1e6:.1f}M"
