@@ -36,9 +36,9 @@ def _brought_back(root: Path, mode: str) -> dict[str, bytes]:
     return content
 
 
-def _collect(*args: str) -> subprocess.CompletedProcess:
+def _collect(*args: str, **env: str) -> subprocess.CompletedProcess:
     return subprocess.run(["bash", str(SCRIPT), *args], capture_output=True, text=True,
-                          env={"PATH": "/usr/bin:/bin", "REPEATS": "0"})
+                          env={"PATH": "/usr/bin:/bin", "REPEATS": "0", **env})
 
 
 def test_collect_keeps_every_file_and_unpacks_the_run(tmp_path):
@@ -82,3 +82,23 @@ def test_collect_names_a_truncated_run_archive_and_keeps_the_rest(tmp_path):
 def test_collect_without_arguments_prints_its_usage():
     res = _collect()
     assert res.returncode == 2 and "usage: collect.sh" in res.stderr
+
+
+def test_collect_as_keeps_a_resumed_call_beside_the_first(tmp_path):
+    # a RESUME=1 call brings its files back under the same mode as the run's first call
+    first = _brought_back(tmp_path / "call1", "rse_r")
+    resumed = _brought_back(tmp_path / "call2", "rse_r")
+    (tmp_path / "call2" / "rse_r").chmod(0o755)
+    (tmp_path / "call2" / "rse_r" / "summary.json").chmod(0o644)
+    (tmp_path / "call2" / "rse_r" / "summary.json").write_bytes(b"resumed summary\n")
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    assert _collect(str(tmp_path / "call1"), "rse_r", str(results), str(runs)).returncode == 0
+    res = _collect(str(tmp_path / "call2"), "rse_r", str(results), str(runs), AS="rse_r_840")
+    assert res.returncode == 0, res.stderr
+    assert "rse_r_840 written" in res.stdout
+    assert (results / "rse_r" / "summary.json").read_bytes() == first["summary.json"]
+    assert (results / "rse_r_840" / "summary.json").read_bytes() == b"resumed summary\n"
+    assert (runs / "rse_r_840" / "checkpoints" / "policy.pt").is_file() and (runs / "rse_r").is_dir()
+    assert resumed["train.log"] == (results / "rse_r_840" / "train.log").read_bytes()
+    bad = _collect(str(tmp_path / "call2"), "rse_r", str(results), str(runs), AS="../x")
+    assert bad.returncode == 2 and "AS must be a plain folder name" in bad.stderr

@@ -7,10 +7,14 @@
 #   RESULTS/MODE/{metrics.jsonl.gz, scopes.pt.gz, summary.json, table1.md, train.csv, test.csv, train.log}
 #   RESULTS/cpu_eval_repeatsN/MODE/{summary.json, table1.md, train.csv, test.csv, eval.log} (N = REPEATS)
 # The evaluation is `dexplore-eval --repeats 4` on the CPU (2-4 minutes on 2 cores); REPEATS=0
-# skips it. Stops at the first missing or unreadable input, naming it.
+# skips it. AS=NAME keeps the call under NAME instead of MODE in RESULTS and RUNS: a resumed run's
+# call (training.sh RESUME=1) brings its files back under the same MODE as its first call, e.g.
+#   AS=rse_it5_s1_840 bash experiments/gpu/collect.sh FILES_AT rse_it5_s1 RESULTS
+# Stops at the first missing or unreadable input, naming it.
 set -euo pipefail
 [ $# -ge 3 ] || { echo "usage: collect.sh FILES_AT MODE RESULTS [RUNS]" >&2; exit 2; }
-src=$1/$2; mode=$2; results=$3; runs=${4:-/tmp/dexplore_runs}; rep=${REPEATS:-4}
+src=$1/$2; mode=${AS:-$2}; results=$3; runs=${4:-/tmp/dexplore_runs}; rep=${REPEATS:-4}
+case $mode in */* | . | .. | "") echo "collect.sh: AS must be a plain folder name, got '$mode'" >&2; exit 2 ;; esac
 kept=(metrics.jsonl scopes.pt summary.json table1.md train.csv test.csv train.log)
 for f in "${kept[@]}" run.tgz; do
   [ -f "$src/$f" ] || { echo "collect.sh: $src/$f is missing (did the call end early?)" >&2; exit 1; }
