@@ -18,10 +18,27 @@ measures, in one run on one device,
 
 and prints a table (env-steps/s = control steps x worlds per second) with the ratios, and
 writes JSON. ``--sim KEY=VALUE ...`` changes solver settings (`SimConfig` fields) for all three
-sides, e.g. to time fewer solver iterations (the rows record them). Example::
+sides, e.g. to time fewer solver iterations (the rows record them).
+
+``--policy RUN`` (a run folder or a checkpoint, full or policy-only as a GPU run's ``run.tgz``
+holds) times the regime of late training instead of a fresh policy's first iterations. A fresh
+policy's episodes end after a few steps, with few contacts. A trained one holds objects, and
+contacts multiply. Session 20 found 5/5 solver iterations 1.22x faster in the first iterations
+but only 3-14 % faster over a 420-s run. With ``--policy``:
+
+- the env side and the recorded trajectory that bare replays take the trained policy's
+  deterministic actions on the env's observations, so the ``env`` rate includes its inference;
+- training starts from its actor, action std and observation normalizer (the critic is fresh
+  for a policy-only file);
+- ``--policy-warmup`` policy steps (default 50) first carry the worlds into their episodes.
+
+The network and the env must match the checkpoint's (observation and action sizes); a mismatch is
+refused naming the file. The run's RSE envelopes are not loaded: they start at ``kappa_init``.
+Example::
 
     python experiments/bench_train.py --device cuda:0 --worlds 4096 --out bench_train.json
     python experiments/bench_train.py --device cuda:0 --sim iterations=5 ls_iterations=5 --out it5.json
+    python experiments/bench_train.py --device cuda:0 --policy /tmp/dexplore_runs/rse_it5_s1_840 --out late.json
 """
 
 from __future__ import annotations
@@ -31,6 +48,7 @@ import json
 import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import torch
 import warp as wp
@@ -91,13 +109,16 @@ def bare_rate(env, steps: int) -> float:
     return _rate(env, lambda i: step(), steps)
 
 
-def record_trajectory(env, steps: int) -> list[tuple]:
+def record_trajectory(env, steps: int, action=None) -> list[tuple]:
     """(joint_q, joint_qd, qacc_warmstart, joint_target_q) after each of ``steps`` env steps with
-    random actions (the states and targets the bare replay starts its steps from)."""
+    random actions, or ``action()``'s (the states and targets the bare replay starts its steps from)."""
     gen = torch.Generator(device=env.device).manual_seed(1)
     w, traj = env.world, []
     for _ in range(steps):
-        env.step(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
+        if action is not None:
+            env.step(action())
+        else:
+            env.step(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
         traj.append(tuple(wp.clone(a) for a in (w.state.joint_q, w.state.joint_qd,
                                                  w.solver.mjw_data.qacc_warmstart, w.control.joint_target_q)))
     _sync(env.device)
@@ -118,17 +139,66 @@ def bare_replay_rate(env, traj: list[tuple]) -> float:
     return _rate(env, run, len(traj))
 
 
-def env_rate(env, steps: int) -> float:
+def env_rate(env, steps: int, action=None) -> float:
+    """env-steps/s of ``env.step``: actions from a fixed random tensor, or ``action()`` (a trained
+    policy on the env's current observations; its inference is then timed too)."""
+    if action is not None:
+        return _rate(env, lambda i: env.step(action()), steps)
     gen = torch.Generator(device=env.device).manual_seed(0)
     acts = torch.rand(16, env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1
     return _rate(env, lambda i: env.step(acts[i % 16]), steps)
 
 
-def train_rate(env, iterations: int, ppo: PPOConfig) -> tuple[float, dict, float]:
+class TrainedPolicy:
+    """A trained policy for ``--policy``: the checkpoint's actor, action std and observation
+    normalizer (``load_policy``'s checkpoint formats), checked against the env."""
+
+    def __init__(self, path, env, device: str):
+        from dexplore.cli.evaluate import resolve_run
+        from dexplore.learn import CheckpointError, load_checkpoint
+
+        target = Path(path)
+        ckpt = target if target.is_file() else resolve_run(target, "bench_train.py")[1]
+        try:
+            ck = load_checkpoint(ckpt, map_location=device)
+            sd, norm, ppo = ck["model"], ck["normalizer"], ck["config"]["ppo"]
+            num_obs, num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
+        except (CheckpointError, KeyError, TypeError) as e:
+            raise SystemExit(f"bench_train.py: {ckpt}: not a dexplore training or policy checkpoint ({e})") from None
+        if (num_obs, num_actions) != (env.num_obs, env.num_actions):
+            raise SystemExit(f"bench_train.py: {ckpt}: the policy takes {num_obs} observations and gives "
+                             f"{num_actions} actions, the env has {env.num_obs} and {env.num_actions} "
+                             "(another hand or observation layout?)")
+        self.path, self.iteration = str(ckpt), ck.get("iteration")
+        self.model = {k: v for k, v in sd.items() if not k.startswith("critic.")}
+        self.normalizer_state = norm
+        self.network = {k: tuple(ppo[k]) if isinstance(ppo[k], list) else ppo[k]
+                        for k in ("actor_hidden_dims", "critic_hidden_dims", "activation", "normalize_observations")}
+        from dexplore.cli.evaluate import load_policy
+
+        self.act, _ = load_policy(ckpt, device)
+        self.obs = wp.to_torch(env.obs)  # the env's observation buffer (zero-copy)
+
+    def action(self) -> torch.Tensor:
+        """The policy's deterministic action on the env's current observations."""
+        return self.act(self.obs)
+
+    def load_into(self, runner) -> None:
+        """Start ``runner``'s learner from this policy (actor, std, normalizer; its critic stays)."""
+        missing, unexpected = runner.actor_critic.load_state_dict(self.model, strict=False)
+        if unexpected or any(not k.startswith("critic.") for k in missing):
+            raise SystemExit(f"bench_train.py: {self.path}: the policy does not fit the learner's network")
+        runner.normalizer.load_state_dict(self.normalizer_state)
+
+
+def train_rate(env, iterations: int, ppo: PPOConfig, init=None) -> tuple[float, dict, float]:
     """(env-steps/s, the last iteration's metrics, PPO updates/s) of ``iterations`` timed
-    iterations after one warm-up iteration."""
+    iterations after one warm-up iteration. ``init(runner)`` sets the learner's starting
+    weights (``TrainedPolicy.load_into``)."""
     with tempfile.TemporaryDirectory() as d:
         runner = OnPolicyRunner(env, ppo, d, RunnerConfig(progress_bar=False, tensorboard=False, save_interval=10**9))
+        if init is not None:
+            init(runner)
         runner.learn(num_iterations=1)  # warm-up: graph capture, cuBLAS handles
         _sync(env.device)
         t0 = time.perf_counter()
@@ -152,7 +222,15 @@ def main() -> None:
     p.add_argument("--out", default="bench_train.json")
     p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
                    help="SimConfig overrides (not world_count/device/substeps/seed)")
+    p.add_argument("--policy", default=None, metavar="RUN",
+                   help="a trained run or checkpoint: time the late-training regime (see the module doc)")
+    p.add_argument("--policy-warmup", type=int, default=50,
+                   help="with --policy: untimed policy steps before the env rate is measured")
     a = p.parse_args()
+    if a.policy is not None and not Path(a.policy).exists():
+        raise SystemExit(f"bench_train.py: --policy {a.policy}: no such run folder or checkpoint")
+    if a.policy_warmup < 0:
+        raise SystemExit(f"bench_train.py: --policy-warmup must be >= 0, got {a.policy_warmup}")
     try:
         overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
         SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
@@ -172,12 +250,22 @@ def main() -> None:
         env.reset()
         ppo = PPOConfig() if n >= 256 else replace(PPOConfig(), actor_hidden_dims=(256, 256),
                                                     critic_hidden_dims=(256, 256), num_mini_batches=2)
-        r_env = env_rate(env, a.steps)
-        print(f"env step: {r_env:,.0f} env-steps/s", flush=True)
-        traj = record_trajectory(env, a.steps)
+        trained = action = init = None
+        if a.policy is not None:
+            trained = TrainedPolicy(a.policy, env, a.device)
+            action, init = trained.action, trained.load_into
+            ppo = replace(ppo, **trained.network)  # the checkpoint's network, whatever the world count
+            with torch.no_grad():
+                for _ in range(a.policy_warmup):
+                    env.step(action())
+            print(f"policy {trained.path} (iteration {trained.iteration}), {a.policy_warmup} warm-up steps", flush=True)
+        with torch.no_grad():
+            r_env = env_rate(env, a.steps, action)
+            print(f"env step: {r_env:,.0f} env-steps/s", flush=True)
+            traj = record_trajectory(env, a.steps, action)
         rollouts, metrics = [], []
         for t in a.rollout_steps:
-            r, m_t, ups = train_rate(env, a.iterations, replace(ppo, num_steps_per_env=t))
+            r, m_t, ups = train_rate(env, a.iterations, replace(ppo, num_steps_per_env=t), init)
             rollouts.append({"num_steps_per_env": t, "train_env_steps_per_s": r, "updates_per_s": ups,
                              "collection_time_s": m_t["collection_time_s"], "learn_time_s": m_t["learn_time_s"]})
             metrics.append(m_t)
@@ -191,6 +279,8 @@ def main() -> None:
         print(f"bare replay: {r_bare:,.0f}, bare hold: {r_hold:,.0f} env-steps/s", flush=True)
         row = {"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": n, "substeps": a.substeps,
                "sim_overrides": overrides,
+               "policy": None if trained is None else {"checkpoint": trained.path, "iteration": trained.iteration,
+                                                       "warmup_steps": a.policy_warmup},
                "bare_env_steps_per_s": r_bare, "bare_hold_env_steps_per_s": r_hold,
                "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
                "env_over_bare": r_env / r_bare, "train_over_bare": r_train / r_bare, "build_s": build,

@@ -1,6 +1,7 @@
 """experiments/bench_train.py on the CPU at 2 worlds: the three rates come out positive, `--sim`
 solver overrides reach the world and are recorded in the JSON row, a bad one is refused by name.
-(The figures themselves are GPU measurements; this checks the script runs as the plan calls it.)"""
+`--policy` times a trained policy and refuses one of another observation layout. (The figures
+themselves are GPU measurements; this checks the script runs as the plan calls it.)"""
 
 import json
 import subprocess
@@ -26,3 +27,45 @@ def test_bench_train_runs_with_solver_overrides(tmp_path):
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert bad.returncode != 0 and "bench_train.py: --sim 'substeps=3'" in bad.stderr
     assert not (tmp_path / "bench_train.json").exists()  # refused before anything ran or was written
+
+
+def test_bench_train_times_a_trained_policy_and_refuses_a_foreign_one(tmp_path):
+    # --policy: a policy-only file, as a GPU run's run.tgz holds, drives the env side, the
+    # recorded trajectory and the learner's start; the row names it
+    from dexplore.cli.evaluate import export_policy
+    from dexplore.learn import load_checkpoint, save_checkpoint
+    from dexplore.learn.checkpoint import latest_checkpoint, write_latest
+
+    run = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "dexplore.cli.train", "--preset", "quickstart", "--world-count", "2",
+                        "--max-sequences", "1", "--iterations", "1", "--no-evaluate", "--ppo.num-steps-per-env", "4",
+                        "--run-dir", str(run)], capture_output=True, text=True, timeout=900, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-2000:]
+    slim = tmp_path / "slim"
+    (slim / "checkpoints").mkdir(parents=True)
+    export_policy(latest_checkpoint(run / "checkpoints"), slim / "checkpoints" / "policy.pt")
+    write_latest(slim / "checkpoints", "policy.pt")
+    (slim / "train_config.json").write_bytes((run / "train_config.json").read_bytes())
+    out = tmp_path / "late.json"
+    r = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--worlds", "2", "--steps", "2",
+                        "--iterations", "1", "--rollout-steps", "4", "--policy", str(slim), "--policy-warmup", "3",
+                        "--out", str(out)], capture_output=True, text=True, timeout=900, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "(iteration 1), 3 warm-up steps" in r.stdout
+    (row,) = json.loads(out.read_text())
+    assert row["policy"] == {"checkpoint": str(slim / "checkpoints" / "policy.pt"), "iteration": 1, "warmup_steps": 3}
+    for k in ("bare_env_steps_per_s", "env_env_steps_per_s", "train_env_steps_per_s"):
+        assert row[k] > 0, k
+    # a policy of another observation layout is refused, naming the file and both sizes
+    ck = load_checkpoint(slim / "checkpoints" / "policy.pt")
+    ck["model"]["actor.0.weight"] = ck["model"]["actor.0.weight"][:, :-5].clone()
+    bad = tmp_path / "foreign.pt"
+    save_checkpoint(bad, ck)
+    r = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--worlds", "2", "--steps", "2",
+                        "--iterations", "1", "--policy", str(bad), "--out", str(tmp_path / "x.json")],
+                       capture_output=True, text=True, timeout=900, cwd=REPO)
+    assert r.returncode != 0 and f"bench_train.py: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
+    assert not (tmp_path / "x.json").exists()
+    missing = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--policy", str(tmp_path / "none")],
+                             capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert missing.returncode != 0 and "no such run folder or checkpoint" in missing.stderr
