@@ -31,21 +31,31 @@ def test_bench_train_runs_with_solver_overrides(tmp_path):
 
 def test_bench_train_times_a_trained_policy_and_refuses_a_foreign_one(tmp_path):
     # --policy: a policy-only file, as a GPU run's run.tgz holds, drives the env side, the
-    # recorded trajectory and the learner's start; the row names it
-    from dexplore.cli.evaluate import export_policy
-    from dexplore.learn import load_checkpoint, save_checkpoint
-    from dexplore.learn.checkpoint import latest_checkpoint, write_latest
-
-    run = tmp_path / "run"
+    # recorded trajectory and the learner's start; the row names it. Everything runs in
+    # subprocesses, as a user's commands would, and leaves this process as it was.
+    run, slim, bad = tmp_path / "run", tmp_path / "slim", tmp_path / "foreign.pt"
     r = subprocess.run([sys.executable, "-m", "dexplore.cli.train", "--preset", "quickstart", "--world-count", "2",
                         "--max-sequences", "1", "--iterations", "1", "--no-evaluate", "--ppo.num-steps-per-env", "4",
                         "--run-dir", str(run)], capture_output=True, text=True, timeout=900, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
-    slim = tmp_path / "slim"
-    (slim / "checkpoints").mkdir(parents=True)
-    export_policy(latest_checkpoint(run / "checkpoints"), slim / "checkpoints" / "policy.pt")
-    write_latest(slim / "checkpoints", "policy.pt")
-    (slim / "train_config.json").write_bytes((run / "train_config.json").read_bytes())
+    # the policy alone, as training.sh packs it, and a copy cut to 5 observations fewer
+    prep = f"""
+import shutil
+from pathlib import Path
+from dexplore.cli.evaluate import export_policy
+from dexplore.learn import load_checkpoint, save_checkpoint
+from dexplore.learn.checkpoint import latest_checkpoint, write_latest
+run, slim, bad = Path({str(run)!r}), Path({str(slim)!r}), Path({str(bad)!r})
+(slim / "checkpoints").mkdir(parents=True)
+export_policy(latest_checkpoint(run / "checkpoints"), slim / "checkpoints" / "policy.pt")
+write_latest(slim / "checkpoints", "policy.pt")
+shutil.copy(run / "train_config.json", slim / "train_config.json")
+ck = load_checkpoint(slim / "checkpoints" / "policy.pt")
+ck["model"]["actor.0.weight"] = ck["model"]["actor.0.weight"][:, :-5].clone()
+save_checkpoint(bad, ck)
+"""
+    r = subprocess.run([sys.executable, "-c", prep], capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-2000:]
     out = tmp_path / "late.json"
     r = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--worlds", "2", "--steps", "2",
                         "--iterations", "1", "--rollout-steps", "4", "--policy", str(slim), "--policy-warmup", "3",
@@ -57,10 +67,6 @@ def test_bench_train_times_a_trained_policy_and_refuses_a_foreign_one(tmp_path):
     for k in ("bare_env_steps_per_s", "env_env_steps_per_s", "train_env_steps_per_s"):
         assert row[k] > 0, k
     # a policy of another observation layout is refused, naming the file and both sizes
-    ck = load_checkpoint(slim / "checkpoints" / "policy.pt")
-    ck["model"]["actor.0.weight"] = ck["model"]["actor.0.weight"][:, :-5].clone()
-    bad = tmp_path / "foreign.pt"
-    save_checkpoint(bad, ck)
     r = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--worlds", "2", "--steps", "2",
                         "--iterations", "1", "--policy", str(bad), "--out", str(tmp_path / "x.json")],
                        capture_output=True, text=True, timeout=900, cwd=REPO)
