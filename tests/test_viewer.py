@@ -46,7 +46,12 @@ def test_playback_controls_without_browser():
         assert v.frame == 19
         v.gui_playing.value = True
         v._seek(0)
-        time.sleep(0.5)                      # 30 fps: about 15 frames in 0.5 s
+        # 30 fps: about 15 frames in 0.5 s. Wait up to 5 s: in a loaded full-suite run the
+        # playback thread was once seen not to have advanced within 0.5 s (3 runs in a row)
+        deadline = time.monotonic() + 5.0
+        time.sleep(0.5)
+        while v.frame < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert 3 <= v.frame <= 19
         np.testing.assert_allclose(v.scene.handles["/object"].position,
                                    r.object_pose[v.frame, :3], atol=0.02)
