@@ -151,36 +151,38 @@ def env_rate(env, steps: int, action=None) -> float:
 
 class TrainedPolicy:
     """A trained policy for ``--policy``: the checkpoint's actor, action std and observation
-    normalizer (``load_policy``'s checkpoint formats), checked against the env."""
+    normalizer (``load_policy``'s checkpoint formats, read once), checked against each env by
+    ``bind``."""
 
-    def __init__(self, path, env, device: str):
-        from dexplore.cli.evaluate import resolve_run
-        from dexplore.learn import CheckpointError, load_checkpoint
+    def __init__(self, path, device: str):
+        from dexplore.cli.evaluate import load_policy, resolve_run
+        from dexplore.learn import CheckpointError
 
         target = Path(path)
         ckpt = target if target.is_file() else resolve_run(target, "bench_train.py")[1]
         try:
-            ck = load_checkpoint(ckpt, map_location=device)
-            sd, norm, ppo = ck["model"], ck["normalizer"], ck["config"]["ppo"]
-            num_obs, num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
-        except (CheckpointError, KeyError, TypeError) as e:
+            self.act, ck = load_policy(ckpt, device)
+            sd, ppo = ck["model"], ck["config"]["ppo"]
+            self.num_obs, self.num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
+        except (CheckpointError, KeyError, TypeError, RuntimeError) as e:  # RuntimeError: tensors of mismatched shapes
             raise SystemExit(f"bench_train.py: {ckpt}: not a dexplore training or policy checkpoint ({e})") from None
-        if (num_obs, num_actions) != (env.num_obs, env.num_actions):
-            raise SystemExit(f"bench_train.py: {ckpt}: the policy takes {num_obs} observations and gives "
-                             f"{num_actions} actions, the env has {env.num_obs} and {env.num_actions} "
-                             "(another hand or observation layout?)")
         self.path, self.iteration = str(ckpt), ck.get("iteration")
         self.model = {k: v for k, v in sd.items() if not k.startswith("critic.")}
-        self.normalizer_state = norm
+        self.normalizer_state = ck["normalizer"]
         self.network = {k: tuple(ppo[k]) if isinstance(ppo[k], list) else ppo[k]
                         for k in ("actor_hidden_dims", "critic_hidden_dims", "activation", "normalize_observations")}
-        from dexplore.cli.evaluate import load_policy
+        self.obs = None
 
-        self.act, _ = load_policy(ckpt, device)
-        self.obs = wp.to_torch(env.obs)  # the env's observation buffer (zero-copy)
+    def bind(self, env) -> None:
+        """Act on ``env``'s observation buffer (zero-copy); refused when the sizes differ."""
+        if (self.num_obs, self.num_actions) != (env.num_obs, env.num_actions):
+            raise SystemExit(f"bench_train.py: {self.path}: the policy takes {self.num_obs} observations and gives "
+                             f"{self.num_actions} actions, the env has {env.num_obs} and {env.num_actions} "
+                             "(another hand or observation layout?)")
+        self.obs = wp.to_torch(env.obs)
 
     def action(self) -> torch.Tensor:
-        """The policy's deterministic action on the env's current observations."""
+        """The policy's deterministic action on the bound env's current observations."""
         return self.act(self.obs)
 
     def load_into(self, runner) -> None:
@@ -238,6 +240,7 @@ def main() -> None:
         raise SystemExit(f"bench_train.py: {e}") from None
     if overrides:
         print(f"solver overrides {overrides}", flush=True)
+    trained = None if a.policy is None else TrainedPolicy(a.policy, a.device)  # read once, before any build
     corpus = load_corpus().split("train")
     hand = load_hand(a.hand)
     rows = []
@@ -250,9 +253,9 @@ def main() -> None:
         env.reset()
         ppo = PPOConfig() if n >= 256 else replace(PPOConfig(), actor_hidden_dims=(256, 256),
                                                     critic_hidden_dims=(256, 256), num_mini_batches=2)
-        trained = action = init = None
-        if a.policy is not None:
-            trained = TrainedPolicy(a.policy, env, a.device)
+        action = init = None
+        if trained is not None:
+            trained.bind(env)
             action, init = trained.action, trained.load_into
             ppo = replace(ppo, **trained.network)  # the checkpoint's network, whatever the world count
             with torch.no_grad():

@@ -38,7 +38,7 @@ def test_bench_train_times_a_trained_policy_and_refuses_a_foreign_one(tmp_path):
                         "--max-sequences", "1", "--iterations", "1", "--no-evaluate", "--ppo.num-steps-per-env", "4",
                         "--run-dir", str(run)], capture_output=True, text=True, timeout=900, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
-    # the policy alone, as training.sh packs it, and a copy cut to 5 observations fewer
+    # the policy alone, as training.sh packs it, and a copy cut to 5 observations fewer (actor and normalizer)
     prep = f"""
 import shutil
 from pathlib import Path
@@ -52,6 +52,7 @@ write_latest(slim / "checkpoints", "policy.pt")
 shutil.copy(run / "train_config.json", slim / "train_config.json")
 ck = load_checkpoint(slim / "checkpoints" / "policy.pt")
 ck["model"]["actor.0.weight"] = ck["model"]["actor.0.weight"][:, :-5].clone()
+ck["normalizer"] = {{k: v[:-5].clone() if v.ndim else v for k, v in ck["normalizer"].items()}}
 save_checkpoint(bad, ck)
 """
     r = subprocess.run([sys.executable, "-c", prep], capture_output=True, text=True, timeout=300, cwd=REPO)

@@ -224,12 +224,13 @@ def success_at(rows: list[dict], times: list[float], window: int = 10) -> list[d
     if window < 1:
         raise ValueError(f"success_at: window must be at least 1, got {window}")
     timed = [r for r in rows if r.get("time_s") is not None]
-    end = float(timed[-1]["time_s"]) if timed else 0.0
+    end = grace = 0.0  # the run's last iteration's end, and how long that iteration took
     if timed:
-        last_took = timed[-1].get("iteration_time_s")
-        if last_took is None:
-            last_took = end - float(timed[-2]["time_s"]) if len(timed) > 1 else 0.0
-        grace = max(float(last_took), 0.0)
+        end = float(timed[-1]["time_s"])
+        took = timed[-1].get("iteration_time_s")
+        if took is None:
+            took = end - float(timed[-2]["time_s"]) if len(timed) > 1 else 0.0
+        grace = max(float(took), 0.0)
     out: list[dict | None] = []
     for t in times:
         done = [r for r in timed if r["time_s"] <= t]
