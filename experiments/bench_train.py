@@ -164,8 +164,8 @@ class TrainedPolicy:
             self.act, ck = load_policy(ckpt, device)
             sd, ppo = ck["model"], ck["config"]["ppo"]
             self.num_obs, self.num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
-        except (CheckpointError, KeyError, TypeError, RuntimeError) as e:  # RuntimeError: tensors of mismatched shapes
-            raise SystemExit(f"bench_train.py: {ckpt}: not a dexplore training or policy checkpoint ({e})") from None
+        except CheckpointError as e:  # load_policy names the file and the problem
+            raise SystemExit(f"bench_train.py: {e}") from None
         self.path, self.iteration = str(ckpt), ck.get("iteration")
         self.model = {k: v for k, v in sd.items() if not k.startswith("critic.")}
         self.normalizer_state = ck["normalizer"]

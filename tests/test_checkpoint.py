@@ -105,3 +105,37 @@ def test_policy_export_acts_like_the_checkpoint_and_drops_the_critic(tmp_path: P
     save_checkpoint(slim, ck)
     with pytest.raises(CheckpointError, match=r"policy.pt: policy-only file does not match.*actor.0.bias"):
         load_policy(slim, "cpu")
+
+
+def test_load_policy_refuses_a_malformed_checkpoint_naming_the_file(tmp_path: Path, capsys):
+    # dexplore-eval (and the viewer, bench_train.py) load policies with load_policy: a file whose
+    # parts do not fit together is a user error naming the file and the part, not a traceback
+    from dexplore.cli.evaluate import load_policy, main
+    from dexplore.cli.train_config import TrainConfig, config_to_json
+    from dexplore.learn import ActorCritic, EmpiricalNormalizer, PPOConfig
+    from dexplore.learn.config import config_to_dict
+
+    cfg = PPOConfig(actor_hidden_dims=(16, 8), critic_hidden_dims=(32, 32))
+    ac = ActorCritic(5, 3, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.activation)
+    good = {"format_version": 1, "iteration": 1, "model": ac.state_dict(), "normalizer": EmpiricalNormalizer(5).state_dict(),
+            "config": {"ppo": config_to_dict(cfg)}}
+    path = tmp_path / "run/checkpoints/model_000001.pt"
+    save_checkpoint(path, good)
+    load_policy(path, "cpu")  # the consistent file loads
+    bad = {
+        "its observation normalizer does not fit its actor": dict(good, normalizer=EmpiricalNormalizer(7).state_dict()),
+        "its weights do not match its network config": dict(good, config={"ppo": config_to_dict(
+            PPOConfig(actor_hidden_dims=(16, 16), critic_hidden_dims=(32, 32)))}),
+        "not a dexplore training or policy checkpoint": {"iteration": 3, "model": {}},
+    }
+    for problem, ck in bad.items():
+        save_checkpoint(path, ck)
+        with pytest.raises(CheckpointError, match=rf"model_000001.pt: {problem}"):
+            load_policy(path, "cpu")
+    # through the CLI: one line on stderr, exit status 2
+    (tmp_path / "run/train_config.json").write_text(config_to_json(TrainConfig()))
+    save_checkpoint(path, bad["its observation normalizer does not fit its actor"])
+    assert main([str(path), "--device", "cpu"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dexplore-eval: error: ") and "model_000001.pt: its observation normalizer" in err
+    assert "Traceback" not in err

@@ -56,20 +56,29 @@ def load_policy(checkpoint: Path, device: str):
     )
 
     ck = load_checkpoint(checkpoint, map_location=device)
-    ppo = ck["config"]["ppo"]
-    sd = ck["model"]
-    num_obs, num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
-    ac = ActorCritic(num_obs, num_actions, ppo["actor_hidden_dims"], ppo["critic_hidden_dims"], ppo["activation"])
-    if ck.get("policy_only"):
-        missing, unexpected = ac.load_state_dict(sd, strict=False)
-        if unexpected or any(not k.startswith("critic.") for k in missing):
-            raise CheckpointError(f"{checkpoint}: policy-only file does not match its network "
-                                  f"(missing {[k for k in missing if not k.startswith('critic.')]}, "
-                                  f"unexpected {list(unexpected)})")
-    else:
-        ac.load_state_dict(sd)
-    norm = EmpiricalNormalizer(num_obs, enabled=ppo["normalize_observations"])
-    norm.load_state_dict(ck["normalizer"])
+    try:
+        ppo = ck["config"]["ppo"]
+        sd = ck["model"]
+        num_obs, num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
+        ac = ActorCritic(num_obs, num_actions, ppo["actor_hidden_dims"], ppo["critic_hidden_dims"], ppo["activation"])
+        norm = EmpiricalNormalizer(num_obs, enabled=ppo["normalize_observations"])
+    except (KeyError, TypeError, IndexError, AttributeError) as e:
+        raise CheckpointError(f"{checkpoint}: not a dexplore training or policy checkpoint "
+                              f"({type(e).__name__}: {e})") from None
+    try:  # a policy-only file has no critic: its missing keys are checked below
+        missing, unexpected = ac.load_state_dict(sd, strict=not ck.get("policy_only"))
+    except RuntimeError as e:  # missing / unexpected keys, or tensors of other shapes
+        raise CheckpointError(f"{checkpoint}: its weights do not match its network config "
+                              f"({' '.join(str(e).split())[:300]})") from None
+    if unexpected or any(not k.startswith("critic.") for k in missing):
+        raise CheckpointError(f"{checkpoint}: policy-only file does not match its network "
+                              f"(missing {[k for k in missing if not k.startswith('critic.')]}, "
+                              f"unexpected {list(unexpected)})")
+    try:
+        norm.load_state_dict(ck["normalizer"])
+    except (KeyError, RuntimeError) as e:  # normalizer of another size than the actor's input
+        raise CheckpointError(f"{checkpoint}: its observation normalizer does not fit its actor "
+                              f"({num_obs} observations; {type(e).__name__}: {' '.join(str(e).split())[:300]})") from None
     policy = InferencePolicy(norm, ac).to(device).eval()
     return torch.no_grad()(policy), ck
 
