@@ -30,6 +30,12 @@ from dexplore.data.corpus import load_corpus
 from dexplore.data.reference import ReferenceError
 from dexplore.data.synthetic.motion import PHASES
 
+# The train sequences that sessions 10-20's per-sequence analyses group by object (the
+# results' hand_tracking.py and scope_envelopes.py): where RSE and w/o RSE differed most.
+OBJECT_GROUPS = {"plates": ("plate_000", "plate_001", "plate_002"),
+                 "tubes and bottles": ("toothpaste_001", "toothpaste_002", "bottle_000", "bottle_002"),
+                 "cups": ("cup_000", "cup_001", "cup_002")}
+
 
 def phase_of(row: dict, phases: dict[str, dict]) -> str:
     """The phase holding a rollout's last played frame, "success", or "unlabelled"."""

@@ -24,6 +24,8 @@ from dexplore.assets import load_hand
 from dexplore.cli.evaluate import load_policy, resolve_run
 from dexplore.cli.train import _load_corpus
 from dexplore.eval.rollout import evaluate
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # experiments/
+from eval_phases import OBJECT_GROUPS as groups
 
 PH = ("lift", "move", "release", "retreat")
 table = {}
@@ -59,9 +61,6 @@ for arg in sys.argv[1:]:
         if rows:
             print(f"mean over {len(rows)} {label:<10}" + " " * 6 + "".join(
                 f"{np.nanmean([r[p][0] for r in rows]):>12.1f} / {np.nanmean([r[p][1] for r in rows]):>5.1f}" for p in PH))
-groups = {"plates": ("plate_000", "plate_001", "plate_002"),
-          "tubes and bottles": ("toothpaste_001", "toothpaste_002", "bottle_000", "bottle_002"),
-          "cups": ("cup_000", "cup_001", "cup_002")}
 print("\n== by object group: mean E / open [cm] per phase (successes of the group / its sequences)")
 for g, names in groups.items():
     print(g)

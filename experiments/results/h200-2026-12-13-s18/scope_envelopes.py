@@ -26,10 +26,10 @@ import torch
 from dexplore.data.corpus import load_corpus
 from dexplore.env.config import EnvConfig
 
-GROUPS = {"plates": ("plate_000", "plate_001", "plate_002"),
-          "tubes and bottles": ("toothpaste_001", "toothpaste_002", "bottle_000", "bottle_002"),
-          "cups": ("cup_000", "cup_001", "cup_002"),
-          "all train": None}
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # experiments/
+from eval_phases import OBJECT_GROUPS  # noqa: E402
+
+GROUPS = {**OBJECT_GROUPS, "all train": None}
 PHASES = ("lift", "move", "release", "retreat")
 UNIT = np.array([100.0, 100.0, 1.0, 100.0, 1.0])  # I, II, IV in cm
 
