@@ -54,9 +54,13 @@ class SimConfig:
     multiccd: bool = True
     """MuJoCo multi-point convex collision: several contacts per flat hull-table / hull-box
     pair instead of one (a box on one contact point rocks and sinks)."""
-    contact_gap: float = 0.005
+    contact_gap: float = 0.001
     """Newton `rigid_gap` [m]: contacts are generated within this distance. Newton's default
-    (0.1 m) overflows nconmax with 20 hulls (cookbook section 2)."""
+    (0.1 m) overflows nconmax with 20 hulls (cookbook section 2). 1 mm since session 21 (was
+    5 mm): contacts inside the gap carry no force, and trained policies play their evaluation
+    rollouts identically with either (`experiments/results/h200-2026-12-14-s21/gap1_repeats4/`),
+    while MuJoCo Warp carries a third fewer contacts and late training runs 1.11x faster
+    (`bench_train/` there, H200)."""
 
     wrist_armature: float = 0.01
     """Armature [kg m^2] added to the three wrist hinges (at least this much). The rx-ry-rz
