@@ -10,6 +10,7 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
+from dist_helpers import end_rank
 from test_learn_toy_env import PointEnv
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
 from dexplore.learn.distributed import sync_tensors_
@@ -47,8 +48,10 @@ def _worker(rank: int, tmp: str) -> None:
                     "obs_norm": runner.normalizer.state_dict(), "counts": runner.env.out_counts,
                     "local": runner.env.local_out, "resumed_model": fresh.actor_critic.state_dict(),
                     "resumed_env": fresh.env.state_dict()}, Path(tmp) / f"rank{rank}.pt")
-    finally:
+    except BaseException:
         dist.destroy_process_group()
+        raise
+    end_rank()
 
 
 def test_two_ranks_stay_identical_and_merge(tmp_path: Path):

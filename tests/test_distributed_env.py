@@ -12,6 +12,8 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 import warp as wp
 
+from dist_helpers import end_rank
+
 WORLD = 2
 
 
@@ -43,8 +45,10 @@ def _worker(rank: int, tmp: str) -> None:
         torch.save({"model": runner.actor_critic.state_dict(), "visits": wp.to_torch(env.scopes.visits).clone(),
                     "fails": wp.to_torch(env.scopes.fails).clone(), "seq": wp.to_torch(env.seq).clone()},
                    Path(tmp) / f"rank{rank}.pt")
-    finally:
+    except BaseException:
         dist.destroy_process_group()
+        raise
+    end_rank()
 
 
 def test_two_ranks_real_env(tmp_path: Path):
