@@ -233,6 +233,9 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
     train = _subset(corpus, cfg.split, cfg.max_sequences)
     if cfg.resume is None:  # after the inputs are checked, before anything is written
         _claim_run_dir(run_dir, cfg.overwrite, rank)
+        # every rank checks the folder before rank 0 writes into it (else a later rank finds
+        # the fresh run's own files and refuses it)
+        distributed.barrier()
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
         if cfg.resume is None:
@@ -283,7 +286,12 @@ def main(argv: list[str] | None = None) -> int:
     def go() -> int:
         args = sys.argv[1:] if argv is None else list(argv)
         cfg, preset = parse_args(args)
-        run_training(cfg, preset, args)
+        try:
+            run_training(cfg, preset, args)
+        finally:
+            from dexplore.learn import distributed
+
+            distributed.shutdown()  # under torchrun: leave the group before the interpreter exits
         return 0
 
     return run_cli("dexplore-train", go)

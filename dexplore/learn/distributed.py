@@ -105,6 +105,13 @@ def barrier() -> None:
         dist.barrier()
 
 
+def shutdown() -> None:
+    """Destroy the process group (a no-op when there is none). Call once per process at the
+    end: a gloo or NCCL group left to interpreter finalization can abort the process there."""
+    if is_distributed():
+        dist.destroy_process_group()
+
+
 def gather_to_main(obj: Any) -> list[Any] | None:
     """Every rank's obj (picklable, CPU tensors) in rank order on rank 0; None elsewhere."""
     if not is_distributed():
