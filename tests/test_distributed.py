@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.distributed as dist
 import torch.multiprocessing as mp
 
-from dist_helpers import end_rank
+from dist_helpers import gloo_rank
 from test_learn_toy_env import PointEnv
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
 from dexplore.learn.distributed import sync_tensors_
@@ -29,8 +28,7 @@ def _rank_batches(rank: int) -> list[np.ndarray]:
 
 def _worker(rank: int, tmp: str) -> None:
     torch.set_num_threads(1)
-    dist.init_process_group("gloo", init_method=f"file://{tmp}/pg", rank=rank, world_size=WORLD)
-    try:
+    with gloo_rank(rank, WORLD, tmp):
         norm = EmpiricalNormalizer(3)
         for b in _rank_batches(rank):
             norm.update(torch.tensor(b), sync=sync_tensors_)
@@ -48,10 +46,6 @@ def _worker(rank: int, tmp: str) -> None:
                     "obs_norm": runner.normalizer.state_dict(), "counts": runner.env.out_counts,
                     "local": runner.env.local_out, "resumed_model": fresh.actor_critic.state_dict(),
                     "resumed_env": fresh.env.state_dict()}, Path(tmp) / f"rank{rank}.pt")
-    except BaseException:
-        dist.destroy_process_group()
-        raise
-    end_rank()
 
 
 def test_two_ranks_stay_identical_and_merge(tmp_path: Path):

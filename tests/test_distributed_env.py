@@ -8,19 +8,17 @@ import dataclasses
 from pathlib import Path
 
 import torch
-import torch.distributed as dist
 import torch.multiprocessing as mp
 import warp as wp
 
-from dist_helpers import end_rank
+from dist_helpers import gloo_rank
 
 WORLD = 2
 
 
 def _worker(rank: int, tmp: str) -> None:
     torch.set_num_threads(1)
-    dist.init_process_group("gloo", init_method=f"file://{tmp}/pg", rank=rank, world_size=WORLD)
-    try:
+    with gloo_rank(rank, WORLD, tmp):
         wp.config.log_level = wp.LOG_WARNING
         from dexplore.assets import load_hand
         from dexplore.cli.train import make_env
@@ -45,10 +43,6 @@ def _worker(rank: int, tmp: str) -> None:
         torch.save({"model": runner.actor_critic.state_dict(), "visits": wp.to_torch(env.scopes.visits).clone(),
                     "fails": wp.to_torch(env.scopes.fails).clone(), "seq": wp.to_torch(env.seq).clone()},
                    Path(tmp) / f"rank{rank}.pt")
-    except BaseException:
-        dist.destroy_process_group()
-        raise
-    end_rank()
 
 
 def test_two_ranks_real_env(tmp_path: Path):
