@@ -139,3 +139,33 @@ def test_load_policy_refuses_a_malformed_checkpoint_naming_the_file(tmp_path: Pa
     err = capsys.readouterr().err
     assert err.startswith("dexplore-eval: error: ") and "model_000001.pt: its observation normalizer" in err
     assert "Traceback" not in err
+
+
+def test_a_checkpoint_outside_its_run_asks_for_config(tmp_path: Path):
+    # checkpoints hold the learner's configs only: the task settings come from the run's
+    # train_config.json, next to checkpoints/ or named with --config
+    import dataclasses
+
+    from dexplore.cli.evaluate import resolve_run
+    from dexplore.cli.train_config import TrainConfig, config_to_json
+
+    lone = tmp_path / "elsewhere/policy.pt"
+    save_checkpoint(lone, {"format_version": 1, "iteration": 1, "model": {}})
+    with pytest.raises(SystemExit) as e:
+        resolve_run(lone, "dexplore-eval")
+    msg = str(e.value)
+    assert msg.startswith("dexplore-eval: ") and f"{lone} is not in a run folder" in msg
+    assert str((lone.parent.parent / "train_config.json").resolve()) in msg and "--config" in msg
+    with pytest.raises(SystemExit, match=r"--config .*missing.json: no such file"):
+        resolve_run(lone, "dexplore-eval", tmp_path / "missing.json")
+    cfg = dataclasses.replace(TrainConfig(), max_sequences=7)
+    (tmp_path / "kept.json").write_text(config_to_json(cfg))
+    run_dir, ckpt, got = resolve_run(lone, "dexplore-eval", tmp_path / "kept.json")
+    assert ckpt == lone and got.max_sequences == 7
+    # inside a run folder the message names the run's file, without the layout hint
+    inside = tmp_path / "run/checkpoints/model_000001.pt"
+    save_checkpoint(inside, {"format_version": 1, "iteration": 1, "model": {}})
+    with pytest.raises(SystemExit) as e:
+        resolve_run(inside, "dexplore-eval")
+    assert "not in a run folder" not in str(e.value)
+    assert str((tmp_path / "run/train_config.json").resolve()) in str(e.value)

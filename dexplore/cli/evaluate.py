@@ -24,9 +24,13 @@ from pathlib import Path
 __all__ = ["evaluate_run", "export_policy", "load_policy", "main", "resolve_run"]
 
 
-def resolve_run(target: Path, prog: str):
+def resolve_run(target: Path, prog: str, config: Path | None = None):
     """A run folder (its latest checkpoint) or a checkpoint file -> (run folder, checkpoint
-    path, the run's TrainConfig); exits with ``prog: ...`` when either is missing."""
+    path, the run's TrainConfig); exits with ``prog: ...`` when either is missing. The task
+    settings come from the run's ``train_config.json`` (RUN/ for a folder, the folder above
+    ``checkpoints/`` for a file), or from ``config`` when given: a checkpoint kept outside its
+    run (a policy file from ``export_policy``) needs it, since checkpoints hold the learner's
+    configs only."""
     from dexplore.learn.checkpoint import latest_checkpoint
 
     from .train_config import config_from_json
@@ -34,11 +38,19 @@ def resolve_run(target: Path, prog: str):
     target = Path(target)
     run_dir = target if target.is_dir() else target.parent.parent
     ckpt = latest_checkpoint(target / "checkpoints") if target.is_dir() else target
-    cfg_path = run_dir / "train_config.json"
     if ckpt is None or not Path(ckpt).is_file():
         raise SystemExit(f"{prog}: no checkpoint found at {target}")
-    if not cfg_path.is_file():
-        raise SystemExit(f"{prog}: {cfg_path} not found (needed for the task settings)")
+    if config is not None:
+        cfg_path = Path(config)
+        if not cfg_path.is_file():
+            raise SystemExit(f"{prog}: --config {cfg_path}: no such file")
+    else:
+        cfg_path = run_dir / "train_config.json"
+        if not cfg_path.is_file():
+            where = ("" if target.is_dir() or target.parent.name == "checkpoints"
+                     else f"{target} is not in a run folder (RUN/checkpoints/NAME.pt): ")
+            raise SystemExit(f"{prog}: {where}{cfg_path.resolve()} not found (the run's task settings); "
+                             f"pass --config RUN/train_config.json")
     return run_dir, Path(ckpt), config_from_json(cfg_path.read_text(), str(cfg_path))
 
 
@@ -87,7 +99,8 @@ def export_policy(checkpoint: Path, out: Path) -> Path:
     """Write the policy of a training checkpoint alone (actor, action std, observation
     normalizer, configs, iteration; no critic, optimizer or RNG state) to ``out``, atomically.
     ``load_policy`` and so ``dexplore-eval`` read it like a checkpoint: put it at
-    ``RUN/checkpoints/<name>.pt`` beside the run's ``train_config.json``. The paper's 1024-wide
+    ``RUN/checkpoints/<name>.pt`` beside the run's ``train_config.json``, or keep that file with it
+    and pass it as ``--config``. The paper's 1024-wide
     actor is ~13 MB in fp32, half of actor plus critic."""
     from dexplore.learn import load_checkpoint, save_checkpoint
 
@@ -163,6 +176,9 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
     p.add_argument("--split", nargs="+", default=["train", "test"], help="splits to evaluate")
     p.add_argument("--corpus", default=None, help="evaluate on another corpus folder")
+    p.add_argument("--config", type=Path, default=None,
+                   help="the run's train_config.json (default: the one in the run folder; needed for a "
+                        "checkpoint file kept outside its run)")
     p.add_argument("--device", default="auto")
     p.add_argument("--max-sequences", type=int, default=0, help="first N sequences of each split (0: all)")
     p.add_argument("--out", type=Path, default=None, help="output run folder (default: the run's)")
@@ -180,7 +196,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.sim import parse_overrides
 
     overrides = parse_overrides(a.sim)  # a bad item fails here, before anything is built
-    run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval")
+    run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval", a.config)
     if overrides:  # and a bad value before the policy is loaded
         from dexplore.sim import SimConfigError
 

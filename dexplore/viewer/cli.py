@@ -33,11 +33,12 @@ def _pick(corpus, count: int, names: Sequence[str] = ()):
 
 
 def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
-                      sequences: Sequence[str] = ()):
+                      sequences: Sequence[str] = (), config: Path | None = None):
     """A rollout source playing a checkpoint's deterministic policy from frame 0 of
     ``worlds`` sequences of the run's training split (or the ``sequences`` named), one world
     each, for up to ``frames`` control steps (the env built as dexplore-eval builds it; run
-    folder and config resolved as in dexplore-eval). Returns a callable -> list of rollouts."""
+    folder and config resolved as in dexplore-eval, ``config`` as its --config). Returns a
+    callable -> list of rollouts."""
     import warp as wp
 
     from dexplore.assets import load_hand
@@ -46,7 +47,7 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
     from dexplore.env import resolve_device
     from dexplore.viewer.env_recorder import make_eval_env, play_policy
 
-    _, ckpt, cfg = resolve_run(target, "dexplore-view")
+    _, ckpt, cfg = resolve_run(target, "dexplore-view", config)
     device = resolve_device(device)
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
@@ -115,6 +116,8 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--worlds", type=int, default=2, help="checkpoint: worlds to roll out")
     p.add_argument("--frames", type=int, default=150, help="checkpoint: control steps per rollout")
     p.add_argument("--device", default="auto")
+    p.add_argument("--config", type=Path, default=None,
+                   help="checkpoint: the run's train_config.json (default: the run folder's)")
     p.add_argument("--seconds", type=float, default=0.0, help="serve this long then exit (0: until Ctrl-C)")
     a = p.parse_args(argv)
 
@@ -128,7 +131,7 @@ def _main(argv: list[str] | None) -> int:
     elif a.target.is_file() and a.target.suffix.lower() in (".npz", ".usd", ".usda", ".usdc"):
         rollouts = _load_any(a.target)
     else:
-        source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences)
+        source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.config)
     viewer = RolloutViewer(host=a.host, port=a.port, source=source)
     if rollouts:
         viewer.add_rollouts(rollouts)
