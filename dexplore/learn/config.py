@@ -61,9 +61,12 @@ class PPOConfig:
     init_noise_std_per_action: tuple[float, ...] = ()
     """Initial std of each action channel, one entry per action; empty: ``init_noise_std`` on
     every channel. For the Inspire the first 6 channels drive the wrist and the last 6 the
-    fingers (`dexplore.sim.control`). Why: replaying a trained policy with the training noise
-    added back, noise on the finger channels alone cost 43 % -> 28 % train success, noise on the
-    wrist channels alone nothing measurable (experiments/results/cpu-2026-12-13-noisy-eval/)."""
+    fingers (`dexplore.sim.control`). Why it was added: a replay of a trained policy with the
+    training noise added back to its clamped mean found the finger noise costly (43 % -> 28 %
+    train success). That replay overstated the cost: PPO samples around the raw mean, and
+    channels saturated beyond +-1 stay at their limit whatever the noise. Replayed as PPO samples,
+    the training noise costs a few points (36.1 % -> 32.6 % for a 420-s policy;
+    experiments/results/cpu-2026-12-13-noisy-eval/, its erratum)."""
     actor_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)
     """Hidden layer widths of the policy MLP."""
     critic_hidden_dims: tuple[int, ...] = (1024, 1024, 1024, 512)

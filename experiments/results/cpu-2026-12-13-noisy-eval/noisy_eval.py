@@ -4,6 +4,13 @@ clamp and smoothing) on every sequence of a split from frame 0, with the evaluat
 (`dexplore.eval.rollout.evaluate`, repeats with 2-mm palm offsets).
 
   python noisy_eval.py RUN --std 0.53 0.3 0.2 0.1 --repeats 4 --out noisy.json
+  python noisy_eval.py RUN --std 1 --learned --out noisy_learned.json   # the policy's own std
+
+Since session 22 the noise is added to the actor's raw mean, as PPO samples it, and the env
+clamps the sum to [-1, 1]. Session 11 added it to the mean already clamped to [-1, 1]
+(`--clamped-mean` repeats that): a channel whose raw mean lies beyond +-1 then moves with the
+noise, where in training it stays at the limit. Trained policies saturate many channels, so
+that overstated what the noise costs (experiments/results/h100-2026-12-14-s22/README.md).
 """
 import argparse
 import dataclasses
@@ -30,23 +37,31 @@ p.add_argument("--channels", choices=["all", "wrist", "fingers"], default="all",
                help="add the noise to every action channel, the 6 wrist ones, or the finger ones")
 p.add_argument("--finger-std", type=float, default=None,
                help="with --channels all: this std on the finger channels, --std on the wrist ones")
+p.add_argument("--learned", action="store_true",
+               help="each --std value scales the policy's learned per-channel std (1: training's noise)")
+p.add_argument("--clamped-mean", action="store_true",
+               help="session 11's replay: noise added to the mean clamped to [-1, 1] (overstates its cost)")
 p.add_argument("--out", type=Path, required=True)
 a = p.parse_args()
 run_dir, ckpt, cfg = resolve_run(a.run, "noisy_eval")
 mean_policy, ck = load_policy(ckpt, "cpu")
+inference = mean_policy.__wrapped__  # the InferencePolicy module under load_policy's no_grad wrapper
 learned_std = torch.exp(ck["model"]["log_std"]).tolist()
 hand, corpus = load_hand(cfg.env.hand), _load_corpus(cfg)
 sub = _subset(corpus, a.split, 0)
 env_cfg = dataclasses.replace(cfg.env, device="cpu")
-rows = {"run": str(a.run), "split": a.split, "channels": a.channels, "finger_std": a.finger_std, "repeats": a.repeats, "learned_std": learned_std, "results": {}}
+rows = {"run": str(a.run), "split": a.split, "channels": a.channels, "finger_std": a.finger_std, "repeats": a.repeats,
+        "learned_std": learned_std, "std_scales_learned": a.learned, "clamped_mean": a.clamped_mean, "results": {}}
 for std in a.std:
     gen = torch.Generator().manual_seed(a.seed)
 
+    @torch.no_grad()
     def policy(obs, std=std, gen=gen):
-        mu = mean_policy(obs)
+        mu = mean_policy(obs) if a.clamped_mean or std == 0 else inference.actor(inference.normalizer(obs))
         if std == 0:
             return mu
-        noise = std * torch.randn(mu.shape, generator=gen, dtype=mu.dtype)
+        scale = std * torch.tensor(learned_std) if a.learned else std
+        noise = scale * torch.randn(mu.shape, generator=gen, dtype=mu.dtype)
         if a.finger_std is not None:
             noise[:, 6:] *= a.finger_std / std
         if a.channels == "wrist":
