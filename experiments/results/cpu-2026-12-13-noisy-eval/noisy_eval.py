@@ -47,6 +47,7 @@ run_dir, ckpt, cfg = resolve_run(a.run, "noisy_eval")
 mean_policy, ck = load_policy(ckpt, "cpu")
 inference = mean_policy.__wrapped__  # the InferencePolicy module under load_policy's no_grad wrapper
 learned_std = torch.exp(ck["model"]["log_std"]).tolist()
+learned = torch.tensor(learned_std)
 hand, corpus = load_hand(cfg.env.hand), _load_corpus(cfg)
 sub = _subset(corpus, a.split, 0)
 env_cfg = dataclasses.replace(cfg.env, device="cpu")
@@ -60,7 +61,7 @@ for std in a.std:
         mu = mean_policy(obs) if a.clamped_mean or std == 0 else inference.actor(inference.normalizer(obs))
         if std == 0:
             return mu
-        scale = std * torch.tensor(learned_std) if a.learned else std
+        scale = std * learned if a.learned else std
         noise = scale * torch.randn(mu.shape, generator=gen, dtype=mu.dtype)
         if a.finger_std is not None:
             noise[:, 6:] *= a.finger_std / std

@@ -4,8 +4,8 @@ terminating episodes, the material randomized as in training) with PPO's sampled
 learned per-channel std) or the mean action alone. Counts the episodes that ended and how many
 reached their sequence's end (`time_out`): all of them (training's `success_rate`), those that
 started at frame 0 (its `success_from_frame_0`), and the first episode of each world, which
-`reset_all_at_frame_0` starts at frame 0 with the palm initialization, as evaluation does, but
-judged by training's criteria.
+starts at frame 0 with the palm initialization (`reset_for_evaluation`), as evaluation does, but
+is judged by training's criteria.
 
   python train_env_replay.py RUN --worlds 144 --steps 400 --out replay.json [--no-randomize] [--mean]
 """
@@ -24,7 +24,6 @@ from dexplore.assets import load_hand  # noqa: E402
 from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
 from dexplore.cli.train import _load_corpus, _subset  # noqa: E402
 from dexplore.env import DexploreEnv  # noqa: E402
-from dexplore.learn import load_checkpoint  # noqa: E402
 
 p = argparse.ArgumentParser()
 p.add_argument("run", type=Path)
@@ -36,10 +35,9 @@ p.add_argument("--no-randomize", action="store_true", help="nominal material, as
 p.add_argument("--out", type=Path, required=True)
 a = p.parse_args()
 run_dir, ckpt, cfg = resolve_run(a.run, "train_env_replay")
-mean_policy, ck = load_policy(ckpt, "cpu")
+mean_policy, ck = load_policy(ckpt, "cpu")  # ck: the whole checkpoint, env state included
 inference = mean_policy.__wrapped__  # the InferencePolicy module under load_policy's no_grad wrapper
-full = load_checkpoint(ckpt, map_location="cpu")
-if "per_rank" not in full:
+if "per_rank" not in ck:
     raise SystemExit(f"train_env_replay: {ckpt} is a policy-only checkpoint; the replay needs a full one "
                      f"(its envelopes and start cache)")
 std = torch.exp(ck["model"]["log_std"]).float()
@@ -48,7 +46,7 @@ sub = _subset(corpus, cfg.split, 0)
 env_cfg = dataclasses.replace(cfg.env, device="cpu", world_count=a.worlds, seed=a.seed)
 sim_cfg = dataclasses.replace(cfg.sim, randomize=not a.no_randomize)
 env = DexploreEnv(hand, sub, env_cfg, sim_cfg)
-env.load_state_dict(full["per_rank"][0]["extra_state"]["env"])
+env.load_state_dict(ck["per_rank"][0]["extra_state"]["env"])
 gen = torch.Generator().manual_seed(a.seed)
 env.reset()
 # the first episodes: frame 0, palm initialization, each world's sequence kept; then training's
