@@ -162,6 +162,11 @@ def test_a_checkpoint_outside_its_run_asks_for_config(tmp_path: Path):
     (tmp_path / "kept.json").write_text(config_to_json(cfg))
     run_dir, ckpt, got = resolve_run(lone, "dexplore-eval", tmp_path / "kept.json")
     assert ckpt == lone and got.max_sequences == 7
+    # a config that parses but holds an invalid value is refused, naming the file and the field
+    (tmp_path / "broken.json").write_text(config_to_json(dataclasses.replace(
+        TrainConfig(), env=dataclasses.replace(TrainConfig().env, action_smoothing=1.5))))
+    with pytest.raises(SystemExit, match=r"dexplore-eval: .*broken.json: .*action_smoothing"):
+        resolve_run(lone, "dexplore-eval", tmp_path / "broken.json")
     # inside a run folder the message names the run's file, without the layout hint
     inside = tmp_path / "run/checkpoints/model_000001.pt"
     save_checkpoint(inside, {"format_version": 1, "iteration": 1, "model": {}})

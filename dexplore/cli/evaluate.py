@@ -51,7 +51,12 @@ def resolve_run(target: Path, prog: str, config: Path | None = None):
                      else f"{target} is not in a run folder (RUN/checkpoints/NAME.pt): ")
             raise SystemExit(f"{prog}: {where}{cfg_path.resolve()} not found (the run's task settings); "
                              f"pass --config RUN/train_config.json")
-    return run_dir, Path(ckpt), config_from_json(cfg_path.read_text(), str(cfg_path))
+    cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
+    try:  # a hand-written or damaged file fails here, before anything is built
+        cfg.validate()
+    except ValueError as e:
+        raise SystemExit(f"{prog}: {cfg_path}: {e}") from None
+    return run_dir, Path(ckpt), cfg
 
 
 def load_policy(checkpoint: Path, device: str):
