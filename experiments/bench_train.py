@@ -155,7 +155,8 @@ class TrainedPolicy:
     ``bind``."""
 
     def __init__(self, path, device: str):
-        from dexplore.cli.evaluate import load_policy, resolve_run
+        from dexplore.learn.policy_file import load_policy
+        from dexplore.learn.run_folder import resolve_run
         from dexplore.learn import CheckpointError
 
         target = Path(path)

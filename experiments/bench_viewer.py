@@ -25,8 +25,9 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 
 from dexplore.assets import load_hand  # noqa: E402
-from dexplore.cli.train import _load_corpus, _subset, make_env  # noqa: E402
-from dexplore.cli.train_config import load_preset  # noqa: E402
+from dexplore.data.corpus import load_run_corpus  # noqa: E402
+from dexplore.cli.train import make_env  # noqa: E402
+from dexplore.learn.train_config import load_preset  # noqa: E402
 from dexplore.learn import OnPolicyRunner  # noqa: E402
 from dexplore.viewer import LiveViewer  # noqa: E402
 
@@ -52,7 +53,7 @@ def main(argv=None) -> dict:
     env_cfg = dataclasses.replace(cfg.env, device=a.device, world_count=a.world_count or cfg.env.world_count)
     cfg = dataclasses.replace(cfg, env=env_cfg).validate()
     hand = load_hand(cfg.env.hand)
-    env = make_env(cfg, _subset(_load_corpus(cfg), cfg.split, cfg.max_sequences), hand)
+    env = make_env(cfg, load_run_corpus(cfg.corpus, cfg.references).subset(cfg.split, cfg.max_sequences), hand)
     run_dir = Path(tempfile.mkdtemp(prefix="bench_viewer_"))
     runner_cfg = dataclasses.replace(cfg.runner, tensorboard=False, progress_bar=False, save_interval=10**6)
     runner = OnPolicyRunner(env, cfg.ppo, run_dir, runner_cfg)

@@ -42,7 +42,7 @@ def test_bench_train_times_a_trained_policy_and_refuses_a_foreign_one(tmp_path):
     prep = f"""
 import shutil
 from pathlib import Path
-from dexplore.cli.evaluate import export_policy
+from dexplore.learn.policy_file import export_policy
 from dexplore.learn import load_checkpoint, save_checkpoint
 from dexplore.learn.checkpoint import latest_checkpoint, write_latest
 run, slim, bad = Path({str(run)!r}), Path({str(slim)!r}), Path({str(bad)!r})

@@ -76,7 +76,7 @@ def test_latest_pointer(tmp_path: Path):
 
 
 def test_policy_export_acts_like_the_checkpoint_and_drops_the_critic(tmp_path: Path):
-    from dexplore.cli.evaluate import export_policy, load_policy
+    from dexplore.learn.policy_file import export_policy, load_policy
     from dexplore.learn import ActorCritic, EmpiricalNormalizer, PPOConfig
     from dexplore.learn.config import config_to_dict
 
@@ -110,8 +110,9 @@ def test_policy_export_acts_like_the_checkpoint_and_drops_the_critic(tmp_path: P
 def test_load_policy_refuses_a_malformed_checkpoint_naming_the_file(tmp_path: Path, capsys):
     # dexplore-eval (and the viewer, bench_train.py) load policies with load_policy: a file whose
     # parts do not fit together is a user error naming the file and the part, not a traceback
-    from dexplore.cli.evaluate import load_policy, main
-    from dexplore.cli.train_config import TrainConfig, config_to_json
+    from dexplore.cli.evaluate import main
+    from dexplore.learn.policy_file import load_policy
+    from dexplore.learn.train_config import TrainConfig, config_to_json
     from dexplore.learn import ActorCritic, EmpiricalNormalizer, PPOConfig
     from dexplore.learn.config import config_to_dict
 
@@ -146,8 +147,8 @@ def test_a_checkpoint_outside_its_run_asks_for_config(tmp_path: Path):
     # train_config.json, next to checkpoints/ or named with --config
     import dataclasses
 
-    from dexplore.cli.evaluate import resolve_run
-    from dexplore.cli.train_config import TrainConfig, config_to_json
+    from dexplore.learn.run_folder import resolve_run
+    from dexplore.learn.train_config import TrainConfig, config_to_json
 
     lone = tmp_path / "elsewhere/policy.pt"
     save_checkpoint(lone, {"format_version": 1, "iteration": 1, "model": {}})

@@ -16,12 +16,12 @@ from dexplore.cli import evaluate as eval_cli
 from dexplore.cli import info as info_cli
 from dexplore.cli import plot as plot_cli
 from dexplore.cli import train as train_cli
-from dexplore.cli.train_config import PresetError, load_preset, preset_names
+from dexplore.learn.train_config import PresetError, load_preset, preset_names
 from conftest import TINY_TRAIN as TINY
 
 
 @pytest.mark.parametrize("module", ["dexplore.cli.train", "dexplore.cli.evaluate", "dexplore.cli.plot",
-                                    "dexplore.cli.sweep", "dexplore.cli.info", "dexplore.viewer.cli",
+                                    "dexplore.cli.sweep", "dexplore.cli.info", "dexplore.cli.view",
                                     "dexplore.cli.corpus"])
 def test_help(module):
     out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
@@ -38,7 +38,7 @@ def test_every_preset_constructs(name):
 def test_config_of_an_older_run_keeps_the_task_it_trained():
     """A train_config.json written before a field existed reads back with the value that run
     used, not today's default; a current one round-trips."""
-    from dexplore.cli.train_config import TrainConfig, config_from_json, config_to_json
+    from dexplore.learn.train_config import TrainConfig, config_from_json, config_to_json
 
     cfg = TrainConfig()
     assert cfg.env.action_smoothing == 0.5
@@ -155,9 +155,10 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     # an unpacked run.tgz: an exported policy (no scope state) in checkpoints/ beside scopes.pt;
     # the heatmap comes from scopes.pt, and without it is skipped with a line saying why
     from dexplore.learn.checkpoint import latest_checkpoint, write_latest
+    from dexplore.learn.policy_file import export_policy
 
     (slim / "checkpoints").mkdir()
-    eval_cli.export_policy(latest_checkpoint(run / "checkpoints"), slim / "checkpoints/policy.pt")
+    export_policy(latest_checkpoint(run / "checkpoints"), slim / "checkpoints/policy.pt")
     write_latest(slim / "checkpoints", "policy.pt")
     (slim / "plots/scopes.png").unlink()
     assert plot_cli.main([str(slim)]) == 0

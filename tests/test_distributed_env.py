@@ -22,7 +22,7 @@ def _worker(rank: int, tmp: str) -> None:
         wp.config.log_level = wp.LOG_WARNING
         from dexplore.assets import load_hand
         from dexplore.cli.train import make_env
-        from dexplore.cli.train_config import load_preset
+        from dexplore.learn.train_config import load_preset
         from dexplore.data.corpus import Corpus, load_corpus
         from dexplore.learn import OnPolicyRunner, PPOConfig
 

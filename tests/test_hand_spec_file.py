@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from dexplore.assets.hand_spec import HandSpecError
+from dexplore.assets.hand_errors import HandSpecError
 from dexplore.assets.hands import load_hand, spec_file_of
 
 INSPIRE_URDF = "inspire_hand/dex-urdf/robots/hands/inspire_hand/inspire_hand_right.urdf"

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from dexplore.cli.train import parse_args
-from dexplore.cli.train_config import config_from_json, config_to_json, flags_given, load_preset, resume_config
+from dexplore.learn.train_config import config_from_json, config_to_json, flags_given, load_preset, resume_config
 
 
 def _resume(saved, argv, from_argv=True):

@@ -119,7 +119,7 @@ def test_corpus_mode_places_robot_at_reference_palm(env):
 
 def test_view_checkpoint_mode_from_a_trained_run(tmp_path):
     from dexplore.cli import train as train_cli
-    from dexplore.viewer.cli import checkpoint_source
+    from dexplore.cli.view import checkpoint_source
 
     run = tmp_path / "run"
     assert train_cli.main(["--preset", "quickstart", "--world-count", "2", "--max-sequences", "1", "--iterations", "1",
@@ -130,11 +130,11 @@ def test_view_checkpoint_mode_from_a_trained_run(tmp_path):
     assert r.frame_count == 6 and r.hand_name == "inspire" and r.world_index == 0
     assert len(r.reward_names) == 9 and r.scope_envelopes.shape == (6, 5)
     # frame 0 is the evaluation start: the reference's first frame, object at its first pose
-    from dexplore.cli.train import _load_corpus
-    from dexplore.cli.train_config import config_from_json
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.learn.train_config import config_from_json
 
     cfg = config_from_json((run / "train_config.json").read_text(), "train_config.json")
-    ref = _load_corpus(cfg).split(cfg.split).references[0]
+    ref = load_run_corpus(cfg.corpus, cfg.references).split(cfg.split).references[0]
     assert r.sequence_name == ref.name
     np.testing.assert_allclose(r.ref_object_pose[0, :3], ref.object_pos[0], atol=1e-4)
     np.testing.assert_allclose(r.object_pose[0, :3], ref.object_pos[0], atol=1e-3)

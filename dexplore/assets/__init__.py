@@ -2,7 +2,8 @@
 
 # hands (robot hand specs, registry, MANO wrist frame)
 from dexplore.assets.hand_mano import mano_wrist_frame
-from dexplore.assets.hand_spec import HandSpec, HandSpecError, Keypoint, MimicJoint
+from dexplore.assets.hand_errors import HandSpecError
+from dexplore.assets.hand_spec import HandSpec, Keypoint, MimicJoint
 from dexplore.assets.hands import hand_names, hand_summary, load_hand
 
 __all__ = list(globals().get("__all__", [])) + [  # others append the same way

@@ -17,7 +17,8 @@ import sys
 import numpy as np
 
 from dexplore.assets.hand_mano import fit_mano_wrist_to_root
-from dexplore.assets.hand_spec import HandSpec, HandSpecError
+from dexplore.assets.hand_errors import HandSpecError
+from dexplore.assets.hand_spec import HandSpec
 
 
 def neutral_keypoints_mjcf(spec: HandSpec, qpos_fingers: dict[str, float] | None = None) -> np.ndarray:

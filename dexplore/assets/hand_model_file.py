@@ -2,7 +2,7 @@
 simulator: MJCF and URDF with ``xml.etree``, USD with ``pxr`` (usd-core).
 
 Used to validate hand spec files at load time; every failure is a
-:class:`~dexplore.assets.hand_spec.HandSpecError` naming the model file.
+:class:`~dexplore.assets.hand_errors.HandSpecError` naming the model file.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from dexplore.assets.hand_spec import HandSpecError
+from dexplore.assets.hand_errors import HandSpecError
 
 MODEL_FORMATS = ("mjcf", "urdf", "usd")
 _SUFFIX_FORMAT = {".xml": "mjcf", ".mjcf": "mjcf", ".urdf": "urdf", ".usd": "usd", ".usda": "usd", ".usdc": "usd", ".usdz": "usd"}

@@ -17,9 +17,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-
-class HandSpecError(ValueError):
-    """A hand spec or hand model file is malformed; the message names the file."""
+from dexplore.assets.hand_errors import HandSpecError
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from dexplore.assets.hand_model_file import format_from_suffix, read_model_info
-from dexplore.assets.hand_spec import HandSpec, HandSpecError, Keypoint, MimicJoint
+from dexplore.assets.hand_errors import HandSpecError
+from dexplore.assets.hand_spec import HandSpec, Keypoint, MimicJoint
 
 REQUIRED = ("name", "model", "side", "root_body", "actuated_joints", "mimic", "wrist_gains", "finger_gains",
             "fingertips", "keypoints", "contact_bodies", "mano_wrist_to_root")

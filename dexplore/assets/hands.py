@@ -10,7 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from dexplore.assets.hand_model_file import read_model_info
-from dexplore.assets.hand_spec import HandSpec, HandSpecError
+from dexplore.assets.hand_errors import HandSpecError
+from dexplore.assets.hand_spec import HandSpec
 from dexplore.assets.hand_spec_file import load_hand_spec
 from dexplore_assets import ROOT as _ASSET_ROOT
 

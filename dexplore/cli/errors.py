@@ -10,16 +10,15 @@ __all__ = ["user_errors", "run_cli"]
 
 
 def user_errors() -> tuple[type[BaseException], ...]:
-    from dexplore.assets.hand_spec import HandSpecError
+    from dexplore.assets.hand_errors import HandSpecError
     from dexplore.assets.meshes import MeshError
     from dexplore.data.reference import ReferenceError
     from dexplore.env.config import EnvConfigError
     from dexplore.learn.errors import CheckpointError, LearnConfigError
     from dexplore.sim.config import SimConfigError
     from dexplore.sweep.spec import SweepError
+    from dexplore.learn.train_config import PresetError
     from dexplore.viewer.errors import RolloutError
-
-    from .train_config import PresetError
 
     return (HandSpecError, MeshError, ReferenceError, EnvConfigError, CheckpointError, LearnConfigError,
             SimConfigError, PresetError, SweepError, RolloutError)

@@ -55,7 +55,7 @@ def _read_bytes(path: Path) -> bytes:
 
 def _checkpoint_scopes(ckpt: Path) -> dict | None:
     """The env's scope state (rank 0) saved in a training checkpoint; None for a checkpoint
-    that holds none (a policy exported by ``dexplore.cli.evaluate.export_policy``, as a GPU
+    that holds none (a policy exported by ``dexplore.learn.policy_file.export_policy``, as a GPU
     run's ``run.tgz`` carries)."""
     from dexplore.learn.checkpoint import load_checkpoint
 

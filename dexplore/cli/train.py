@@ -39,9 +39,8 @@ def _split_preset(argv: list[str]) -> tuple[str | None, list[str]]:
 def parse_args(argv: list[str] | None = None):
     import tyro
 
+    from dexplore.learn.train_config import TrainConfig, _flag, flags_given, load_preset, preset_names
     from dexplore.sim.config import SET_BY_CALLER
-
-    from .train_config import TrainConfig, _flag, flags_given, load_preset, preset_names
 
     argv = sys.argv[1:] if argv is None else list(argv)
     preset, rest = _split_preset(argv)
@@ -54,24 +53,6 @@ def parse_args(argv: list[str] | None = None):
         raise SystemExit(f"dexplore-train: {', '.join(taken)}: the world takes its world count, device and seed "
                          f"from the task flags")
     return cfg, preset
-
-
-def _load_corpus(cfg):
-    from dexplore.data.corpus import load_corpus
-
-    corpus = load_corpus(list(cfg.references) if cfg.references else cfg.corpus)
-    return corpus
-
-
-def _subset(corpus, split: str, max_sequences: int):
-    from dexplore.data.corpus import Corpus
-
-    c = corpus.split(split)
-    if max_sequences and len(c) > max_sequences:
-        c = Corpus(c.references[:max_sequences], c.splits[:max_sequences], c.info)
-    if len(c) == 0:
-        raise SystemExit(f"dexplore-train: the corpus has no {split!r} sequences")
-    return c
 
 
 def make_env(cfg, corpus, hand, rank: int = 0, world_size: int = 1):
@@ -127,24 +108,12 @@ def source_revision(path: Path | None = None) -> dict | None:
         return None
 
 
-RUN_FILES = ("metrics.jsonl", "train_config.json", "provenance.json", "config.json")
-"""Files of a run folder (beside the folders RUN_FOLDERS) that ``--overwrite`` deletes."""
-RUN_FOLDERS = ("checkpoints", "eval", "plots", "tensorboard")
-
-
-def held_run(run_dir: Path) -> list[str]:
-    """What of a previous run ``run_dir`` holds (its metrics, checkpoints, configs): [] if none."""
-    found = [name for name in RUN_FILES if (run_dir / name).is_file()]
-    checkpoints = len(list((run_dir / "checkpoints").glob("model_*.pt")))
-    if checkpoints:
-        found.append(f"{checkpoints} checkpoint(s)")
-    return found
-
-
 def _claim_run_dir(run_dir: Path, overwrite: bool, rank: int) -> None:
     """Refuse a fresh run in a folder that holds one (unless ``overwrite``: then rank 0 deletes
     that run's files, and only those)."""
     import shutil
+
+    from dexplore.learn.run_folder import RUN_FILES, RUN_FOLDERS, held_run
 
     found = held_run(run_dir)
     if not found:
@@ -164,8 +133,7 @@ def _claim_run_dir(run_dir: Path, overwrite: bool, rank: int) -> None:
 def _write_config(path: Path, cfg) -> None:
     """The run's resolved config, written atomically (what --resume and dexplore-eval read)."""
     from dexplore.learn.checkpoint import atomic_write
-
-    from .train_config import config_to_json
+    from dexplore.learn.train_config import config_to_json
 
     atomic_write(path, lambda f: f.write(config_to_json(cfg).encode()))
 
@@ -191,11 +159,11 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
 
     wp.config.log_level = wp.LOG_WARNING
     from dexplore.assets import load_hand
+    from dexplore.data.corpus import load_run_corpus
     from dexplore.env import resolve_device
     from dexplore.learn import OnPolicyRunner
     from dexplore.learn import distributed
-
-    from .train_config import config_from_json, load_preset, resume_config
+    from dexplore.learn.train_config import config_from_json, load_preset, resume_config
 
     if cfg.resume is not None:
         saved = Path(cfg.resume) / "train_config.json"
@@ -229,8 +197,8 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
 
         raise LearnConfigError(f"--ppo.init-noise-std-per-action has {len(per_action)} entries; {hand.name} has "
                                f"{num_actions} actions (6 wrist, then {hand.num_actuated} actuated finger joints)")
-    corpus = _load_corpus(cfg)
-    train = _subset(corpus, cfg.split, cfg.max_sequences)
+    corpus = load_run_corpus(cfg.corpus, cfg.references)
+    train = corpus.subset(cfg.split, cfg.max_sequences)
     if cfg.resume is None:  # after the inputs are checked, before anything is written
         _claim_run_dir(run_dir, cfg.overwrite, rank)
         # every rank checks the folder before rank 0 writes into it (else a later rank finds
@@ -273,7 +241,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         if viewer is not None:
             viewer.close()
     if cfg.evaluate and rank == 0:
-        from .evaluate import evaluate_run
+        from dexplore.eval.run_report import evaluate_run
 
         evaluate_run(run_dir, runner.inference_policy(), cfg, hand, corpus, device)
     distributed.barrier()

@@ -17,7 +17,7 @@ import numpy as np
 
 from dexplore.data.reference import Reference, ReferenceError, load_reference
 
-__all__ = ["SPLITS", "Corpus", "load_corpus", "corpus_summary", "default_corpus_path"]
+__all__ = ["SPLITS", "Corpus", "load_corpus", "load_run_corpus", "corpus_summary", "default_corpus_path"]
 
 SPLITS = ("train", "test", "all")
 
@@ -83,6 +83,19 @@ class Corpus:
         keep = [i for i, s in enumerate(self.splits) if s == name]
         return Corpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info)
 
+    def subset(self, split: str, max_sequences: int = 0) -> "Corpus":
+        """The first ``max_sequences`` sequences (0: all) of the split ``split``.
+
+        Raises:
+            ReferenceError: the split holds no sequence.
+        """
+        c = self.split(split)
+        if max_sequences and len(c) > max_sequences:
+            c = Corpus(c.references[:max_sequences], c.splits[:max_sequences], c.info)
+        if len(c) == 0:
+            raise ReferenceError(f"the corpus has no {split!r} sequences")
+        return c
+
     def object_names(self) -> list[str]:
         """Distinct object ids used, sorted."""
         return sorted({r.object_id for r in self.references})
@@ -146,6 +159,12 @@ def load_corpus(
         return Corpus(refs, splits, info)
     except ValueError as exc:
         raise ReferenceError(f"{where}: {exc}") from None
+
+
+def load_run_corpus(corpus: str | Path | None, references: Sequence[str | Path] = ()) -> Corpus:
+    """The corpus a run trains on (`TrainConfig.corpus` / ``.references``): the reference files
+    ``references`` when given, else the corpus folder ``corpus`` (None: the bundled default)."""
+    return load_corpus(list(references) if references else corpus)
 
 
 def corpus_summary(corpus: Corpus, *, quality: bool = True) -> list[dict[str, Any]]:

@@ -36,7 +36,7 @@ class RunOutcome:
 def _command(run: SweepRun, run_dir: Path, device: str | None) -> list[str]:
     """The run's ``dexplore-train`` command. A folder left by an unfinished attempt (no summary)
     is resumed from its latest checkpoint, or started over (``--overwrite``) if it has none."""
-    from dexplore.cli.train import held_run
+    from dexplore.learn.run_folder import held_run
 
     if (run_dir / "checkpoints" / "latest").is_file():
         where = ["--resume", str(run_dir)]

@@ -37,7 +37,7 @@ slim=${SLIM:-/root/slim}/$mode; rm -rf "$slim"; mkdir -p "$slim/checkpoints"
 python3 -c "
 import sys
 from pathlib import Path
-from dexplore.cli.evaluate import export_policy
+from dexplore.learn.policy_file import export_policy
 from dexplore.learn.checkpoint import latest_checkpoint, write_latest
 run, slim = Path(sys.argv[1]), Path(sys.argv[2])
 export_policy(latest_checkpoint(run / 'checkpoints'), slim / 'checkpoints' / 'policy.pt')

@@ -28,8 +28,9 @@ import numpy as np
 import torch
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.env import DexploreEnv
 from dexplore.eval.metrics import SuccessCriteria, frame_errors, sequence_result
 
@@ -37,7 +38,7 @@ run = Path(sys.argv[1])
 at = [int(x) for x in sys.argv[sys.argv.index("--at") + 1:]] if "--at" in sys.argv else [60, 95]
 _, ckpt, cfg = resolve_run(run, "restart_ab")
 policy, _ = load_policy(ckpt, "cpu")
-sub = _load_corpus(cfg).split("train")
+sub = load_run_corpus(cfg.corpus, cfg.references).split("train")
 refs = sub.references
 n = len(refs)
 arms = ["as is"] + [f"{kind} at step {t}" for t in at for kind in ("hold", "applied")]

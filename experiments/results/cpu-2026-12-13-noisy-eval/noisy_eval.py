@@ -23,8 +23,9 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus, _subset
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.eval.rollout import evaluate
 
 p = argparse.ArgumentParser()
@@ -48,8 +49,8 @@ mean_policy, ck = load_policy(ckpt, "cpu")
 inference = mean_policy.__wrapped__  # the InferencePolicy module under load_policy's no_grad wrapper
 learned_std = torch.exp(ck["model"]["log_std"]).tolist()
 learned = torch.tensor(learned_std)
-hand, corpus = load_hand(cfg.env.hand), _load_corpus(cfg)
-sub = _subset(corpus, a.split, 0)
+hand, corpus = load_hand(cfg.env.hand), load_run_corpus(cfg.corpus, cfg.references)
+sub = corpus.subset(a.split, 0)
 env_cfg = dataclasses.replace(cfg.env, device="cpu")
 rows = {"run": str(a.run), "split": a.split, "channels": a.channels, "finger_std": a.finger_std, "repeats": a.repeats,
         "learned_std": learned_std, "std_scales_learned": a.learned, "clamped_mean": a.clamped_mean, "results": {}}

@@ -11,14 +11,15 @@ from pathlib import Path
 import numpy as np
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.data.corpus import Corpus
 from dexplore.eval.rollout import evaluate
 
 _, ckpt, cfg = resolve_run(Path('/work/runs_s8/norse'), 'x')
 policy, _ = load_policy(ckpt, 'cpu')
-corpus = _load_corpus(cfg); hand = load_hand(cfg.env.hand)
+corpus = load_run_corpus(cfg.corpus, cfg.references); hand = load_hand(cfg.env.hand)
 env_cfg = dataclasses.replace(cfg.env, device='cpu')
 out = {}
 for label, names in (('alone', ['cup_002']), ('alone again', ['cup_002']), ('with cup_000', ['cup_000', 'cup_002']), ('cup_000 after', ['cup_002', 'cup_000'])):

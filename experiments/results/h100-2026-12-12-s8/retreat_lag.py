@@ -20,8 +20,9 @@ wp.config.log_level = wp.LOG_WARNING
 import numpy as np
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.data.corpus import Corpus
 from dexplore.eval.rollout import evaluate
 
@@ -31,7 +32,7 @@ _, ckpt, cfg = resolve_run(run, "retreat_lag")
 if "wrist_pos_scale" in extra:
     cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, wrist_pos_scale=float(extra["wrist_pos_scale"])))
 policy, _ = load_policy(ckpt, "cpu")
-corpus = _load_corpus(cfg)
+corpus = load_run_corpus(cfg.corpus, cfg.references)
 sub = Corpus(tuple(corpus.get(n) for n in names))
 hand = load_hand(cfg.env.hand)
 res = evaluate(policy, hand, sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim, record=True)

@@ -16,14 +16,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation as Rot
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.data.rotations import quat_rotate
 from dexplore.env.reference_bank import mano_wrist_frame
 
 run, trace = Path(sys.argv[1]), np.load(sys.argv[2])
 _, _, cfg = resolve_run(run, "retreat")
-refs = _load_corpus(cfg).split("train").references
+refs = load_run_corpus(cfg.corpus, cfg.references).split("train").references
 align = np.asarray(load_hand(cfg.env.hand).mano_wrist_to_root, np.float64)
 
 

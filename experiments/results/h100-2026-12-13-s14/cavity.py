@@ -18,8 +18,9 @@ import warp as wp
 wp.config.quiet = True
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
-from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
-from dexplore.cli.train import _load_corpus  # noqa: E402
+from dexplore.learn.policy_file import load_policy  # noqa: E402
+from dexplore.learn.run_folder import resolve_run  # noqa: E402
+from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.data.corpus import Corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_rotate  # noqa: E402
 from dexplore.eval.rollout import evaluate  # noqa: E402
@@ -27,7 +28,7 @@ from dexplore.eval.rollout import evaluate  # noqa: E402
 run = Path(sys.argv[1])
 _, ckpt, cfg = resolve_run(run, "cavity")
 policy, _ = load_policy(ckpt, "cpu")
-train = _load_corpus(cfg).split("train")
+train = load_run_corpus(cfg.corpus, cfg.references).split("train")
 names = sys.argv[2:] or [r.name for r in train.references if r.object_id in ("cup", "wine_glass")]
 sub = Corpus(tuple(train.get(n) for n in names), tuple("train" for _ in names))
 res = evaluate(policy, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim,

@@ -4,8 +4,9 @@ from pathlib import Path
 import torch, warp as wp
 wp.config.quiet = True
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.data.corpus import Corpus
 from dexplore.eval.rollout import evaluate
 
@@ -13,7 +14,7 @@ NAMES = sys.argv[2].split(",")
 run = Path(sys.argv[1])
 _, ckpt, cfg = resolve_run(run, "material")
 policy, _ = load_policy(ckpt, "cpu")
-full = _load_corpus(cfg)
+full = load_run_corpus(cfg.corpus, cfg.references)
 sub = Corpus(tuple(full.get(n) for n in NAMES), tuple("train" for _ in NAMES))
 hand = load_hand(cfg.env.hand)
 env_cfg = dataclasses.replace(cfg.env, device="cpu")

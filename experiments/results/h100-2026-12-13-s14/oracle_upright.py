@@ -21,8 +21,9 @@ import warp as wp
 
 wp.config.quiet = True
 from dexplore.assets import load_hand  # noqa: E402
-from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
-from dexplore.cli.train import _load_corpus  # noqa: E402
+from dexplore.learn.policy_file import load_policy  # noqa: E402
+from dexplore.learn.run_folder import resolve_run  # noqa: E402
+from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_mul, quat_rotate, quat_to_axis_angle  # noqa: E402
 from dexplore.eval.rollout import evaluate  # noqa: E402
 
@@ -64,7 +65,7 @@ run = Path(sys.argv[1])
 gain = float(sys.argv[2]) if len(sys.argv) > 2 else 0.3
 _, ckpt, cfg = resolve_run(run, "oracle_upright")
 policy, _ = load_policy(ckpt, "cpu")
-sub = _load_corpus(cfg).split("train")
+sub = load_run_corpus(cfg.corpus, cfg.references).split("train")
 hand = load_hand(cfg.env.hand)
 env_cfg = dataclasses.replace(cfg.env, device="cpu")
 ph = [r.meta["phases"] for r in sub.references]

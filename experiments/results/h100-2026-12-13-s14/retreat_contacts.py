@@ -14,8 +14,9 @@ import warp as wp
 wp.config.quiet = True
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
-from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
-from dexplore.cli.train import _load_corpus  # noqa: E402
+from dexplore.learn.policy_file import load_policy  # noqa: E402
+from dexplore.learn.run_folder import resolve_run  # noqa: E402
+from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.data.corpus import Corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_rotate  # noqa: E402
 from dexplore.eval.rollout import evaluate  # noqa: E402
@@ -24,7 +25,7 @@ names = sys.argv[2].split(",")
 START = sys.argv[3] if len(sys.argv) > 3 else "release"
 _, ckpt, cfg = resolve_run(Path(sys.argv[1]), "retreat_contacts")
 policy, _ = load_policy(ckpt, "cpu")
-train = _load_corpus(cfg).split("train")
+train = load_run_corpus(cfg.corpus, cfg.references).split("train")
 sub = Corpus(tuple(train.get(n) for n in names), tuple("train" for _ in names))
 
 

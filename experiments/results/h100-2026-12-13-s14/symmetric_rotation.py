@@ -11,8 +11,9 @@ import numpy as np
 import warp as wp
 wp.config.quiet = True
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.eval.metrics import FrameErrors, SuccessCriteria, frame_errors, quat_angle, sequence_result
 from dexplore.eval.rollout import evaluate
 from dexplore.data.rotations import quat_rotate
@@ -22,7 +23,7 @@ AX = {"bottle": "z", "cylinder": "z", "torus": "z", "plate": "z", "cup": "z", "w
 run = Path(sys.argv[1])
 _, ckpt, cfg = resolve_run(run, "sym")
 policy, _ = load_policy(ckpt, "cpu")
-sub = _load_corpus(cfg).split(sys.argv[2] if len(sys.argv) > 2 else "train")
+sub = load_run_corpus(cfg.corpus, cfg.references).split(sys.argv[2] if len(sys.argv) > 2 else "train")
 hand = load_hand(cfg.env.hand)
 res = evaluate(policy, hand, sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim, record=True)
 crit = SuccessCriteria(max_rotation_err=float(sys.argv[3]) if len(sys.argv) > 3 else 1.2)

@@ -21,8 +21,9 @@ import numpy as np
 import warp as wp
 wp.config.quiet = True
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.eval.rollout import evaluate
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # experiments/
 from eval_phases import OBJECT_GROUPS as groups
@@ -33,7 +34,7 @@ for arg in sys.argv[1:]:
     run = Path(arg)
     _, ckpt, cfg = resolve_run(run, "hand_tracking")
     policy, _ = load_policy(ckpt, "cpu")
-    sub = _load_corpus(cfg).split("train")
+    sub = load_run_corpus(cfg.corpus, cfg.references).split("train")
     res = evaluate(policy, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim,
                    record=True)
     per = {}

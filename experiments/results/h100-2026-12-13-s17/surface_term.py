@@ -9,15 +9,16 @@ import numpy as np
 import warp as wp
 wp.config.quiet = True
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.data.corpus import Corpus
 from dexplore.env import DexploreEnv
 import dexplore_kernels as dk
 _, ckpt, cfg = resolve_run(Path(sys.argv[1]), "surface_term")
 policy, _ = load_policy(ckpt, "cpu")
 names = sys.argv[2].split(",")
-train = _load_corpus(cfg).split("train")
+train = load_run_corpus(cfg.corpus, cfg.references).split("train")
 sub = Corpus(tuple(train.get(n) for n in names), tuple("train" for _ in names))
 env_cfg = dataclasses.replace(cfg.env, device="cpu", world_count=len(names))
 env = DexploreEnv(load_hand(cfg.env.hand), sub, env_cfg, dataclasses.replace(cfg.sim, randomize=False),

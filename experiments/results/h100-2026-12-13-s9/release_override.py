@@ -17,8 +17,9 @@ wp.config.quiet = True
 import torch
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.eval.rollout import evaluate
 
 
@@ -43,7 +44,7 @@ class OpenAtRelease:
 run = Path(sys.argv[1])
 _, ckpt, cfg = resolve_run(run, "release_override")
 policy, _ = load_policy(ckpt, "cpu")
-sub = _load_corpus(cfg).split("train")
+sub = load_run_corpus(cfg.corpus, cfg.references).split("train")
 hand = load_hand(cfg.env.hand)
 env_cfg, sim_cfg = dataclasses.replace(cfg.env, device="cpu"), cfg.sim
 plain = evaluate(policy, hand, sub, env_cfg, sim_cfg)

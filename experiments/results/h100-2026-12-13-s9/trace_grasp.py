@@ -23,8 +23,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation as Rot
 
 from dexplore.assets import load_hand
-from dexplore.cli.evaluate import load_policy, resolve_run
-from dexplore.cli.train import _load_corpus
+from dexplore.learn.policy_file import load_policy
+from dexplore.learn.run_folder import resolve_run
+from dexplore.data.corpus import load_run_corpus
 from dexplore.eval.metrics import frame_errors
 from dexplore.eval.rollout import evaluate
 
@@ -57,7 +58,7 @@ run = Path(sys.argv[1])
 out = Path(sys.argv[sys.argv.index("--out") + 1]) if "--out" in sys.argv else Path(".")
 _, ckpt, cfg = resolve_run(run, "trace_grasp")
 policy, _ = load_policy(ckpt, "cpu")
-sub = _load_corpus(cfg).split("train")
+sub = load_run_corpus(cfg.corpus, cfg.references).split("train")
 rec = Recorder(policy)
 res = evaluate(rec, load_hand(cfg.env.hand), sub, dataclasses.replace(cfg.env, device="cpu"), cfg.sim, record=True)
 rec.record_state()  # the state after the last step

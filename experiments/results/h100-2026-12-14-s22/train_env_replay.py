@@ -21,8 +21,9 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 
 from dexplore.assets import load_hand  # noqa: E402
-from dexplore.cli.evaluate import load_policy, resolve_run  # noqa: E402
-from dexplore.cli.train import _load_corpus, _subset  # noqa: E402
+from dexplore.learn.policy_file import load_policy  # noqa: E402
+from dexplore.learn.run_folder import resolve_run  # noqa: E402
+from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.env import DexploreEnv  # noqa: E402
 
 p = argparse.ArgumentParser()
@@ -41,8 +42,8 @@ if "per_rank" not in ck:
     raise SystemExit(f"train_env_replay: {ckpt} is a policy-only checkpoint; the replay needs a full one "
                      f"(its envelopes and start cache)")
 std = torch.exp(ck["model"]["log_std"]).float()
-hand, corpus = load_hand(cfg.env.hand), _load_corpus(cfg)
-sub = _subset(corpus, cfg.split, 0)
+hand, corpus = load_hand(cfg.env.hand), load_run_corpus(cfg.corpus, cfg.references)
+sub = corpus.subset(cfg.split, 0)
 env_cfg = dataclasses.replace(cfg.env, device="cpu", world_count=a.worlds, seed=a.seed)
 sim_cfg = dataclasses.replace(cfg.sim, randomize=not a.no_randomize)
 env = DexploreEnv(hand, sub, env_cfg, sim_cfg)

@@ -42,16 +42,17 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
     import warp as wp
 
     from dexplore.assets import load_hand
-    from dexplore.cli.evaluate import load_policy, resolve_run
-    from dexplore.cli.train import _load_corpus
+    from dexplore.data.corpus import load_run_corpus
     from dexplore.env import resolve_device
+    from dexplore.learn.policy_file import load_policy
+    from dexplore.learn.run_folder import resolve_run
     from dexplore.viewer.env_recorder import make_eval_env, play_policy
 
     _, ckpt, cfg = resolve_run(target, "dexplore-view", config)
     device = resolve_device(device)
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
-    corpus = _load_corpus(cfg)
+    corpus = load_run_corpus(cfg.corpus, cfg.references)
     split = corpus if sequences else corpus.split(cfg.split)
     env = make_eval_env(hand, _pick(split if len(split) else corpus, worlds, sequences), cfg.env, cfg.sim, device)
     want = int(ck["model"]["actor.0.weight"].shape[1])
@@ -93,7 +94,7 @@ def _load_any(path: Path):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dexplore.cli.errors import run_cli
+    from .errors import run_cli
 
     return run_cli("dexplore-view", lambda: _main(argv))
 

@@ -1,0 +1,59 @@
+"""Evaluate a trained policy on the splits of a corpus and write the run's report
+(``RUN/eval/``): per-split tables, ``summary.json`` and ``table1.md``."""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import json
+from pathlib import Path
+
+from dexplore.data.reference import ReferenceError
+
+from .rollout import evaluate, table1_markdown, write_eval
+
+__all__ = ["evaluate_run"]
+
+
+def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
+                 repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None) -> dict:
+    """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
+    ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
+    ``perturb``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
+    that replace the run's (validated here), recorded in the summary. A split the corpus has
+    no sequence of is skipped, saying so."""
+    out = Path(run_dir) / "eval"
+    splits = splits or cfg.eval_splits
+    max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
+    env_cfg = dataclasses.replace(cfg.env, device=device)
+    sim_cfg = dataclasses.replace(cfg.sim, **(sim_overrides or {})).validate()
+    summary = {"hand": hand.name, "rse": cfg.env.rse, "splits": {}}
+    if sim_overrides:
+        summary["sim_overrides"] = dict(sim_overrides)
+        print("dexplore-eval: physics changed from the run's: "
+              + ", ".join(f"{k} {getattr(cfg.sim, k)} -> {v}" for k, v in sim_overrides.items()), flush=True)
+    for split in splits:
+        try:
+            sub = corpus.subset(split, max_sequences)
+        except ReferenceError as e:
+            print(f"dexplore-eval: skipped {split}: {e}")
+            continue
+        result = evaluate(policy, hand, sub, env_cfg, sim_cfg, repeats=repeats, perturb=perturb)
+        write_eval(out, split, result)
+        summary["splits"][split] = result["overall"]
+        o = result["overall"]
+        spread = (f" (+- {o['success_rate_sem']:.1f} standard error over {o['repeats']} rollouts each, palm moved "
+                  f"up to {1000 * o['perturb_m']:.0f} mm)" if repeats > 1 else "")
+        print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}%{spread} over {o['sequences']} sequences, "
+              f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm",
+              flush=True)
+        ended = collections.Counter(r["ended_by"] for r in result["sequences"] if not r["success"])
+        if ended:
+            print(f"dexplore-eval: {split}: failed rollouts ended by "
+                  + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
+    method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
+    if sim_overrides:
+        method += " [sim " + ", ".join(f"{k}={v}" for k, v in sim_overrides.items()) + "]"
+    (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

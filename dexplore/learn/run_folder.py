@@ -1,0 +1,57 @@
+"""A run folder: what ``dexplore-train`` writes (``train_config.json``, ``checkpoints/``,
+metrics, evaluation, plots), how to tell whether a folder holds a run, and how to find a
+run's checkpoint and task settings from a folder or a checkpoint file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["RUN_FILES", "RUN_FOLDERS", "held_run", "resolve_run"]
+
+RUN_FILES = ("metrics.jsonl", "train_config.json", "provenance.json", "config.json")
+"""Files of a run folder (beside the folders RUN_FOLDERS) that ``--overwrite`` deletes."""
+RUN_FOLDERS = ("checkpoints", "eval", "plots", "tensorboard")
+
+
+def held_run(run_dir: Path) -> list[str]:
+    """What of a previous run ``run_dir`` holds (its metrics, checkpoints, configs): [] if none."""
+    run_dir = Path(run_dir)
+    found = [name for name in RUN_FILES if (run_dir / name).is_file()]
+    checkpoints = len(list((run_dir / "checkpoints").glob("model_*.pt")))
+    if checkpoints:
+        found.append(f"{checkpoints} checkpoint(s)")
+    return found
+
+
+def resolve_run(target: Path, prog: str, config: Path | None = None):
+    """A run folder (its latest checkpoint) or a checkpoint file -> (run folder, checkpoint
+    path, the run's TrainConfig); exits with ``prog: ...`` when either is missing. The task
+    settings come from the run's ``train_config.json`` (RUN/ for a folder, the folder above
+    ``checkpoints/`` for a file), or from ``config`` when given: a checkpoint kept outside its
+    run (a policy file from ``export_policy``) needs it, since checkpoints hold the learner's
+    configs only."""
+    from dexplore.learn.checkpoint import latest_checkpoint
+    from dexplore.learn.train_config import config_from_json
+
+    target = Path(target)
+    run_dir = target if target.is_dir() else target.parent.parent
+    ckpt = latest_checkpoint(target / "checkpoints") if target.is_dir() else target
+    if ckpt is None or not Path(ckpt).is_file():
+        raise SystemExit(f"{prog}: no checkpoint found at {target}")
+    if config is not None:
+        cfg_path = Path(config)
+        if not cfg_path.is_file():
+            raise SystemExit(f"{prog}: --config {cfg_path}: no such file")
+    else:
+        cfg_path = run_dir / "train_config.json"
+        if not cfg_path.is_file():
+            where = ("" if target.is_dir() or target.parent.name == "checkpoints"
+                     else f"{target} is not in a run folder (RUN/checkpoints/NAME.pt): ")
+            raise SystemExit(f"{prog}: {where}{cfg_path.resolve()} not found (the run's task settings); "
+                             f"pass --config RUN/train_config.json")
+    cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
+    try:  # a hand-written or damaged file fails here, before anything is built
+        cfg.validate()
+    except ValueError as e:
+        raise SystemExit(f"{prog}: {cfg_path}: {e}") from None
+    return run_dir, Path(ckpt), cfg
