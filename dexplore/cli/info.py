@@ -23,6 +23,12 @@ def markdown_table(rows: list[dict], keys: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .errors import run_cli
+
+    return run_cli("dexplore-info", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     p = argparse.ArgumentParser(prog="dexplore-info", description=(__doc__ or "").splitlines()[0])
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
     p.add_argument("--hands", nargs="*", default=None, help="hands (default: the built-in ones)")

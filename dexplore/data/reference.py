@@ -46,8 +46,15 @@ QUAT_TOLERANCE = 1e-3
 """Largest accepted | 1 - |q| | of a stored quaternion; accepted ones are renormalised."""
 
 SIDES = ("right", "left")
-_ARRAY_KEYS = ("keypoints", "joint_rotations", "object_pos", "object_quat")
+_ARRAY_SHAPES = {"keypoints": (21, 3), "joint_rotations": (16, 4), "object_pos": (3,), "object_quat": (4,)}
+"""Each array's shape after its leading frame axis T."""
+_ARRAY_KEYS = tuple(_ARRAY_SHAPES)
+_SCALAR_KINDS = {"version": "int", "name": "str", "side": "str", "fps": "real", "object_id": "str", "meta": "str"}
+"""Each scalar key of a file: an integer, a real number (integer or float) or a string, all 0-d."""
 _REQUIRED_KEYS = ("version", "name", "side", "fps", "object_id") + _ARRAY_KEYS
+_FILE_KEYS = tuple(_SCALAR_KINDS) + _ARRAY_KEYS
+_SCALAR_EXPECTED = {"int": "an integer scalar (shape ())", "real": "a real-number scalar (shape ())",
+                    "str": "a string scalar (shape ())"}
 
 
 class ReferenceError(ValueError):
@@ -88,14 +95,13 @@ class Reference:
     """File it was loaded from (not saved; used to resolve relative object paths)."""
 
     def __post_init__(self) -> None:
-        where = f"reference {self.name!r}" + (f" ({self.source})" if self.source else "")
-        arrays = {}
-        for key in _ARRAY_KEYS:
-            try:
-                arrays[key] = np.asarray(getattr(self, key), dtype=np.float32)
-            except (TypeError, ValueError) as exc:
-                raise ReferenceError(f"{where}: {key} is not a numeric array ({exc})") from None
-        _check(arrays, float(self.fps) if _is_number(self.fps) else None, self.side, where)
+        where = self.source or f"reference {self.name!r}"  # a loaded one is named by its file
+        arrays = {key: _numeric_array(getattr(self, key), key, where) for key in _ARRAY_KEYS}
+        if not isinstance(self.side, str):
+            raise ReferenceError(f"{where}: side must be a string ('right' or 'left'), got {_describe(self.side)}")
+        if not _is_number(self.fps):
+            raise ReferenceError(f"{where}: fps must be a finite number > 0, got {_describe(self.fps)}")
+        _check(arrays, float(self.fps), self.side, where)
         for key in ("joint_rotations", "object_quat"):
             q = arrays[key]
             norm = np.linalg.norm(q.astype(np.float64), axis=-1, keepdims=True)
@@ -106,9 +112,11 @@ class Reference:
             object.__setattr__(self, key, value)
         object.__setattr__(self, "fps", float(self.fps))
         if not isinstance(self.name, str) or not self.name:
-            raise ReferenceError(f"{where}: name must be a non-empty string")
+            raise ReferenceError(f"{where}: name must be a non-empty string, got {_describe(self.name)}")
         if not isinstance(self.object_id, str) or not self.object_id:
-            raise ReferenceError(f"{where}: object_id must be a non-empty string")
+            raise ReferenceError(f"{where}: object_id must be a non-empty string, got {_describe(self.object_id)}")
+        if not isinstance(self.meta, dict):
+            raise ReferenceError(f"{where}: meta must be a JSON object (a dict), got {_describe(self.meta)}")
         try:
             json.dumps(self.meta)
         except (TypeError, ValueError) as exc:
@@ -140,24 +148,42 @@ class Reference:
 
 
 def _is_number(x: Any) -> bool:
+    """A real number (Python or NumPy int / float, 0-d arrays included); not a bool or a
+    string that would parse as one."""
+    if isinstance(x, np.ndarray):
+        return x.shape == () and x.dtype.kind in "iuf"
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def _describe(value: Any) -> str:
+    """What a field holds, for an error message: its dtype and shape (arrays), else its type and value."""
+    if isinstance(value, np.ndarray):
+        if value.shape == ():
+            return f"a {value.dtype} scalar {value.item()!r}"[:200]
+        return f"a {value.dtype} array of shape {value.shape}"
+    return f"{type(value).__name__} {value!r}"[:200]
+
+
+def _numeric_array(value: Any, key: str, where: str) -> np.ndarray:
+    """``value`` as float32, if it is an array of real numbers (any int or float dtype): never
+    strings that happen to parse as numbers, bools, complex numbers or objects."""
+    tail = ", ".join(map(str, _ARRAY_SHAPES[key]))
     try:
-        float(x)
-    except (TypeError, ValueError):
-        return False
-    return not isinstance(x, (bool, np.bool_))
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise ReferenceError(f"{where}: {key} must be a float array of shape (T, {tail}), "
+                             f"got {type(value).__name__} ({exc})") from None
+    if a.dtype.kind not in "iuf":
+        raise ReferenceError(f"{where}: {key} must be a float array of shape (T, {tail}), got {_describe(a)}")
+    return a.astype(np.float32)
 
 
-def _check(arrays: dict[str, np.ndarray], fps: float | None, side: str, where: str) -> None:
-    if fps is None or not np.isfinite(fps) or fps <= 0:
+def _check(arrays: dict[str, np.ndarray], fps: float, side: str, where: str) -> None:
+    if not np.isfinite(fps) or fps <= 0:
         raise ReferenceError(f"{where}: fps must be a finite number > 0, got {fps!r}")
     if side not in SIDES:
         raise ReferenceError(f"{where}: side must be one of {SIDES}, got {side!r}")
-    expected = {
-        "keypoints": (21, 3),
-        "joint_rotations": (16, 4),
-        "object_pos": (3,),
-        "object_quat": (4,),
-    }
+    expected = _ARRAY_SHAPES
     for key, tail in expected.items():
         a = arrays[key]
         if a.ndim != 1 + len(tail) or a.shape[1:] != tail:
@@ -171,8 +197,8 @@ def _check(arrays: dict[str, np.ndarray], fps: float | None, side: str, where: s
         raise ReferenceError(f"{where}: empty sequence (0 frames)")
     for key, a in arrays.items():
         if not np.all(np.isfinite(a)):
-            bad = np.argwhere(~np.isfinite(a))[0]
-            raise ReferenceError(f"{where}: {key} holds NaN/Inf (first at index {tuple(bad)})")
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+            raise ReferenceError(f"{where}: {key} holds NaN/Inf (first at index {bad})")
     for key in ("joint_rotations", "object_quat"):
         err = np.abs(1.0 - np.linalg.norm(arrays[key].astype(np.float64), axis=-1))
         if err.max() > QUAT_TOLERANCE:
@@ -221,9 +247,50 @@ def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterab
     if p.is_file():
         return
     raise ReferenceError(
-        f"unknown object {object_id!r}: not a library object ({', '.join(sorted(known_objects))})"
+        f"object_id: unknown object {object_id!r}: not a library object ({', '.join(sorted(known_objects))})"
         f" and not an existing mesh file ({p})"
     )
+
+
+def _read_fields(path: Path) -> dict[str, np.ndarray]:
+    """Every key of the archive, each read on its own so that a field the file cannot give
+    without unpickling (an object array) is named; unknown and missing keys are refused."""
+    where = str(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):  # a bare .npy array, not an archive of keys
+                raise ReferenceError(f"{where}: not an .npz archive of reference keys (a single {data.dtype} array)")
+            missing = [k for k in _REQUIRED_KEYS if k not in data.files]
+            if missing:
+                raise ReferenceError(f"{where}: missing keys {missing} (is this a dexplore reference?)")
+            unknown = [k for k in data.files if k not in _FILE_KEYS]
+            if unknown:
+                raise ReferenceError(f"{where}: unknown keys {unknown} (a reference holds {', '.join(_FILE_KEYS)})")
+            raw = {}
+            for key in data.files:
+                try:
+                    raw[key] = data[key]
+                except ValueError as exc:
+                    if "allow_pickle" not in str(exc):
+                        raise
+                    what = (f"a float array of shape (T, {', '.join(map(str, _ARRAY_SHAPES[key]))})"
+                            if key in _ARRAY_SHAPES else _SCALAR_EXPECTED[_SCALAR_KINDS[key]])
+                    raise ReferenceError(f"{where}: {key} must be {what}, got an object array "
+                                         f"(readable only by unpickling)") from None
+    except ReferenceError:
+        raise
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise ReferenceError(f"{where}: cannot read the file (truncated or corrupt?): {exc}") from None
+    return raw
+
+
+def _scalar(raw: dict[str, np.ndarray], key: str, where: str):
+    """The 0-d field ``key`` as int, float or str, per ``_SCALAR_KINDS``."""
+    a, kind = raw[key], _SCALAR_KINDS[key]
+    dtype_ok = {"int": "iu", "real": "iuf", "str": "U"}[kind]
+    if a.shape != () or a.dtype.kind not in dtype_ok:
+        raise ReferenceError(f"{where}: {key} must be {_SCALAR_EXPECTED[kind]}, got {_describe(a)}")
+    return {"int": int, "real": float, "str": str}[kind](a.item())
 
 
 def load_reference(path: str | Path, *, known_objects: Iterable[str] | None = None) -> Reference:
@@ -235,50 +302,35 @@ def load_reference(path: str | Path, *, known_objects: Iterable[str] | None = No
             library. A non-library id must be an existing mesh path (relative ones are taken
             relative to the file's folder).
     Raises:
-        ReferenceError: naming the file and the problem (missing/corrupt file, missing key,
-            unsupported version, bad shapes, NaN/Inf, non-unit quaternions, bad fps, unknown
-            object, empty sequence, mismatched frame counts).
+        ReferenceError: one line naming the file, the key and what it should hold: a
+            missing/corrupt file, a missing or unknown key, a key of the wrong dtype or shape
+            (scalars included; numeric strings, bools and object arrays are refused), an
+            unsupported version, NaN/Inf, non-unit quaternions, fps <= 0, an unknown object,
+            an empty sequence, mismatched frame counts (``FORMAT.md``, Validation).
     """
     path = Path(path)
     where = str(path)
     if not path.is_file():
         raise ReferenceError(f"{where}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in _REQUIRED_KEYS if k not in data.files]
-            if missing:
-                raise ReferenceError(f"{where}: missing keys {missing} (is this a dexplore reference?)")
-            raw = {k: data[k] for k in data.files}
-    except ReferenceError:
-        raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ReferenceError(f"{where}: cannot read the file (truncated or corrupt?): {exc}") from None
-    version = int(raw["version"]) if raw["version"].size == 1 else None
+    raw = _read_fields(path)
+    version = _scalar(raw, "version", where)
     if version not in SUPPORTED_VERSIONS:
         raise ReferenceError(
-            f"{where}: unsupported format version {raw['version']!r} (this code reads {SUPPORTED_VERSIONS})"
+            f"{where}: unsupported format version {version!r} (this code reads {SUPPORTED_VERSIONS})"
         )
-    fps = raw["fps"]
-    fps = float(fps) if fps.size == 1 and np.issubdtype(fps.dtype, np.number) else None
-    if fps is None or not fps > 0:
-        raise ReferenceError(f"{where}: fps must be a number > 0, got {raw['fps']!r}")
+    fps = _scalar(raw, "fps", where)
+    if not np.isfinite(fps) or not fps > 0:
+        raise ReferenceError(f"{where}: fps must be a finite number > 0, got {fps!r}")
     try:
-        meta = json.loads(str(raw["meta"])) if "meta" in raw else {}
+        meta = json.loads(_scalar(raw, "meta", where)) if "meta" in raw else {}
     except json.JSONDecodeError as exc:
         raise ReferenceError(f"{where}: meta is not valid JSON ({exc})") from None
-    try:
-        ref = Reference(
-            name=str(raw["name"]),
-            side=str(raw["side"]),
-            fps=fps,
-            object_id=str(raw["object_id"]),
-            meta=meta,
-            version=version,
-            source=str(path),
-            **{k: raw[k] for k in _ARRAY_KEYS},
-        )
-    except ReferenceError as exc:
-        raise ReferenceError(f"{where}: {exc}") from None
+    if not isinstance(meta, dict):
+        raise ReferenceError(f"{where}: meta must hold a JSON object ({{...}}), got {type(meta).__name__} {meta!r}"[:300])
+    arrays = {k: _numeric_array(raw[k], k, where) for k in _ARRAY_KEYS}
+    strings = {k: _scalar(raw, k, where) for k in ("name", "side", "object_id")}
+    # the constructor checks the values (shapes, NaN, quaternions, ...), naming the file as its source
+    ref = Reference(fps=fps, meta=meta, version=version, source=where, **strings, **arrays)
     try:
         check_object_id(ref.object_id, path.parent, known_objects)
     except ReferenceError as exc:
