@@ -23,7 +23,7 @@ sides, e.g. to time fewer solver iterations (the rows record them).
 ``--policy RUN`` (a run folder or a checkpoint, full or policy-only as a GPU run's ``run.tgz``
 holds) times the regime of late training instead of a fresh policy's first iterations. A fresh
 policy's episodes end after a few steps, with few contacts. A trained one holds objects, and
-contacts multiply. Session 20 found 5/5 solver iterations 1.22x faster in the first iterations
+contacts multiply. On an H200 (2026-12-13), 5/5 solver iterations were 1.22x faster in the first iterations
 but only 3-14 % faster over a 420-s run. With ``--policy``:
 
 - the env side and the recorded trajectory that bare replays take the trained policy's

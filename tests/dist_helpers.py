@@ -17,7 +17,7 @@ def gloo_rank(rank: int, world_size: int, tmp: str):
     before. A rank that finished waits for every rank, destroys the group and exits without
     interpreter finalization. At finalization gloo's worker threads can still hold work objects
     and abort the process ("terminate called without an active exception", SIGABRT; once in
-    session 21's CI run, not reproduced in 20 reruns; see pytorch/pytorch#179291), which would
+    a CI run on 2026-12-14, not reproduced in 20 reruns; see pytorch/pytorch#179291), which would
     fail the test after every rank had done its work and written its results."""
     dist.init_process_group("gloo", init_method=f"file://{tmp}/pg", rank=rank, world_size=world_size)
     try:

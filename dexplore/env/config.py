@@ -57,10 +57,10 @@ class EnvConfig:
     to, --no-rse uses 1). The energy terms follow w as without a floor. Between the two: w(D) is
     under 0.05 on 66 % of the bundled train frames, since D is the closest of the human's 21
     keypoints, so with the paper's weight the hand's tracking counts for nothing while the
-    human touches the object. In session 15's GPU runs the RSE policies then grasped thin
+    human touches the object. In the 2026-12-13 H100 runs the RSE policies then grasped thin
     objects 3-5 cm wider than the human and lost them, and picked up plates with a grasp of
     their own, while the w/o-RSE policy closed as the human does and dropped the plates
-    (experiments/results/h100-2026-12-13-s15/)."""
+    (experiments/results/h100-2026-12-13-norse-second-seed/)."""
 
     kappa_init: tuple[float, float, float, float, float] = (0.12, 0.10, 1.2, 0.25, 4.0)
     """Initial (widest) envelopes of criteria I-V. Each is capped where evaluation has a limit
@@ -71,10 +71,10 @@ class EnvConfig:
     With the object at 0.30 m and 3.2 rad, about 76 % of rollouts failing kept its envelope at
     22-25 cm, wider than the references lift (10-20 cm): a 420-s H100 run reached 32 % training
     success while evaluation left the objects on the table (2.8 %;
-    experiments/results/h100-2026-12-12-s6/). With the keypoints at 0.25 m (until session 8), 31 of
+    experiments/results/h100-2026-12-12-solo-420s/). With the keypoints at 0.25 m (the default until 2026-12-12), 31 of
     68 failed train-split evaluation rollouts of two RSE policies ended on the fingertip limit
     (alone or with another), against 3 of 31 for the w/o-RSE policy, whose fixed envelope is 12 cm
-    (experiments/results/h100-2026-12-12-s8/, replayed on the CPU). RSE's kinematic weight w(D)
+    (experiments/results/h100-2026-12-12-rse-vs-norse/, replayed on the CPU). RSE's kinematic weight w(D)
     is under 0.05 on two thirds of the corpus' frames (near the object), so there only this
     envelope keeps the fingers near the human's."""
     kappa_min: tuple[float, float, float, float, float] = (0.08, 0.05, 0.5, 0.08, 1.0)
@@ -130,12 +130,12 @@ class EnvConfig:
     """Weight of the policy's new action in the applied one: applied = a * policy action +
     (1 - a) * previous applied action, an exponential moving average of the PD-target actions
     (IsaacGymEnvs' ``actionsMovingAverage``); 1 applies the policy's action as it is (the
-    behaviour of runs before session 9, whose configs lack the field). The policy observes the
+    behaviour of runs made before the field existed, whose configs lack it). The policy observes the
     previous applied action (``prev_action``) and the action-rate reward compares applied
     actions, so the filter's state is part of what the policy sees. Without it, the mean actions
     of a trained policy often flip sign from one control step to the next (finger targets by up
     to +-0.6 of their range) and a held object turns in the hand by 0.09 rad per step on average;
-    trained with 0.5, 0.04 rad (experiments/results/h100-2026-12-13-s9/). One 420-s H100 RSE run
+    trained with 0.5, 0.04 rad (experiments/results/h100-2026-12-13-action-smoothing/). One 420-s H100 RSE run
     with 0.5 evaluated at 33.3 % on the train split, against 11.1 % for the RSE runs before it."""
     adr: bool = False
     """Automatic domain randomization of the object's friction, restitution and density (the

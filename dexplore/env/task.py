@@ -472,7 +472,7 @@ class DexploreEnv:
         with self._on_device():
             self.scopes.load_state_dict(state["scopes"])
             if "action" not in state["cache"]:
-                # a checkpoint from before the cache kept the applied action (session 10): its
+                # a checkpoint from before the cache kept the applied action (before 2026-12-13): its
                 # slots would restart the action filter from zeros, so the cache starts empty
                 # and refills from the rollouts within a few iterations
                 state = {**state, "cache": {k: (torch.zeros_like(v) if k == "valid" else v) for k, v in state["cache"].items()}}

@@ -57,7 +57,7 @@ class PPOConfig:
     alone slows the mean down (std 0.3, H200: training success 12.6 % at 420 s against 16.1 and
     25.2 % for two seeds at 0.5), while a larger ``desired_kl`` with a learned std lets the
     entropy bonus inflate the std (desired_kl 0.02: 0.50 -> 0.95 in 400 s). Holding the std
-    lets a run trade noise for KL (experiments/results/h200-2026-12-13-s11/)."""
+    lets a run trade noise for KL (experiments/results/h200-2026-12-13-less-noise/)."""
     init_noise_std_per_action: tuple[float, ...] = ()
     """Initial std of each action channel, one entry per action; empty: ``init_noise_std`` on
     every channel. For the Inspire the first 6 channels drive the wrist and the last 6 the
@@ -84,12 +84,12 @@ class PPOConfig:
     predicts (V - mean) / std, and GAE uses its output mapped back to return units. Why: the
     returns here are survival sums (a step reward near 0.85 for up to 1 / (1 - gamma) steps),
     and in return units the value clip of +-clip_param lets a value move 0.2 per iteration
-    toward targets of 40-85; session 10's value loss grew from 2.6 to 50 while episodes
-    lengthened (experiments/results/h100-2026-12-13-s10/rse_seed1). Normalized, the clip and
+    toward targets of 40-85; in a 420-s H100 run the value loss grew from 2.6 to 50 while episodes
+    lengthened (experiments/results/h100-2026-12-13-rse-vs-norse-smoothed/rse_seed1). Normalized, the clip and
     the shared KL-limited learning rate act on a unit-scale target. Off by default: on an H100
-    (session 12, seed 0) it trained worse, 8.3 % pooled train success against 34.7 and 43.1 % for
+    (2026-12-13, seed 0) it trained worse, 8.3 % pooled train success against 34.7 and 43.1 % for
     two default seeds, and without it the critic already explains 0.89-0.99 of the return
-    variance (``value_explained_variance``; experiments/results/h100-2026-12-13-s12)."""
+    variance (``value_explained_variance``; experiments/results/h100-2026-12-13-critic-fixed-std)."""
 
     def validate(self) -> "PPOConfig":
         """Raise LearnConfigError naming the first broken rule; return self."""

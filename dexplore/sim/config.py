@@ -56,9 +56,9 @@ class SimConfig:
     pair instead of one (a box on one contact point rocks and sinks)."""
     contact_gap: float = 0.001
     """Newton `rigid_gap` [m]: contacts are generated within this distance. Newton's default
-    (0.1 m) overflows nconmax with 20 hulls (cookbook section 2). 1 mm since session 21 (was
+    (0.1 m) overflows nconmax with 20 hulls (cookbook section 2). 1 mm since 2026-12-14 (was
     5 mm): contacts inside the gap carry no force, and trained policies play their evaluation
-    rollouts identically with either (`experiments/results/h200-2026-12-14-s21/gap1_repeats4/`),
+    rollouts identically with either (`experiments/results/h200-2026-12-14-rse-to-1260s/gap1_repeats4/`),
     while MuJoCo Warp carries a third fewer contacts and late training runs 1.11x faster
     (`bench_train/` there, H200)."""
 
@@ -99,10 +99,10 @@ class SimConfig:
     the range its *automatic* domain randomization reaches "during learning progression";
     ADR starts at the nominal value, and a frozen scale cannot widen within a run, so the
     default is ADR's start, the scale 1 that ``dexplore-eval`` plays. Sampling the whole range
-    from the first iteration (our default until session 7: bin centres 0.54-0.97, so no world
+    from the first iteration (our default until 2026-12-12: bin centres 0.54-0.97, so no world
     trained on the evaluated object) did worse on one H100 at equal time: 0.1 % against 2.0 %
     training success after 180 s. Given 420 s, the scale-1 run evaluated at 11.1 % on the
-    train split (experiments/results/h100-2026-12-12-s7/)."""
+    train split (experiments/results/h100-2026-12-12-shape-scale/)."""
     shape_scale_bins: int = 8
     """Sampled shape scales are snapped to this many bin centres over `shape_scale`. Each
     distinct (object, scale) is one set of MuJoCo meshes, so unbinned scales at 16384 worlds

@@ -3,7 +3,7 @@
 # into three parts of ~33 MB: .gpu1/part1, .gpu2/part2, .gpu3/part3 (all git-ignored).
 #
 # Why: a device call carries at most 64 MiB, the tracked tree included. With 50-MB halves only
-# ~12 MiB were left for the tracked files (11.4 MiB in session 8, growing with every results
+# ~12 MiB were left for the tracked files (11.4 MiB on 2026-12-12, growing with every results
 # folder); with thirds ~29 MiB are. It costs one more short call (a copy, a few seconds):
 #   call 1 (carry .gpu1):  mkdir -p /root/b && cp .gpu1/part1 .gpu1/warpcache.tar.xz /root/b/
 #   call 2 (carry .gpu2):  cp .gpu2/part2 /root/b/

@@ -21,7 +21,7 @@ fi
 timeout $((budget + 170)) python3 -m dexplore.cli.train "${train[@]}" 2>&1 | tee "$out/$mode/train.log" | tail -15
 # a steadier evaluation figure: EVAL_REPEATS rollouts per sequence in one batch, all but the
 # first with the palm start moved by up to 2 mm (dexplore-eval --repeats); its summary lines go
-# to train.log (a call brings back at most 8 files). Off by default since session 11 (device
+# to train.log (a call brings back at most 8 files). Off by default since 2026-12-13 (device
 # time is scarce): run `dexplore-eval RUN --split train test --device cpu --repeats 4` on the
 # unpacked run.tgz instead (about 4 minutes on 2 cores). EVAL_REPEATS=4 turns it on.
 rep=${EVAL_REPEATS:-1}
