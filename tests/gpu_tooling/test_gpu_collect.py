@@ -11,7 +11,7 @@ import subprocess
 import tarfile
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "gpu" / "collect.sh"
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "gpu" / "collect.sh"
 FILES = ("metrics.jsonl", "scopes.pt", "summary.json", "table1.md", "train.csv", "test.csv", "train.log")
 
 

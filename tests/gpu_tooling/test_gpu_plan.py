@@ -12,7 +12,7 @@ import pytest
 
 from dexplore.cli.train import parse_args
 
-PLAN = Path(__file__).resolve().parents[1] / "experiments" / "gpu" / "README.md"
+PLAN = Path(__file__).resolve().parents[2] / "experiments" / "gpu" / "README.md"
 
 
 def current_plan_flags() -> list[str]:

@@ -17,7 +17,7 @@ from pathlib import Path
 from dexplore.cli import train as train_cli
 from conftest import TINY_TRAIN as TINY
 
-SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "gpu" / "training.sh"
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "gpu" / "training.sh"
 
 
 def _training(tmp_path: Path, **env: str) -> subprocess.CompletedProcess:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from conftest import TINY_TRAIN
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "experiments" / "gpu"))
 import pack_run  # noqa: E402
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import warp as wp
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_prebuild_writes_cubins_for_loaded_modules(tmp_path):
