@@ -1,8 +1,8 @@
 # Files one training call brought back (training.sh's $OUT/$MODE) into a results folder, as
-# every session since 9 has kept them, then the steadier CPU evaluation of the run's policy:
+# every GPU run since 2026-12-13 has kept them, then the steadier CPU evaluation of the run's policy:
 #   bash experiments/gpu/collect.sh FILES_AT MODE RESULTS [RUNS]
 # FILES_AT: the run tool's files_at (it holds MODE/); RESULTS: e.g.
-# experiments/results/h100-2026-12-13-s16; RUNS (default /tmp/dexplore_runs): where run.tgz is
+# experiments/results/h100-2026-12-13-rse-seed2; RUNS (default /tmp/dexplore_runs): where run.tgz is
 # unpacked, outside the repository (the policy is 13 MB). Writes
 #   RESULTS/MODE/{metrics.jsonl.gz, scopes.pt.gz, summary.json, table1.md, train.csv, test.csv, train.log}
 #   RESULTS/cpu_eval_repeatsN/MODE/{summary.json, table1.md, train.csv, test.csv, eval.log} (N = REPEATS)
