@@ -1,4 +1,4 @@
-"""The procedural object library: geometry checks on every object, and its shipped hulls."""
+"""The object library: geometry checks on every object, its shipped meshes and hulls."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ import pytest
 import trimesh
 
 from dexplore.assets import convex
-from dexplore.assets.meshes import MeshError, finalize_mesh
-from dexplore.assets.object_shapes import SHAPES
+from dexplore.assets.meshes import MeshError
 from dexplore.assets.objects import (
     LIBRARY_SOURCE,
     load_object,
@@ -61,14 +60,6 @@ def test_library_mesh_is_a_centred_solid_of_human_scale(name):
         assert mesh.extents[2] <= mesh.extents.min() + 1e-9, "a lying object is thinnest along z"
     if name in STANDING:
         assert mesh.extents[2] >= 0.9 * mesh.extents[:2].min(), "a standing object is tall"
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_library_mesh_is_deterministic(name):
-    again = finalize_mesh(SHAPES[name](), name)
-    mesh = object_mesh(name)
-    np.testing.assert_array_equal(mesh.vertices, again.vertices)
-    np.testing.assert_array_equal(mesh.faces, again.faces)
 
 
 def test_object_mesh_returns_a_copy_and_rejects_unknown_names():

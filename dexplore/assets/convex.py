@@ -74,6 +74,8 @@ def convex_decompose(
     max_hulls: int = 20,
     threshold: float = 0.05,
     cache_dir: Path | None = None,
+    *,
+    read_shipped: bool = True,
 ) -> list[Hull]:
     """Decompose a watertight mesh into at most ``max_hulls`` convex hulls (CoACD).
 
@@ -82,7 +84,7 @@ def convex_decompose(
         max_hulls: CoACD ``max_convex_hull`` (the paper uses 20), >= 1.
         threshold: CoACD concavity threshold (smaller = more, tighter pieces).
         cache_dir: where to read and write cached results; default :func:`user_cache_dir`.
-            The shipped library cache is also read.
+        read_shipped: also look in the shipped library cache (:data:`SHIPPED_HULLS_DIR`).
 
     Returns:
         list of (vertices (V, 3) float32 [m], faces (F, 3) int32): each the convex hull
@@ -93,7 +95,7 @@ def convex_decompose(
     params = coacd_params(max_hulls, threshold)
     key = mesh_hash(mesh, params)
     write_dir = Path(cache_dir) if cache_dir is not None else user_cache_dir()
-    for folder in (write_dir, SHIPPED_HULLS_DIR):
+    for folder in (write_dir, SHIPPED_HULLS_DIR) if read_shipped else (write_dir,):
         cached = folder / f"{key}.npz"
         if cached.is_file():
             return load_hulls(cached)

@@ -4,44 +4,40 @@ hulls (CoACD, cached) and its resting height.
 Object frame (every object, library or user file): metres, origin at the volume centroid
 (centre of mass at uniform density), z up, identity rotation = natural resting pose.
 
-After changing a shape, regenerate the shipped hull cache (delete the old
-``assets/objects/hulls/*.npz`` first) and print the summary table with
-``python -c "from dexplore.assets.objects import build_library_hulls; build_library_hulls()"``
-(``python -m dexplore.assets.objects`` does the same, with a harmless runpy warning).
+Library objects load from the shipped meshes (:mod:`dexplore.assets.library_meshes`) and
+hulls, bit-identical on every install; neither mesh booleans nor CoACD run. After changing a
+shape in :mod:`dexplore.assets.object_shapes`, regenerate both with
+``python -m dexplore.assets.library_build`` (see :mod:`dexplore.assets.library_build`).
 """
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from pathlib import Path
 
 import trimesh
 
-from dexplore.assets.convex import SHIPPED_HULLS_DIR, Hull, convex_decompose
-from dexplore.assets.meshes import MeshError, finalize_mesh, load_mesh
-from dexplore.assets.object_shapes import SHAPES
+from dexplore.assets.convex import Hull, convex_decompose
+from dexplore.assets.library_meshes import library_digests, shipped_mesh
+from dexplore.assets.meshes import MeshError, load_mesh
 
 LIBRARY_SOURCE = "library"
 """``ObjectAsset.source`` of a bundled procedural object."""
 
 
 def object_names() -> list[str]:
-    """Names of the bundled procedural objects, in a stable order."""
-    return list(SHAPES)
+    """Names of the bundled library objects, in a stable order (the shipped manifest's)."""
+    return list(library_digests())
 
 
 def object_mesh(name: str) -> trimesh.Trimesh:
-    """The procedural watertight mesh of a library object, in the object frame [m].
-    Returns a fresh copy each call (callers may modify it)."""
-    return _library_mesh(name).copy()
+    """The shipped watertight mesh of a library object, in the object frame [m].
+    Returns a fresh copy each call (callers may modify it).
 
-
-@functools.lru_cache(maxsize=None)
-def _library_mesh(name: str) -> trimesh.Trimesh:
-    if name not in SHAPES:
-        raise KeyError(f"unknown library object {name!r}; known: {', '.join(SHAPES)}")
-    return finalize_mesh(SHAPES[name](), f"library object {name!r}")
+    Raises:
+        KeyError: not a library name.
+    """
+    return shipped_mesh(name).copy()
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,13 +77,14 @@ def load_object(
     Raises:
         MeshError: not a library name and not a usable mesh file.
     """
-    if isinstance(name_or_path, str) and name_or_path in SHAPES:
+    library = library_digests()
+    if isinstance(name_or_path, str) and name_or_path in library:
         name, mesh, source = name_or_path, object_mesh(name_or_path), LIBRARY_SOURCE
     else:
         path = Path(name_or_path)
         if not path.suffix and not path.exists():
             raise MeshError(
-                f"{path}: neither a library object ({', '.join(SHAPES)}) nor a mesh file"
+                f"{path}: neither a library object ({', '.join(library)}) nor a mesh file"
             )
         mesh = load_mesh(path, scale=scale, repair=repair)
         name, source = path.stem, str(path)
@@ -118,26 +115,3 @@ def object_summary(asset: ObjectAsset) -> dict:
         "hull_vertex_count": int(sum(len(v) for v, _ in asset.hulls)),
         "rest_height": asset.rest_height,
     }
-
-
-def build_library_hulls() -> None:
-    """Build the shipped hull cache for the whole library and print the summary table."""
-    import time
-
-    print(f"{'name':12s} {'extents [cm]':>20s} {'volume [cm3]':>12s} {'hulls':>5s} {'verts':>6s} {'s':>6s}")
-    for name in object_names():
-        start = time.perf_counter()
-        mesh = object_mesh(name)
-        hulls = convex_decompose(mesh, max_hulls=20, cache_dir=SHIPPED_HULLS_DIR)
-        asset = ObjectAsset(name, mesh, tuple(hulls), float(-mesh.bounds[0, 2]), LIBRARY_SOURCE)
-        row = object_summary(asset)
-        ext = " x ".join(f"{100 * e:.1f}" for e in row["extents"])
-        print(
-            f"{name:12s} {ext:>20s} {1e6 * row['volume']:12.1f} {row['hull_count']:5d} "
-            f"{row['hull_vertex_count']:6d} {time.perf_counter() - start:6.1f}",
-            flush=True,
-        )
-
-
-if __name__ == "__main__":
-    build_library_hulls()
