@@ -12,8 +12,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +32,8 @@ COACD_SEED = 0
 
 COACD_CALLS = 0
 """How many times this process actually ran CoACD (cache misses); read it in tests."""
+
+_log = logging.getLogger(__name__)
 
 Hull = tuple[np.ndarray, np.ndarray]
 """One convex piece: vertices (V, 3) float32 [m] and faces (F, 3) int32, outward winding."""
@@ -76,6 +81,7 @@ def convex_decompose(
     cache_dir: Path | None = None,
     *,
     read_shipped: bool = True,
+    name: str | None = None,
 ) -> list[Hull]:
     """Decompose a watertight mesh into at most ``max_hulls`` convex hulls (CoACD).
 
@@ -85,6 +91,7 @@ def convex_decompose(
         threshold: CoACD concavity threshold (smaller = more, tighter pieces).
         cache_dir: where to read and write cached results; default :func:`user_cache_dir`.
         read_shipped: also look in the shipped library cache (:data:`SHIPPED_HULLS_DIR`).
+        name: what the mesh is (its file), for the progress lines around a CoACD run.
 
     Returns:
         list of (vertices (V, 3) float32 [m], faces (F, 3) int32): each the convex hull
@@ -99,9 +106,24 @@ def convex_decompose(
         cached = folder / f"{key}.npz"
         if cached.is_file():
             return load_hulls(cached)
+    what = name or f"a mesh of {len(mesh.faces)} triangles"
+    _report(f"CoACD: decomposing {what} into at most {max_hulls} convex hulls; this may take minutes "
+            f"(once: the result is cached in {write_dir})...")
+    start = time.perf_counter()
     hulls = _run_coacd(mesh, params)
     save_hulls(write_dir / f"{key}.npz", hulls)
+    _report(f"CoACD: {what}: {len(hulls)} convex hulls in {time.perf_counter() - start:.0f} s")
     return hulls
+
+
+def _report(message: str) -> None:
+    """A progress line: to the ``dexplore`` loggers when something shows their INFO records
+    (:func:`dexplore.sim.progress.show_progress`), else straight to stderr, since a silent
+    wait of minutes looks like a hang."""
+    if _log.isEnabledFor(logging.INFO) and _log.hasHandlers():
+        _log.info(message)
+    else:
+        print(f"dexplore: {message}", file=sys.stderr, flush=True)
 
 
 def _run_coacd(mesh: trimesh.Trimesh, params: dict) -> list[Hull]:

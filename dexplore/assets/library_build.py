@@ -184,7 +184,8 @@ def build_library(
         keys.add(f"{mesh_hash(mesh, params)}.npz")
         hull_count = "-"
         if not check:
-            hull_count = str(len(convex_decompose(mesh, max_hulls=20, cache_dir=hulls_dir, read_shipped=False)))
+            hull_count = str(len(convex_decompose(
+                mesh, max_hulls=20, cache_dir=hulls_dir, read_shipped=False, name=f"library object {name!r}")))
         ext = " x ".join(f"{100 * e:.1f}" for e in mesh.extents)
         print(f"{name:12s} {status:>12s} {ext:>20s} {1e6 * mesh.volume:12.1f} {hull_count:>5s} "
               f"{time.perf_counter() - start:6.1f}", flush=True)

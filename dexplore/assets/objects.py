@@ -88,7 +88,8 @@ def load_object(
             )
         mesh = load_mesh(path, scale=scale, repair=repair)
         name, source = path.stem, str(path)
-    hulls = convex_decompose(mesh, max_hulls=max_hulls, cache_dir=cache_dir)
+    hulls = convex_decompose(mesh, max_hulls=max_hulls, cache_dir=cache_dir,
+                              name=f"library object {name!r}" if source == LIBRARY_SOURCE else source)
     return ObjectAsset(
         name=name,
         mesh=mesh,

@@ -285,9 +285,17 @@ def main(argv: list[str] | None = None) -> int:
 
     def go() -> int:
         args = sys.argv[1:] if argv is None else list(argv)
+        speaks = int(os.environ.get("RANK", "0")) == 0  # under torchrun one rank reports progress
+        if speaks and not {"-h", "--help"} & set(args):  # the imports take tens of seconds
+            print("dexplore-train: loading Warp, Newton and torch...", file=sys.stderr, flush=True)
         cfg, preset = parse_args(args)
+        from dexplore.sim.progress import KernelCompileProgress, show_progress
+
+        if speaks:
+            show_progress("dexplore-train")
         try:
-            run_training(cfg, preset, args)
+            with KernelCompileProgress():
+                run_training(cfg, preset, args)
         finally:
             from dexplore.learn import distributed
 

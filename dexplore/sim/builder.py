@@ -10,6 +10,7 @@ worlds of one object are contiguous in `object_index`. All worlds share one join
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -26,6 +27,8 @@ from .randomize import Randomization, restitution_solref, restitution_to_damping
 class SimBuildError(ValueError):
     """The hand spec, objects or object index cannot be built into a world."""
 
+
+_log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
 
 OBJECT_LABEL = "object"
 TABLE_LABEL = "table"
@@ -216,12 +219,16 @@ def build_model(hand, objects, object_index: np.ndarray, rnd: Randomization, cfg
         raise SimBuildError(f"object_index must be an int array of shape ({n},), got {object_index.shape} {object_index.dtype}")
     if len(objects) == 0 or object_index.min() < 0 or object_index.max() >= len(objects):
         raise SimBuildError(f"object_index values must lie in [0, {len(objects)})")
+    _log.info(f"building {n} worlds: {hand.name} hand model...")
     hb = build_hand_builder(hand, cfg)
     n_hand_bodies = hb.body_count
     layout = hand_layout(hand, hb, n_hand_bodies)
     meshes = {}
     envs = {}
     group = object_index.astype(np.int64) * cfg.shape_scale_bins + rnd.shape_bin
+    variants = len(np.unique(group))
+    _log.info(f"building {n} worlds: {variants} object/scale variants of {len(np.unique(object_index))} objects "
+              f"({time.perf_counter() - t0:.1f} s so far)...")
     scene = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(scene)
     scene.rigid_gap = cfg.contact_gap
@@ -239,6 +246,7 @@ def build_model(hand, objects, object_index: np.ndarray, rnd: Randomization, cfg
         scene.replicate(envs[g], stop - start)
         start = stop
     t1 = time.perf_counter()
+    _log.info(f"building {n} worlds: finalizing the model on {cfg.device} ({t1 - t0:.1f} s so far)...")
     model = scene.finalize(device=cfg.device)
     t2 = time.perf_counter()
 

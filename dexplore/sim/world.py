@@ -9,6 +9,7 @@ same calls run eagerly.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from typing import Sequence
 
@@ -23,6 +24,8 @@ from .builder import apply_material, build_model
 from .config import SimConfig
 from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
 from .reset import write_reset_state
+
+_log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
 
 
 class HandObjectWorld:
@@ -76,6 +79,7 @@ class HandObjectWorld:
             self._base_inertia = model.body_inertia.numpy()[obj_bodies].copy()
             apply_material(model, layout, self.randomization, cfg, self._base_mass, self._base_inertia)
             t1 = time.perf_counter()
+            _log.info(f"building {n} worlds: MuJoCo Warp solver ({t1 - t0:.1f} s so far)...")
             self.solver = newton.solvers.SolverMuJoCo(
                 model, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone, impratio=cfg.impratio,
                 iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, njmax=cfg.njmax,
@@ -91,6 +95,7 @@ class HandObjectWorld:
             self._readouts()
             self._capture()
         self.build_times["total_s"] = time.perf_counter() - t0
+        _log.info(f"built {n} worlds in {self.build_times['total_s']:.1f} s")
         return self
 
     def _capture(self) -> None:
