@@ -211,7 +211,11 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         print('library_build: needs manifold3d: pip install -e ".[library]"', file=sys.stderr)
         return 2
-    statuses = build_library(check=args.check)
+    try:
+        statuses = build_library(check=args.check)
+    except MeshError as exc:
+        print(f"library_build: error: {exc}", file=sys.stderr)
+        return 2
     changed = sorted(n for n, s in statuses.items() if s in ("changed", "new"))
     if args.check and changed:
         print(f"library_build: shapes differ from the shipped meshes: {', '.join(changed)}",
