@@ -50,12 +50,14 @@ def test_ppo_solves_point_reaching(tmp_path: Path):
 def test_value_normalization_lets_the_critic_keep_up(tmp_path: Path):
     """The critic on normalized returns still solves the task, and it explains most of the
     return variance after 40 iterations, where the critic on raw returns (values up to ~100
-    here, under the +-0.2 value clip) explains little: the returns it bootstraps stay low."""
+    here) under the old recipe, an absolute +-0.2 value clip and the actor's rate, explains
+    little: the returns it bootstraps stay low."""
     fit = {}
     for normalize in (False, True):
         env = PointEnv(num_envs=64, seed=0)
         cfg = PPOConfig(num_steps_per_env=20, num_mini_batches=4, actor_hidden_dims=(32, 32),
-                        critic_hidden_dims=(32, 32), learning_rate=3e-3, entropy_coef=0.0, normalize_value=normalize)
+                        critic_hidden_dims=(32, 32), learning_rate=3e-3, entropy_coef=0.0, normalize_value=normalize,
+                        value_clip_scale="absolute", critic_learning_rate=0.0)
         runner = OnPolicyRunner(env, cfg, tmp_path / str(normalize),
                                 RunnerConfig(save_interval=100, progress_bar=False, tensorboard=False))
         last = runner.learn(40)
@@ -64,6 +66,26 @@ def test_value_normalization_lets_the_critic_keep_up(tmp_path: Path):
         fit[normalize] = (last["value_explained_variance"], last["mean_return_target"])
     assert fit[True][0] > 0.6 and fit[False][0] < 0.4, fit  # measured: 0.90 against 0.14
     assert fit[True][1] > fit[False][1] + 20.0, fit  # 80.6 against 38.2 (the true value is ~95)
+
+
+@pytest.mark.parametrize("clip, critic_lr", [("return_rms", 3e-3), ("off", 3e-3), ("return_rms", 0.0)])
+def test_the_raw_critic_keeps_up_with_a_scale_aware_clip(tmp_path: Path, clip, critic_lr):
+    """The critic on raw returns, with the clip scaled by the returns' RMS (or no clip), at its own
+    fixed rate or the actor's, explains most of the return variance where the old recipe's
+    explains little (the test above), and its targets grow toward the true value (~95)."""
+    env = PointEnv(num_envs=64, seed=0)
+    cfg = PPOConfig(num_steps_per_env=20, num_mini_batches=4, actor_hidden_dims=(32, 32), critic_hidden_dims=(32, 32),
+                    learning_rate=3e-3, entropy_coef=0.0, use_clipped_value_loss=clip != "off",
+                    critic_learning_rate=critic_lr)
+    runner = OnPolicyRunner(env, cfg, tmp_path, RunnerConfig(save_interval=100, progress_bar=False, tensorboard=False))
+    last = runner.learn(40)
+    runner.close()
+    assert final_distance(runner.inference_policy()) < 0.08
+    assert last["value_explained_variance"] > 0.6 and last["mean_return_target"] > 60.0, last
+    if critic_lr:
+        assert last["critic_learning_rate"] == critic_lr and last["learning_rate"] != critic_lr
+    else:
+        assert last["critic_learning_rate"] == last["learning_rate"]
 
 
 def test_fixed_noise_std_holds_while_the_mean_learns(tmp_path: Path):

@@ -21,7 +21,7 @@ class PPOConfig:
     num_mini_batches: int = 4
     """Mini-batches per epoch; must divide num_steps_per_env * num_envs."""
     clip_param: float = 0.2
-    """PPO ratio clip epsilon (also the value clip range when value clipping is on)."""
+    """PPO ratio clip epsilon (also the value clip's half-width, scaled by ``value_clip_scale``)."""
     gamma: float = 0.99
     """Discount factor per control step."""
     lam: float = 0.95
@@ -29,9 +29,33 @@ class PPOConfig:
     value_loss_coef: float = 1.0
     """Weight of the value loss in the total loss."""
     entropy_coef: float = 0.005
-    """Weight of the entropy bonus (subtracted from the loss)."""
+    """Weight of the entropy bonus (subtracted from the loss); 0 trains without it (--ppo.entropy-coef 0).
+    With the learned std and actions clamped to [-1, 1], the bonus is the one term that raises
+    the std on a channel whose mean sits past the clamp, where the noise no longer changes the
+    applied action: the 1680-s H100 run's std grew 0.50 -> 0.74 (issue 31)."""
+    bounds_loss_coef: float = 0.01
+    """Weight of the bounds loss on the policy mean (rl_games' ``bound_loss``): the batch mean
+    of sum_a max(|mean_a| - bounds_loss_bound, 0)^2, added to the loss. 0 switches it off, as
+    runs before this field trained. Why: the env clamps actions to [-1, 1], and past the clamp a
+    mean only moves the share of clamped samples, so nothing held it in range: the finger means
+    of the 1680-s H100 run sat beyond +-1 in 33-72 % of steps (issue 31). rl_games' configs use
+    1e-4; 0.01 is chosen so that a mean 0.25 past the bound is pulled back (gradient 2 * coef *
+    0.25) as hard as the entropy bonus (0.005) pushes the log-std up; not tuned on the GPU."""
+    bounds_loss_bound: float = 1.0
+    """|mean| beyond which the bounds loss acts (action units): the env's clamp. rl_games uses 1.1."""
     learning_rate: float = 1e-3
-    """Adam learning rate (the start value under the adaptive schedule)."""
+    """Adam learning rate of the actor (the start value under the adaptive schedule); also the
+    critic's when ``critic_learning_rate`` is 0."""
+    critic_learning_rate: float = 3e-4
+    """Fixed Adam learning rate of the critic, in its own parameter group with its own
+    gradient-norm clip; the adaptive schedule moves the actor's rate only. 0: the critic shares the
+    actor's group (one rate, driven by the policy's KL, and one gradient-norm clip over all
+    parameters), as runs before this field trained. Why: the KL rule held the shared rate near
+    4e-5 in the 1680-s H100 run (issue 31), a rate set by the policy's KL that says nothing about
+    the value fit, which ended at 0.88 explained variance; and under one clip the value loss's
+    gradient (returns ~63) shrank the actor's step. 3e-4 is a common fixed Adam rate for PPO
+    critics (Stable-Baselines3's default), not tuned here; on the 1-D toy task, whose shared rate
+    climbs to 1e-2, it is too slow for the critic to catch up within 40 iterations."""
     schedule: Literal["adaptive", "fixed"] = "adaptive"
     """'adaptive': scale the rate by 1.5 to keep the policy KL near desired_kl; 'fixed': constant."""
     desired_kl: float = 0.01
@@ -49,6 +73,11 @@ class PPOConfig:
     iterations). On the CPU A/B (16 Inspire worlds, 4 sequences, two seeds) 0.5 ended with longer
     episodes than 1.0 both times: 19.0 vs 17.5 and 19.3 vs 17.4 steps
     (experiments/results/cpu-2026-12-12-noise-std/)."""
+    max_noise_std: float = 0.0
+    """Upper bound of the learned action std (action units), enforced by projecting the log-std
+    parameter after every optimizer step (so the std can still fall from the bound); 0: no bound.
+    An option against the std growth of issue 31 (0.50 -> 0.74), off by default: the bounds loss
+    and ``entropy_coef`` 0 act on its causes, the bound only on the symptom."""
     learn_noise_std: bool = True
     """Learn the action std (rsl_rl's default). False holds it at ``init_noise_std`` for the
     whole run (a fixed exploration noise, as in DeepMimic-style motion imitation); the entropy
@@ -76,8 +105,16 @@ class PPOConfig:
     normalize_observations: bool = True
     """Normalize observations with running mean/var (updated during rollouts only)."""
     use_clipped_value_loss: bool = True
-    """Clip the value update to +-clip_param around the rollout's value (PPO2 style). Without
-    ``normalize_value`` the clip is in return units."""
+    """Clip the value update around the rollout's value (PPO2 style) to the range that
+    ``value_clip_scale`` sets; False: the plain mean squared error."""
+    value_clip_scale: Literal["return_rms", "absolute"] = "return_rms"
+    """The value clip's half-width: "return_rms", clip_param times the root mean square of the
+    rollout's returns (over all ranks), so the clip means the same at any return scale;
+    "absolute", clip_param in return units, as runs before this field trained. Why: the returns
+    of the 1680-s H100 run are about 63, where an absolute clip of 0.2 lets a value move 0.3 %
+    of its target per update (issue 31). On the 1-D toy task (returns up to ~100) a raw critic
+    explains under 0.4 of the return variance after 40 iterations with the absolute clip and the
+    actor's rate, 0.97 with this clip on the actor's rate (tests/test_ppo_learning.py)."""
     normalize_value: bool = False
     """Train the critic on normalized returns (rl_games' ``normalize_value``): a running
     mean/variance of the returns, updated once per iteration before the update; the critic
@@ -105,11 +142,20 @@ class PPOConfig:
         for name in ("gamma", "lam"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise LearnConfigError(f"PPOConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
-        for name in ("value_loss_coef", "entropy_coef"):
+        for name in ("value_loss_coef", "entropy_coef", "bounds_loss_coef", "critic_learning_rate", "max_noise_std"):
             if getattr(self, name) < 0:
                 raise LearnConfigError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.schedule not in ("adaptive", "fixed"):
             raise LearnConfigError(f"PPOConfig.schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
+        if self.max_noise_std > 0 and max((self.init_noise_std, *self.init_noise_std_per_action)) > self.max_noise_std:
+            raise LearnConfigError(f"PPOConfig.max_noise_std={self.max_noise_std} is below the initial std "
+                                   f"(init_noise_std {self.init_noise_std}, per action "
+                                   f"{tuple(self.init_noise_std_per_action)})")
+        if not self.bounds_loss_bound > 0:
+            raise LearnConfigError(f"PPOConfig.bounds_loss_bound must be > 0, got {self.bounds_loss_bound!r}")
+        if self.value_clip_scale not in ("return_rms", "absolute"):
+            raise LearnConfigError(f"PPOConfig.value_clip_scale must be 'return_rms' or 'absolute', got "
+                                   f"{self.value_clip_scale!r}")
         if self.activation not in ("elu", "relu", "tanh"):
             raise LearnConfigError(f"PPOConfig.activation must be elu|relu|tanh, got {self.activation!r}")
         if not self.min_learning_rate <= self.learning_rate <= self.max_learning_rate:

@@ -307,7 +307,10 @@ class OnPolicyRunner:
         self.normalizer.load_state_dict(ckpt["normalizer"])
         if "value_normalizer" in ckpt:
             self.value_normalizer.load_state_dict(ckpt["value_normalizer"])
-        self.ppo.load_state_dict(ckpt["ppo"])
+        try:
+            self.ppo.load_state_dict(ckpt["ppo"])
+        except ValueError as e:
+            raise CheckpointError(f"{path}: {e}") from e
         self.iteration, self.total_env_steps = int(ckpt["iteration"]), int(ckpt["total_env_steps"])
         self.total_time_s = float(ckpt["total_time_s"])
         per_rank = ckpt["per_rank"]
@@ -316,7 +319,10 @@ class OnPolicyRunner:
         for name, obj in self.extra_state.items():
             if name not in mine["extra_state"]:
                 raise CheckpointError(f"{path}: no extra state {name!r} (has {sorted(mine['extra_state'])})")
-            obj.load_state_dict(mine["extra_state"][name])
+            try:
+                obj.load_state_dict(mine["extra_state"][name])
+            except ValueError as e:  # e.g. scopes of another corpus, or of an older format
+                raise CheckpointError(f"{path}: {name}: {e}") from e
         if exact:
             self.obs.copy_(mine["obs"])
             self.episodes.load_state_dict(mine["episodes"])
