@@ -90,7 +90,7 @@ def build(n, device, meshes_tm, rng):
     d["mismatch"], d["done"] = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros(n, dtype=wp.int32, device=device)
     d["time_out"], d["criterion"] = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros((n, 7), dtype=wp.int32, device=device)
     d["visits"], d["fails"] = wp.zeros((S, F), dtype=float, device=device), wp.zeros((S, F, 5), dtype=float, device=device)
-    d["rollouts"] = wp.zeros((S, F, 2), dtype=float, device=device)
+    d["rollouts"] = wp.zeros((S, F, 7), dtype=float, device=device)
     d["eplen"] = wp.array(rng.integers(1, 30, n).astype(np.int32), dtype=wp.int32, device=device)
     d["weights_f"], d["cdf"] = wp.zeros((S, F), dtype=float, device=device), wp.zeros((S, F), dtype=float, device=device)
     d["rng"], d["uniforms"] = wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(n, dtype=float, device=device)

@@ -6,9 +6,10 @@ State (owned by the env, saved in checkpoints):
 - ``visits (S, F)`` float32: decayed number of control steps any world spent at (sequence, frame).
 - ``fails (S, F, 5)`` float32: decayed number of terminations at that frame, per criterion I-V
   (a world terminated by several criteria counts once for each).
-- ``rollouts (S, F, 2)`` float32: decayed number of finished rollouts that visited the frame
-  (``[..., 0]``) and of those that ended in an early termination, by any of criteria I-V
-  (``[..., 1]``): the paper's N_total and N_fail.
+- ``rollouts (S, F, 7)`` float32: decayed number of finished rollouts that visited the frame
+  (``[..., 0]``, the paper's N_total), of those that ended in an early termination by any of
+  criteria I-V (``[..., 1]``), and of those that ended by criterion c (``[..., 2 + c]``, c = 0..4;
+  a rollout ended by several criteria counts for each): the paper's N_fail of each criterion.
 - ``envelope (S, F, 5)`` float32: the allowed errors kappa of criteria I-V (for V, the number of
   mismatched contact pairs a step may have; V still fires only after its patience).
 
@@ -16,12 +17,14 @@ State (owned by the env, saved in checkpoints):
 with atomics; :func:`scope_record_rollouts` (same place) credits each rollout that ended this step
 to every frame it visited (or its last ``window`` frames). :func:`scope_update` (e.g. once per PPO
 iteration) sets, for each criterion ``c``,
-``kappa[s,f,c] = clamp(kappa_init[c] * rollouts[s,f,1] / rollouts[s,f,0], kappa_min[c], kappa_init[c])``
-where ``rollouts[s,f,0] >= min_visits``, and ``kappa_init[c]`` on frames with fewer finished
-rollouts (the guard), then multiplies all counts by ``decay`` so that old statistics fade. This is
-the paper's ``kappa = kappa_init * N_fail / N_total`` with N counted over rollouts: while most
-rollouts through a frame fail, its envelopes stay near their wide initial values, and they tighten
-as rollouts through it succeed. ``freeze=1`` leaves the envelopes untouched (the "w/o RSE"
+``kappa[s,f,c] = clamp(kappa_init[c] * rollouts[s,f,2+c] / rollouts[s,f,0], kappa_min[c], kappa_init[c])``
+(``per_criterion``, the default; ``rollouts[s,f,1]``, the any-criterion count, for every c
+otherwise) where ``rollouts[s,f,0] >= min_visits``, and ``kappa_init[c]`` on frames with fewer
+finished rollouts (the guard), then multiplies all counts by ``decay`` so that old statistics fade.
+This is the paper's ``kappa = kappa_init * N_fail / N_total`` for "each termination criterion",
+with N counted over rollouts: while most rollouts through a frame fail by a criterion, its
+envelope stays near its wide initial value, and it tightens as rollouts through the frame stop
+failing by it (a frame that fails on contacts alone tightens the object envelopes). ``freeze=1`` leaves the envelopes untouched (the "w/o RSE"
 ablation; counts still accumulate and decay).
 
 Start sampling (:func:`start_weights`, :func:`sample_start_frames`): over the valid start frames
@@ -39,7 +42,10 @@ from .checks import check_array, common_device
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms"]
+ROLLOUT_COLUMNS = 7
+"""Columns of ``rollouts``: N_total, N_fail by any criterion, N_fail by each of criteria I-V."""
+
+__all__ = ["ROLLOUT_COLUMNS", "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms"]
 
 
 @wp.kernel
@@ -56,8 +62,8 @@ def _reset_kernel(
     visits[s, f] = 0.0
     for c in range(fails.shape[2]):
         fails[s, f, c] = 0.0
-    rollouts[s, f, 0] = 0.0
-    rollouts[s, f, 1] = 0.0
+    for c in range(rollouts.shape[2]):
+        rollouts[s, f, c] = 0.0
     for c in range(envelope.shape[2]):
         envelope[s, f, c] = kappa_init[c]
 
@@ -95,8 +101,9 @@ def _rollout_kernel(
 ):
     """One thread = one world whose rollout ended this step (``done``; physics divergence is not
     counted): adds 1 to ``rollouts[seq, f, 0]`` for every frame f it visited, the ``episode_len``
-    frames up to ``frame`` (its last ``window`` only, if ``window > 0``), and also to
-    ``rollouts[seq, f, 1]`` if it ended by one of criteria I-V."""
+    frames up to ``frame`` (its last ``window`` only, if ``window > 0``), also to
+    ``rollouts[seq, f, 1]`` if it ended by one of criteria I-V, and to ``rollouts[seq, f, 2 + c]``
+    for each criterion c it ended by."""
     w = wp.tid()
     if done[w] == 0 or criterion[w, 6] != 0:
         return
@@ -114,6 +121,9 @@ def _rollout_kernel(
         wp.atomic_add(rollouts, s, f, 0, 1.0)
         if failed > 0.0:
             wp.atomic_add(rollouts, s, f, 1, 1.0)
+            for c in range(5):
+                if criterion[w, c] != 0:
+                    wp.atomic_add(rollouts, s, f, 2 + c, 1.0)
 
 
 @wp.kernel
@@ -124,6 +134,7 @@ def _update_kernel(
     min_visits: float,
     decay: float,
     freeze: int,
+    per_criterion: int,
     # outputs
     visits: wp.array(dtype=float, ndim=2),
     fails: wp.array(dtype=float, ndim=3),
@@ -131,14 +142,19 @@ def _update_kernel(
     envelope: wp.array(dtype=float, ndim=3),
 ):
     """One thread = (sequence s, frame f): recomputes ``envelope[s, f, :]`` (5,) from the rollout
-    counts (unless ``freeze``; frames past the sequence keep ``kappa_init``), then decays all counts."""
+    counts, criterion c from its own failure count (``per_criterion``) or every c from the
+    any-criterion count (unless ``freeze``; frames past the sequence keep ``kappa_init``), then
+    decays all counts."""
     s, f = wp.tid()
     n = rollouts[s, f, 0]
     if freeze == 0:
-        ratio = float(1.0)
-        if n > 0.0:
-            ratio = rollouts[s, f, 1] / n
         for c in range(envelope.shape[2]):
+            col = 1
+            if per_criterion != 0:
+                col = 2 + c
+            ratio = float(1.0)
+            if n > 0.0:
+                ratio = rollouts[s, f, col] / n
             k0 = kappa_init[c]
             kappa = k0
             if f < ref_length[s] and n >= min_visits and n > 0.0:
@@ -147,8 +163,8 @@ def _update_kernel(
     visits[s, f] = visits[s, f] * decay
     for c in range(5):
         fails[s, f, c] = fails[s, f, c] * decay
-    rollouts[s, f, 0] = n * decay
-    rollouts[s, f, 1] = rollouts[s, f, 1] * decay
+    for c in range(rollouts.shape[2]):
+        rollouts[s, f, c] = rollouts[s, f, c] * decay
 
 
 @wp.kernel
@@ -244,14 +260,14 @@ def _advance_counter_kernel(
 
 
 def scope_reset(kappa_init, visits, fails, rollouts, envelope) -> None:
-    """Zero ``visits`` (S, F), ``fails`` (S, F, 5) and ``rollouts`` (S, F, 2); set ``envelope``
+    """Zero ``visits`` (S, F), ``fails`` (S, F, 5) and ``rollouts`` (S, F, 7); set ``envelope``
     (S, F, 5) to ``kappa_init`` (5,)."""
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
     dev = common_device(kappa_init=kappa_init, visits=visits, fails=fails, rollouts=rollouts, envelope=envelope)
     check_array("kappa_init", kappa_init, wp.float32, (5,))
     check_array("fails", fails, wp.float32, (s, f, 5))
-    check_array("rollouts", rollouts, wp.float32, (s, f, 2))
+    check_array("rollouts", rollouts, wp.float32, (s, f, ROLLOUT_COLUMNS))
     check_array("envelope", envelope, wp.float32, (s, f, 5))
     wp.launch(_reset_kernel, dim=(s, f), device=dev, inputs=[kappa_init], outputs=[visits, fails, rollouts, envelope])
 
@@ -284,12 +300,13 @@ def scope_record_rollouts(seq, frame, episode_len, done, criterion, rollouts, wi
         done: (N,) int32, nonzero where the rollout ended this step.
         criterion: (N, 7) int32 from :func:`terminations.compute_terminations` (a diverged rollout,
             column 6, is not counted; one ended by any of columns 0-4 counts as failed).
-        rollouts: in/out (S, F, 2) float32: [..., 0] += 1 per visited frame, [..., 1] += 1 if failed.
+        rollouts: in/out (S, F, 7) float32: [..., 0] += 1 per visited frame, [..., 1] += 1 if failed,
+            [..., 2 + c] += 1 if it ended by criterion c.
         window: credit only the last ``window`` visited frames (0: all of them).
     """
     check_array("seq", seq, wp.int32, (None,))
     n = seq.shape[0]
-    check_array("rollouts", rollouts, wp.float32, (None, None, 2))
+    check_array("rollouts", rollouts, wp.float32, (None, None, ROLLOUT_COLUMNS))
     dev = common_device(seq=seq, frame=frame, episode_len=episode_len, done=done, criterion=criterion,
                         rollouts=rollouts)
     check_array("frame", frame, wp.int32, (n,))
@@ -303,17 +320,19 @@ def scope_record_rollouts(seq, frame, episode_len, done, criterion, rollouts, wi
 
 
 def scope_update(kappa_init, kappa_min, ref_length, visits, fails, rollouts, envelope, min_visits: float = 20.0,
-                 decay: float = 0.99, freeze: bool = False) -> None:
+                 decay: float = 0.99, freeze: bool = False, per_criterion: bool = True) -> None:
     """Recompute the envelopes from the rollout counts, then decay all counts (see module docstring).
 
     Args:
         kappa_init, kappa_min: (5,) float32, initial (widest) and floor envelopes of criteria I-V.
         ref_length: (S,) int32 sequence lengths.
-        visits: in/out (S, F); fails: in/out (S, F, 5); rollouts: in/out (S, F, 2);
+        visits: in/out (S, F); fails: in/out (S, F, 5); rollouts: in/out (S, F, 7);
             envelope: in/out (S, F, 5), all float32.
         min_visits: frames with fewer (decayed) finished rollouts keep ``kappa_init``.
         decay: factor in (0, 1] applied to the counts after the update.
         freeze: keep the envelopes as they are (ablation "w/o RSE").
+        per_criterion: tighten criterion c from the rollouts that failed by c (``rollouts[..., 2 + c]``);
+            False: every criterion from the rollouts that failed by any (``rollouts[..., 1]``).
     """
     check_array("visits", visits, wp.float32, (None, None))
     s, f = visits.shape
@@ -323,10 +342,11 @@ def scope_update(kappa_init, kappa_min, ref_length, visits, fails, rollouts, env
     check_array("kappa_min", kappa_min, wp.float32, (5,))
     check_array("ref_length", ref_length, wp.int32, (s,))
     check_array("fails", fails, wp.float32, (s, f, 5))
-    check_array("rollouts", rollouts, wp.float32, (s, f, 2))
+    check_array("rollouts", rollouts, wp.float32, (s, f, ROLLOUT_COLUMNS))
     check_array("envelope", envelope, wp.float32, (s, f, 5))
     wp.launch(_update_kernel, dim=(s, f), device=dev,
-              inputs=[kappa_init, kappa_min, ref_length, float(min_visits), float(decay), int(bool(freeze))],
+              inputs=[kappa_init, kappa_min, ref_length, float(min_visits), float(decay), int(bool(freeze)),
+                      int(bool(per_criterion))],
               outputs=[visits, fails, rollouts, envelope])
 
 

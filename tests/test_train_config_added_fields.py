@@ -1,5 +1,5 @@
-"""A run folder's train_config.json written before the bounds loss, the critic's own rate, and the
-scale-aware value clip reads back as the run trained."""
+"""A run folder's train_config.json written before the bounds loss, the critic's own rate, the
+scale-aware value clip and the per-criterion failure ratios reads back as the run trained."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import json
 
 from dexplore.cli.train_config import TrainConfig, config_from_json, config_to_json
 
-OLD = {("ppo", "bounds_loss_coef"): 0.0, ("ppo", "critic_learning_rate"): 0.0, ("ppo", "value_clip_scale"): "absolute"}
+OLD = {("ppo", "bounds_loss_coef"): 0.0, ("ppo", "critic_learning_rate"): 0.0, ("ppo", "value_clip_scale"): "absolute",
+       ("env", "scope_failure_ratio"): "any"}
 
 
 def test_an_older_run_reads_back_with_the_old_recipe():

@@ -4,7 +4,9 @@
   each reward term (``Episode_Reward/<term>``), each termination cause
   (``Episode_Termination/<criterion>``), the critic's explained variance with the action std,
   and the adaptive learning rate, from ``metrics.jsonl``.
-- ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame),
+- ``scopes.png``: a per-frame heatmap of each RSE scope envelope (sequence x frame) and,
+  under each, the failure ratio of its criterion (the share of finished rollouts through the
+  frame that it ended), with the any-criterion ratio and the rollout counts in a last column;
   from the newest checkpoint, or from ``RUN/scopes.pt`` (the env's scope state alone, as
   ``export_scopes`` writes it) when the run folder has no checkpoint holding one (none, or only
   an exported policy, as a GPU run's ``run.tgz`` unpacks to).
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "plot_success_vs_time", "success_at",
+__all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "failure_ratios", "plot_success_vs_time", "success_at",
            "format_success_at", "export_scopes", "main"]
 
 SCOPES_FILE = "scopes.pt"
@@ -270,28 +272,64 @@ def format_success_at(runs: dict[str, list[dict | None]], times: list[float]) ->
     return "\n".join(lines)
 
 
-def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: Path, criteria: list[str]) -> Path:
+def failure_ratios(scopes: dict) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """From a scope state: (per-criterion failure ratio (S, F, 5), any-criterion failure ratio
+    (S, F), finished rollouts N_total (S, F)), the ratios N_fail / N_total of the rollouts that
+    visited each frame, NaN where none did. A state written before the per-criterion counts
+    (``rollouts`` (S, F, 2)) gives None for the first; one without rollout counts, None for all."""
+    if "rollouts" not in scopes:
+        return None, None, None
+    r = scopes["rollouts"].cpu().numpy().astype(np.float64)
+    total = r[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(total[..., None] > 0, r[..., 1:] / total[..., None], np.nan)
+    return (ratio[..., 1:6] if r.shape[-1] >= 7 else None), ratio[..., 0], total
+
+
+def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: Path, criteria: list[str],
+                ratios: tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None] = (None, None, None),
+                rule: str = "") -> Path:
     """kappa: (S, F, C) envelopes; lengths: (S,) frames per sequence (frames past a
-    sequence's end are masked)."""
+    sequence's end are masked). With ``ratios`` (see :func:`failure_ratios`), a second row shows
+    each criterion's failure ratio under its envelope, and a last column the any-criterion ratio
+    and the finished rollouts per frame; ``rule`` (the state's ``failure_ratio``) names which ratio
+    set the envelopes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     s, f, c = kappa.shape
+    per, anyr, total = ratios
+    rows, cols = (2, c + 1) if anyr is not None else (1, c)
     mask = np.arange(f)[None, :] >= np.asarray(lengths)[:, None]
-    fig, axes = plt.subplots(1, c, figsize=(4.2 * c, max(3.0, 0.22 * s + 1.5)), squeeze=False)
-    for j in range(c):
-        ax = axes[0, j]
-        im = ax.imshow(np.ma.array(kappa[:, :, j], mask=mask), aspect="auto", interpolation="nearest", cmap="viridis")
-        ax.set_title(f"envelope: {criteria[j]}")
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, rows * max(3.0, 0.22 * s + 1.5)), squeeze=False)
+
+    def panel(ax, data, title, first, **kw):
+        im = ax.imshow(np.ma.array(data, mask=mask | ~np.isfinite(data)), aspect="auto", interpolation="nearest", **kw)
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel("reference frame")
-        if j == 0:
+        if first:
             ax.set_yticks(range(s))
             ax.set_yticklabels(names, fontsize=6)
         else:
             ax.set_yticks([])
         fig.colorbar(im, ax=ax, fraction=0.046)
+
+    for j in range(c):
+        panel(axes[0, j], kappa[:, :, j], f"envelope: {criteria[j]}", j == 0, cmap="viridis")
+    if anyr is not None:
+        unit = dict(cmap="magma", vmin=0.0, vmax=1.0)
+        panel(axes[0, c], anyr, "failed rollouts: any criterion" + (" (sets every envelope)" if rule == "any" else ""),
+              False, **unit)
+        for j in range(c):
+            if per is not None:
+                panel(axes[1, j], per[:, :, j], f"failed rollouts: {criteria[j]}"
+                      + (" (sets its envelope)" if rule == "per_criterion" else ""), j == 0, **unit)
+            else:
+                axes[1, j].axis("off")
+                axes[1, j].text(0.5, 0.5, "per-criterion counts\nnot in this state", ha="center", va="center")
+        panel(axes[1, c], total, "finished rollouts N_total", False, cmap="cividis")
     fig.tight_layout()
     out = Path(out)
     fig.savefig(out, dpi=110)
@@ -364,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         plot_scopes(
             kappa, scopes["lengths"].cpu().numpy(), list(scopes["sequence_names"]), out / "scopes.png",
-            list(scopes["criteria"]),
+            list(scopes["criteria"]), failure_ratios(scopes), str(scopes.get("failure_ratio", "any")),
         )
     )
     return 0

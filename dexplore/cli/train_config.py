@@ -149,7 +149,7 @@ def config_to_json(cfg: TrainConfig) -> str:
 # Fields added after runs were already written, with the value those runs trained with
 # (a run folder's config lacks them): reading an older run back reproduces its task.
 _ADDED_FIELDS = {("env", "action_smoothing"): 1.0, ("ppo", "bounds_loss_coef"): 0.0, ("ppo", "critic_learning_rate"): 0.0,
-                 ("ppo", "value_clip_scale"): "absolute"}
+                 ("ppo", "value_clip_scale"): "absolute", ("env", "scope_failure_ratio"): "any"}
 
 
 def config_from_json(text: str, where: str = "train_config.json") -> TrainConfig:

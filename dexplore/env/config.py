@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from dexplore_kernels import REWARD_TERMS
 
@@ -103,6 +104,12 @@ class EnvConfig:
     once per PPO rollout (after the runner syncs the counts); with the default rollout of 24
     steps that is one ``scope_decay`` per update, and a rollout of 12 steps decays by
     sqrt(scope_decay) per update, so the counts fade at the same rate per control step."""
+    scope_failure_ratio: Literal["per_criterion", "any"] = "per_criterion"
+    """Which failed rollouts tighten an envelope: "per_criterion", criterion c's envelope from the
+    share of rollouts through the frame that ended by c (the paper: "for each termination criterion
+    kappa ... the ratio of failed rollouts"); "any", every envelope from the share that ended by
+    any criterion, as runs before this field trained, so a frame that fails on contacts kept the
+    object envelopes wide too (issue 31)."""
     contact_patience: int = 10
     """Criterion V fires after this many consecutive control steps of contact mismatch."""
     ref_contact_dist: float = 0.015
@@ -181,6 +188,8 @@ class EnvConfig:
         need(0 < self.scope_decay <= 1, "scope_decay must be in (0, 1]")
         need(self.scope_update_interval >= 1, "scope_update_interval must be >= 1")
         need(self.scope_rollout_window >= 0, "scope_rollout_window must be >= 0 (0: the whole rollout)")
+        need(self.scope_failure_ratio in ("per_criterion", "any"),
+             f"scope_failure_ratio must be 'per_criterion' or 'any', got {self.scope_failure_ratio!r}")
         need(self.contact_patience >= 1, "contact_patience must be >= 1")
         need(self.dist_scale > 0 and 0 < self.energy_floor <= 1, "dist_scale > 0 and energy_floor in (0, 1]")
         need(0 <= self.kinematic_weight_floor <= 1,

@@ -6,8 +6,14 @@ increments of every rank before they are folded in: all ranks then share one set
 ``fold_and_update`` (once per PPO iteration) adds the increments, decays the counts by
 ``scope_decay ** (steps / scope_update_interval)`` for the ``steps`` control steps since the last
 update (so the statistics fade at one rate per control step, whatever the rollout length), recomputes the envelopes
-(``dexplore_kernels.scope_update``; frozen at ``kappa_fixed`` without RSE) and the prioritized
-start distribution (uniform without RSE or prioritization).
+(``dexplore_kernels.scope_update``: each criterion from its own failure ratio, or all from the
+any-criterion ratio, per ``scope_failure_ratio``; frozen at ``kappa_fixed`` without RSE) and the
+prioritized start distribution (uniform without RSE or prioritization).
+
+Checkpointed state: the counts, their pending increments and the envelopes. A state written
+before the rollout counts kept one column per criterion (``rollouts`` of shape (S, F, 2)) loads
+under ``scope_failure_ratio="any"``, exactly (its per-criterion columns start at zero and only the
+plot reads them), and is refused under "per_criterion", whose envelopes it cannot continue.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import torch
 import warp as wp
 
 import dexplore_kernels as dk
+from dexplore_kernels.scopes import ROLLOUT_COLUMNS
 
 from . import step_kernels as sk
 from .config import EnvConfig
@@ -37,7 +44,8 @@ class ReferenceScopes:
             self.kappa_min = wp.array(np.asarray(cfg.kappa_min if cfg.rse else cfg.kappa_fixed, np.float32), dtype=float)
             self.visits, self.fails = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
             self.visits_delta, self.fails_delta = wp.zeros((s, f), dtype=float), wp.zeros((s, f, 5), dtype=float)
-            self.rollouts, self.rollouts_delta = wp.zeros((s, f, 2), dtype=float), wp.zeros((s, f, 2), dtype=float)
+            self.rollouts = wp.zeros((s, f, ROLLOUT_COLUMNS), dtype=float)
+            self.rollouts_delta = wp.zeros((s, f, ROLLOUT_COLUMNS), dtype=float)
             self.envelope = wp.zeros((s, f, len(SCOPE_CRITERIA)), dtype=float)
             self.weights, self.cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
             dk.scope_reset(self.kappa_init, self.visits, self.fails, self.rollouts, self.envelope)
@@ -72,7 +80,7 @@ class ReferenceScopes:
         self.rollouts_delta.zero_()
         dk.scope_update(self.kappa_init, self.kappa_min, self.bank.arrays.length, self.visits, self.fails,
                         self.rollouts, self.envelope, min_visits=self.cfg.scope_min_visits, decay=self.decay_factor(),
-                        freeze=self.frozen)
+                        freeze=self.frozen, per_criterion=self.cfg.scope_failure_ratio == "per_criterion")
         self._update_weights()
         self.updates += 1
         self.pending_steps = 0
@@ -89,6 +97,7 @@ class ReferenceScopes:
                 "rollouts": t(self.rollouts), "rollouts_delta": t(self.rollouts_delta),
                 "lengths": torch.as_tensor(self.bank.lengths), "sequence_names": list(self.bank.names),
                 "criteria": list(SCOPE_CRITERIA), "updates": int(self.updates), "rse": bool(self.cfg.rse),
+                "failure_ratio": str(self.cfg.scope_failure_ratio),
                 "pending_steps": int(self.pending_steps)}
 
     def load_state_dict(self, state: dict) -> None:
@@ -102,6 +111,7 @@ class ReferenceScopes:
         missing = [key for key, _ in pairs if key not in state]
         if missing:
             raise ValueError(f"checkpoint scopes lack {missing} (written by an older dexplore?)")
+        state = self._upgrade_rollouts(state)
         for key, arr in pairs:
             if tuple(state[key].shape) != tuple(arr.shape):
                 raise ValueError(f"checkpoint scopes {key!r} have shape {tuple(state[key].shape)}, this env needs "
@@ -112,3 +122,17 @@ class ReferenceScopes:
         self.updates = int(state["updates"])
         self.pending_steps = int(state.get("pending_steps", 0))  # older checkpoints: saved right after a fold
         self._update_weights()
+
+    def _upgrade_rollouts(self, state: dict) -> dict:
+        """A state whose rollout counts have the two columns of the any-criterion rule (N_total,
+        N_fail) gets zero per-criterion columns under scope_failure_ratio "any"; under
+        "per_criterion" it is refused (ValueError naming the field)."""
+        old = state["rollouts"]
+        if old.ndim != 3 or old.shape[-1] != 2 or tuple(old.shape[:2]) != tuple(self.rollouts.shape[:2]):
+            return state
+        if self.cfg.scope_failure_ratio != "any":
+            raise ValueError("checkpoint scopes count failed rollouts for all criteria together (written before "
+                             "the per-criterion counts); resume it with scope_failure_ratio='any' "
+                             "(--scope-failure-ratio any), or start a new run")
+        pad = lambda t: torch.cat([t, torch.zeros(*t.shape[:2], ROLLOUT_COLUMNS - 2, dtype=t.dtype)], -1)  # noqa: E731
+        return {**state, "rollouts": pad(old.cpu()), "rollouts_delta": pad(state["rollouts_delta"].cpu())}
