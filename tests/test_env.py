@@ -63,16 +63,17 @@ def test_success_from_frame_0_counts_the_episodes_that_started_there(env):
 
 
 def test_scope_envelopes_follow_failures(env):
-    """Every finished rollout through frame 5 of sequence 0 failed, none through frame 6, and
-    half through frame 7: after one update the envelopes at 5 stay at kappa_init (N_fail /
-    N_total = 1), at 6 drop to the floor, and at 7 sit at half of kappa_init (or the floor)."""
+    """Every finished rollout through frame 5 of sequence 0 failed (by every criterion), none
+    through frame 6, and half through frame 7: after one update the envelopes at 5 stay at
+    kappa_init (N_fail / N_total = 1), at 6 drop to the floor, and at 7 sit at half of kappa_init
+    (or the floor). (tests/test_env_scopes.py: failures by one criterion only.)"""
     visits, fails, rollouts = env.scope_counters()
     before = wp.to_torch(env.scopes.envelope).clone()
     rollouts[0, 5, 0] += 50.0
-    rollouts[0, 5, 1] += 50.0
+    rollouts[0, 5, 1:] += 50.0  # columns 2-6: the failed rollouts by each criterion
     rollouts[0, 6, 0] += 50.0
     rollouts[0, 7, 0] += 50.0
-    rollouts[0, 7, 1] += 25.0
+    rollouts[0, 7, 1:] += 25.0
     # where rollouts terminate (per-step counts) drives the start priorities
     visits[0, 5] += 50.0
     fails[0, 5, 1] += 50.0  # criterion II (object position) every time
