@@ -99,3 +99,22 @@ def test_resume_refuses_an_optimizer_of_the_other_shape(tmp_path: Path):
     new = OnPolicyRunner(PointEnv(num_envs=8, seed=0), PPOConfig(**small), tmp_path, rc)
     with pytest.raises(CheckpointError, match="critic_learning_rate"):
         new.resume()
+
+
+@pytest.mark.parametrize("critic_lr", [3e-4, 0.0])
+def test_a_large_value_loss_leaves_the_actors_step_alone_with_its_own_group(critic_lr):
+    """The same rollout with returns near the values or ~60 above them: with the critic in its own
+    group (its own gradient-norm clip), the actor's clipped gradient is the same either way; in the
+    shared group the value loss's gradient dominates the global norm and shrinks the actor's."""
+    grads = []
+    for offset in (0.0, 60.0):
+        torch.manual_seed(0)
+        ac = ActorCritic(3, 2, (16,), (16,), "elu")
+        st = _batch(ac, offset)
+        PPO(ac, PPOConfig(num_learning_epochs=1, num_mini_batches=1, critic_learning_rate=critic_lr,
+                          max_grad_norm=0.5)).update(st)
+        grads.append(torch.cat([p.grad.flatten() for p in ac.actor.parameters()]))
+    if critic_lr:
+        torch.testing.assert_close(grads[0], grads[1])
+    else:
+        assert float(grads[1].norm()) < 0.5 * float(grads[0].norm())
