@@ -24,8 +24,9 @@ finished rollouts (the guard), then multiplies all counts by ``decay`` so that o
 This is the paper's ``kappa = kappa_init * N_fail / N_total`` for "each termination criterion",
 with N counted over rollouts: while most rollouts through a frame fail by a criterion, its
 envelope stays near its wide initial value, and it tightens as rollouts through the frame stop
-failing by it (a frame that fails on contacts alone tightens the object envelopes). ``freeze=1`` leaves the envelopes untouched (the "w/o RSE"
-ablation; counts still accumulate and decay).
+failing by it (a frame that fails on contacts alone tightens the object envelopes).
+``freeze=1`` leaves the envelopes untouched (the "w/o RSE" ablation; counts still accumulate and
+decay).
 
 Start sampling (:func:`start_weights`, :func:`sample_start_frames`): over the valid start frames
 ``0..length-2`` (the last frame would time out at once; ``0`` if length is 1), priority
