@@ -90,3 +90,6 @@ def test_max_noise_std_caps_the_learned_std(tmp_path: Path):
     assert stds[0.0] > 0.36 and stds[0.35] <= 0.35 + 1e-6, stds
     with pytest.raises(LearnConfigError, match="max_noise_std"):
         PPOConfig(init_noise_std=0.5, max_noise_std=0.4).validate()
+    with pytest.raises(LearnConfigError, match="max_noise_std"):
+        PPOConfig(init_noise_std_per_action=(0.3, 0.45), max_noise_std=0.4).validate()
+    PPOConfig(init_noise_std=0.5, init_noise_std_per_action=(0.3, 0.3), max_noise_std=0.4).validate()  # per action wins

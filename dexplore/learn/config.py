@@ -147,10 +147,10 @@ class PPOConfig:
                 raise LearnConfigError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.schedule not in ("adaptive", "fixed"):
             raise LearnConfigError(f"PPOConfig.schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
-        if self.max_noise_std > 0 and max((self.init_noise_std, *self.init_noise_std_per_action)) > self.max_noise_std:
+        initial = tuple(self.init_noise_std_per_action) or (self.init_noise_std,)
+        if self.max_noise_std > 0 and max(initial) > self.max_noise_std:
             raise LearnConfigError(f"PPOConfig.max_noise_std={self.max_noise_std} is below the initial std "
-                                   f"(init_noise_std {self.init_noise_std}, per action "
-                                   f"{tuple(self.init_noise_std_per_action)})")
+                                   f"{initial if len(initial) > 1 else initial[0]}")
         if not self.bounds_loss_bound > 0:
             raise LearnConfigError(f"PPOConfig.bounds_loss_bound must be > 0, got {self.bounds_loss_bound!r}")
         if self.value_clip_scale not in ("return_rms", "absolute"):
