@@ -5,7 +5,10 @@ pure-torch brute force over surface samples.
     python experiments/bench_kernels.py --device cpu --worlds 8 --replays 3      # smoke test
 
 Per world count: builds a synthetic scene (M object meshes, K robot keypoints, B contact bodies,
-S reference sequences of F frames), times each kernel wrapper and the whole per-step sequence
+S reference sequences of F frames), times each kernel wrapper the env and its world run per step
+(the world's read-outs, D at the P = K + B query points the env uses, the reward, terminations,
+scopes, start sampling, observations), D at the K keypoints alone for comparison (the cost of
+querying every hand body), and the whole per-step sequence
 (on CUDA: one captured graph per item, warm-up first, mean over ``--replays`` replays between
 ``wp.synchronize`` calls; on CPU: plain calls), then times the torch brute force (min over
 ``--surface-samples`` area-uniform samples per object, chunked ``torch.cdist``) and reports
@@ -27,6 +30,9 @@ wp.config.log_level = wp.LOG_WARNING
 import dexplore_kernels as dk  # noqa: E402
 
 DQ, A, K, B, KH, MK, MC, S, F, HORIZONS, CONTACTS_PER_WORLD = 12, 12, 16, 16, 21, 5, 5, 8, 200, (1, 2, 4, 8), 8
+P = K + B  # D query points: the keypoints, then every hand body's joint frame
+NQ, NQD = 6 + DQ + 7, 6 + DQ + 6  # coordinates / DoFs per world: wrist, fingers, free object
+PER = B + 2  # bodies per world: the hand bodies, the object, the table
 
 
 def make_meshes():
@@ -54,22 +60,41 @@ def build(n, device, meshes_tm, rng):
     d["root_pose"] = arr(pose(n), wp.transform)
     d["root_vel"] = arr(rng.normal(size=(n, 6)), wp.spatial_vector)
     d["obj_vel"] = arr(rng.normal(size=(n, 6)), wp.spatial_vector)
-    # query points around each world's object
-    d["kp"] = arr(d["obj_pose"].numpy()[:, None, :3] + rng.normal(0, 0.06, (n, K, 3)), wp.vec3)
-    d["vec"], d["dist"] = wp.zeros((n, K), dtype=wp.vec3, device=device), wp.zeros((n, K), dtype=float, device=device)
-    # raw contact list: hand bodies 0..B-1, object body B in each world (B+1 bodies, one shape each)
-    per = B + 1
+    # bodies around each world's object: hand bodies 0..B-1, object B, table B+1 (one shape each)
+    body_pos = np.repeat(d["obj_pose"].numpy()[:, None, :3], PER, 1) + rng.normal(0, 0.06, (n, PER, 3))
+    d["body_q"] = arr(np.concatenate([body_pos, quat(n, PER)], -1).reshape(-1, 7), wp.transform)
+    d["body_qd"] = arr(rng.normal(size=(n * PER, 6)), wp.spatial_vector)
+    d["body_world_start"] = arr(np.arange(n) * PER, wp.int32)
+    d["kp_body"] = arr(rng.integers(0, B, K), wp.int32)
+    d["kp_offset"] = arr(rng.normal(0, 0.02, (K, 3)), wp.vec3)
+    d["d_body"] = arr(np.r_[d["kp_body"].numpy(), np.arange(B)], wp.int32)
+    d["d_offset"] = arr(np.r_[d["kp_offset"].numpy(), np.zeros((B, 3))], wp.vec3)
+    d["bodies"] = arr(np.arange(B), wp.int32)
+    d["finger_q"] = arr(6 + np.arange(DQ), wp.int32)
+    d["kp"] = wp.zeros((n, K), dtype=wp.vec3, device=device)
+    d["points"] = wp.zeros((n, P), dtype=wp.vec3, device=device)
+    dk.keypoints_from_bodies(d["body_q"], d["body_world_start"], d["kp_body"], d["kp_offset"], d["kp"])
+    dk.keypoints_from_bodies(d["body_q"], d["body_world_start"], d["d_body"], d["d_offset"], d["points"])
+    d["vec"], d["dist"] = wp.zeros((n, P), dtype=wp.vec3, device=device), wp.zeros((n, P), dtype=float, device=device)
+    d["vec_k"], d["dist_k"] = wp.zeros((n, K), dtype=wp.vec3, device=device), wp.zeros((n, K), dtype=float, device=device)
+    d["pose1"], d["vel1"] = wp.zeros(n, dtype=wp.transform, device=device), wp.zeros(n, dtype=wp.spatial_vector, device=device)
+    d["pose2"], d["vel2"] = wp.zeros(n, dtype=wp.transform, device=device), wp.zeros(n, dtype=wp.spatial_vector, device=device)
+    d["body_pose"] = wp.zeros((n, B), dtype=wp.transform, device=device)
+    d["joint_q"] = arr(rng.uniform(-1, 1, n * NQ).astype(np.float32), wp.float32)
+    d["joint_qd"] = arr(rng.uniform(-1, 1, n * NQD).astype(np.float32), wp.float32)
+    d["default_q"] = arr(np.zeros(n * NQ, np.float32), wp.float32)
+    d["warm_start"] = wp.zeros((n, NQD), dtype=float, device=device)
+    d["art_world"], d["art_mask"] = arr(np.arange(n), wp.int32), wp.zeros(n, dtype=wp.bool, device=device)
+    # MuJoCo-style contact list: random (hand body, object) geom pairs, some farther than the threshold
     c = n * CONTACTS_PER_WORLD
-    w_of = rng.integers(0, n, c)
     d["contact_count"] = arr([c], wp.int32)
-    d["shape0"] = arr(w_of * per + rng.integers(0, B, c), wp.int32)
-    d["shape1"] = arr(w_of * per + B, wp.int32)
-    d["cforce"] = arr(rng.normal(size=(c, 6)), wp.spatial_vector)
-    d["shape_body"] = arr(np.arange(n * per), wp.int32)
-    d["body_world"] = arr(np.repeat(np.arange(n), per), wp.int32)
-    d["body_slot"] = arr(np.tile(np.r_[np.arange(B), -1], n), wp.int32)
-    d["object_body"] = arr(np.arange(n) * per + B, wp.int32)
-    d["body_force"], d["contact"] = wp.zeros((n, B), dtype=float, device=device), wp.zeros((n, B), dtype=float, device=device)
+    d["geom"] = arr(np.stack([rng.integers(0, B, c), np.full(c, B)], 1), wp.vec2i)
+    d["cdist"] = arr(rng.uniform(-0.005, 0.01, c).astype(np.float32), wp.float32)
+    d["cworld"] = arr(rng.integers(0, n, c), wp.int32)
+    d["geom_to_shape"] = arr(np.arange(n * PER).reshape(n, PER), wp.int32)
+    d["shape_body"] = arr(np.arange(n * PER), wp.int32)
+    d["body_slot"] = arr(np.r_[np.arange(B), -1, -1], wp.int32)
+    d["contact"] = wp.zeros((n, B), dtype=float, device=device)
     f32 = lambda sh: arr(rng.normal(size=sh).astype(np.float32), wp.float32)
     d["jq"], d["qd"], d["pqd"], d["act"], d["pact"] = f32((n, DQ)), f32((n, DQ)), f32((n, DQ)), f32((n, A)), f32((n, A))
     d["seq"] = arr(rng.integers(0, S, n), wp.int32)
@@ -95,19 +120,31 @@ def build(n, device, meshes_tm, rng):
     d["weights_f"], d["cdf"] = wp.zeros((S, F), dtype=float, device=device), wp.zeros((S, F), dtype=float, device=device)
     d["rng"], d["uniforms"] = wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(n, dtype=float, device=device)
     d["horizons"] = arr(HORIZONS, wp.int32)
-    d["obs"] = wp.zeros((n, dk.obs_dim(DQ, A, K, B, MK, MC, KH, HORIZONS)), dtype=float, device=device)
+    d["obs"] = wp.zeros((n, dk.obs_dim(DQ, A, K, B, MK, MC, KH, HORIZONS, surface_point_count=P)), dtype=float,
+                        device=device)
     dk.start_weights(d["visits"], d["fails"], d["ref"].length, d["weights_f"], d["cdf"])
     return d
 
 
 def step_items(d):
-    """(name, callable) per kernel of one env step; the last entry runs them all."""
+    """(name, callable) per kernel of one env step, then "all (one step)" running those, then
+    D at the keypoints alone (not part of the step: the comparison for D at every hand body)."""
+    bq, bqd, bws = d["body_q"], d["body_qd"], d["body_world_start"]
     items = [
-        ("surface_vectors", lambda: dk.surface_vectors(d["kp"], d["obj_index"], d["mesh_ids"], d["obj_pose"],
+        ("world_bodies (wrist, object)", lambda: (dk.world_bodies(bq, bqd, bws, 0, d["pose1"], d["vel1"]),
+                                                  dk.world_bodies(bq, bqd, bws, B, d["pose2"], d["vel2"]))),
+        ("gather_joints", lambda: dk.gather_joints(d["joint_q"], d["joint_qd"], NQ, NQD, d["finger_q"], d["jq"], d["qd"])),
+        ("keypoints_from_bodies", lambda: dk.keypoints_from_bodies(bq, bws, d["kp_body"], d["kp_offset"], d["kp"])),
+        ("body_poses", lambda: dk.body_poses(bq, bws, d["bodies"], d["body_pose"])),
+        ("contacts_from_mujoco", lambda: dk.contacts_from_mujoco(d["contact_count"], d["geom"], d["cdist"], d["cworld"],
+                                                                 d["geom_to_shape"], d["shape_body"], bws, B,
+                                                                 d["body_slot"], 0.005, d["contact"])),
+        ("check_divergence", lambda: (dk.check_divergence(d["joint_q"], d["joint_qd"], d["default_q"], NQ, NQD, 3, 1e3,
+                                                          1e4, d["diverged"], d["warm_start"]),
+                                      dk.world_flags_to_mask(d["diverged"], d["art_world"], d["art_mask"]))),
+        ("surface_points", lambda: dk.keypoints_from_bodies(bq, bws, d["d_body"], d["d_offset"], d["points"])),
+        ("surface_vectors", lambda: dk.surface_vectors(d["points"], d["obj_index"], d["mesh_ids"], d["obj_pose"],
                                                        d["obj_scale"], 0.5, d["vec"], d["dist"])),
-        ("contacts_from_list", lambda: dk.contacts_from_list(d["contact_count"], d["shape0"], d["shape1"], d["cforce"],
-                                                             d["shape_body"], d["body_world"], d["body_slot"],
-                                                             d["object_body"], 0.5, d["body_force"], d["contact"])),
         ("compute_rewards", lambda: dk.compute_rewards(d["seq"], d["frame"], d["kp"], d["root_pose"], d["obj_pose"],
                                                        d["vec"], d["contact"], d["act"], d["pact"], d["qd"], d["pqd"],
                                                        1 / 30, d["ref"], d["kmap"], d["weights"], d["lambdas"],
@@ -128,6 +165,8 @@ def step_items(d):
     ]
     fns = [f for _, f in items]
     items.append(("all (one step)", lambda: [f() for f in fns]))
+    items.append(("surface_vectors (keypoints only)", lambda: dk.surface_vectors(
+        d["kp"], d["obj_index"], d["mesh_ids"], d["obj_pose"], d["obj_scale"], 0.5, d["vec_k"], d["dist_k"])))
     return items
 
 
@@ -162,7 +201,7 @@ def torch_brute_force(d, meshes_tm, samples, device, chunk_rows):
         tdev = torch.device(str(wp.device_to_torch(device)))
     pts_tm = [torch.tensor(np.asarray(trimesh.sample.sample_surface(m, samples, seed=0)[0]), dtype=torch.float32,
                            device=tdev) for m in meshes_tm]
-    kp = torch.tensor(d["kp"].numpy(), device=tdev)
+    kp = torch.tensor(d["points"].numpy(), device=tdev)
     pose = torch.tensor(d["obj_pose"].numpy(), device=tdev)
     scale = torch.tensor(d["obj_scale"].numpy(), device=tdev)
     index = torch.tensor(d["obj_index"].numpy(), device=tdev)
@@ -197,9 +236,9 @@ def torch_brute_force(d, meshes_tm, samples, device, chunk_rows):
 
 def exact_subset(d, meshes_tm, count, rng):
     """Exact distances (trimesh closest point) for ``count`` random (world, keypoint) pairs."""
-    n = d["kp"].shape[0]
-    kp, pose, scale, index = d["kp"].numpy(), d["obj_pose"].numpy(), d["obj_scale"].numpy(), d["obj_index"].numpy()
-    picks = [(int(rng.integers(0, n)), int(rng.integers(0, K))) for _ in range(count)]
+    n = d["points"].shape[0]
+    kp, pose, scale, index = d["points"].numpy(), d["obj_pose"].numpy(), d["obj_scale"].numpy(), d["obj_index"].numpy()
+    picks = [(int(rng.integers(0, n)), int(rng.integers(0, P))) for _ in range(count)]
     exact = []
     for w, k in picks:
         local = Rotation.from_quat(pose[w, 3:]).inv().apply(kp[w, k] - pose[w, :3]) / scale[w]
@@ -226,15 +265,19 @@ def main(argv=None):
     for n in args.worlds:
         d = build(n, device, meshes_tm, rng)
         run = {"worlds": n, "kernels_ms": {}}
-        print(f"\n== {n} worlds on {device} ({device.name}); K={K} keypoints, B={B} bodies, obs_dim={d['obs'].shape[1]}")
-        print(f"{'kernel':<24}{'ms/step':>10}{'us/world':>10}")
+        print(f"\n== {n} worlds on {device} ({device.name}); K={K} keypoints, B={B} bodies, P={P} D points, "
+              f"obs_dim={d['obs'].shape[1]}")
+        print(f"{'kernel':<34}{'ms/step':>10}{'us/world':>10}")
         for name, fn in step_items(d):
             t = time_call(fn, device, args.replays)
             run["kernels_ms"][name] = t * 1e3
-            print(f"{name:<24}{t * 1e3:>10.4f}{t * 1e6 / n:>10.4f}")
-        dk.surface_vectors(d["kp"], d["obj_index"], d["mesh_ids"], d["obj_pose"], d["obj_scale"], 10.0, d["vec"],
+            print(f"{name:<34}{t * 1e3:>10.4f}{t * 1e6 / n:>10.4f}")
+        ms = run["kernels_ms"]
+        run["d_every_body_extra_ms"] = ms["surface_vectors"] + ms["surface_points"] - ms["surface_vectors (keypoints only)"]
+        print(f"D at {P} points instead of {K}: +{run['d_every_body_extra_ms']:.4f} ms/step")
+        dk.surface_vectors(d["points"], d["obj_index"], d["mesh_ids"], d["obj_pose"], d["obj_scale"], 10.0, d["vec"],
                            d["dist"])
-        t_warp = time_call(lambda: dk.surface_vectors(d["kp"], d["obj_index"], d["mesh_ids"], d["obj_pose"],
+        t_warp = time_call(lambda: dk.surface_vectors(d["points"], d["obj_index"], d["mesh_ids"], d["obj_pose"],
                                                       d["obj_scale"], 10.0, d["vec"], d["dist"]), device, args.replays)
         warp_dist = d["dist"].numpy()
         t_torch, torch_dist = torch_brute_force(d, meshes_tm, args.surface_samples, device, args.chunk_rows)

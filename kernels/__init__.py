@@ -1,5 +1,6 @@
-"""dexplore_kernels: pure Warp kernels for Dexplore (surface vectors, contacts, frames, rewards,
-terminations, reference scopes, observations). No torch, no newton import.
+"""dexplore_kernels: pure Warp kernels for Dexplore (surface vectors, contacts, frames, per-world
+joint state and masks, rewards, terminations, reference scopes, observations). No torch, no
+newton import. These are the kernels the dexplore env and its world run every step.
 
 Every public function is a thin wrapper that checks shapes, dtypes and device of preallocated
 ``wp.array`` arguments and launches; none allocates, so a sequence of calls can be captured in
@@ -7,9 +8,8 @@ a CUDA graph.
 """
 
 from .checks import KernelArgumentError
-from .contacts import contacts_from_distance, contacts_from_force, contacts_from_list
-from .frames import (gather_points, keypoints_from_bodies, points_to_root, rotations_to_root,
-                     vectors_to_root, world_bodies)
+from .contacts import contacts_from_mujoco
+from .frames import body_poses, keypoints_from_bodies, world_bodies
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
 from .rewards import ERROR_TERMS, REWARD_TERMS, compute_rewards
@@ -17,12 +17,14 @@ from .scopes import (draw_uniforms, sample_start_frames, scope_record, scope_rec
                      start_weights)
 from .surface import surface_vectors, surface_vectors_frames
 from .terminations import TERMINATION_CRITERIA, compute_terminations
+from .worlds import check_divergence, gather_joints, world_flags_to_global_mask, world_flags_to_mask
 
 __all__ = [
     "KernelArgumentError", "ReferenceArrays", "KeypointMap",
     "surface_vectors", "surface_vectors_frames",
-    "contacts_from_force", "contacts_from_list", "contacts_from_distance",
-    "world_bodies", "keypoints_from_bodies", "points_to_root", "vectors_to_root", "rotations_to_root", "gather_points",
+    "contacts_from_mujoco",
+    "world_bodies", "keypoints_from_bodies", "body_poses",
+    "gather_joints", "check_divergence", "world_flags_to_mask", "world_flags_to_global_mask",
     "REWARD_TERMS", "ERROR_TERMS", "compute_rewards",
     "TERMINATION_CRITERIA", "compute_terminations",
     "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",

@@ -1,4 +1,5 @@
-"""Keypoint mapping M and root-frame canonicalization.
+"""Body frames of a batched simulation: keypoints (body frame + offset), per-world body poses
+and velocities, and the root-frame canonicalization the observation kernel uses.
 
 The hand's floating root (wrist) has world pose ``(t, q)``. "Root frame" coordinates of a world
 point ``p`` are ``R^T (p - t)``, of a world vector ``v`` are ``R^T v``, of a world rotation ``r``
@@ -6,8 +7,8 @@ are ``R^-1 r``, where ``R`` is the canonicalizing rotation: the root's full curr
 by default (``heading_only=0``), or only its heading (``heading_only=1``: the yaw about world +z
 of the root's local +x axis, see :func:`quat.quat_heading`), which keeps gravity along -z.
 
-Robot keypoints are body frames plus fixed offsets (fingertips are offsets on distal bodies);
-the mapping M picks a common subset of robot and reference keypoints by index lists.
+Bodies are numbered globally (Newton's ``state.body_q``); ``body_world_start[w]`` is world
+``w``'s first body and every per-world index list counts from there.
 """
 
 from __future__ import annotations
@@ -19,8 +20,7 @@ from .quat import quat_heading
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["canonical_rotation", "world_bodies", "keypoints_from_bodies", "points_to_root", "vectors_to_root",
-           "rotations_to_root", "gather_points"]
+__all__ = ["canonical_rotation", "world_bodies", "keypoints_from_bodies", "body_poses"]
 
 
 @wp.func
@@ -37,16 +37,19 @@ def _keypoints_from_bodies_kernel(
     body_world_start: wp.array(dtype=wp.int32),
     kp_body: wp.array(dtype=wp.int32),
     kp_offset: wp.array(dtype=wp.vec3),
+    write_rot: int,
     # outputs
     kp_pos: wp.array(dtype=wp.vec3, ndim=2),
     kp_rot: wp.array(dtype=wp.quat, ndim=2),
 ):
     """One thread = (world w, keypoint k): reads body ``body_world_start[w] + kp_body[k]`` of
-    ``body_q`` [m, unit quat]; writes its point ``kp_offset[k]`` in world [m] and the body rotation."""
+    ``body_q`` [m, unit quat]; writes its point ``kp_offset[k]`` in world [m] and, when
+    ``write_rot``, the body rotation (``kp_rot`` may be None otherwise)."""
     w, k = wp.tid()
     X = body_q[body_world_start[w] + kp_body[k]]
     kp_pos[w, k] = wp.transform_point(X, kp_offset[k])
-    kp_rot[w, k] = wp.transform_get_rotation(X)
+    if write_rot != 0:
+        kp_rot[w, k] = wp.transform_get_rotation(X)
 
 
 @wp.kernel
@@ -68,59 +71,27 @@ def _world_bodies_kernel(
 
 
 @wp.kernel
-def _points_to_root_kernel(
-    points: wp.array(dtype=wp.vec3, ndim=2),
-    root_pose: wp.array(dtype=wp.transform),
-    heading_only: int,
-    as_vectors: int,
+def _body_poses_kernel(
+    body_q: wp.array(dtype=wp.transform),
+    body_world_start: wp.array(dtype=wp.int32),
+    bodies: wp.array(dtype=wp.int32),
     # outputs
-    out: wp.array(dtype=wp.vec3, ndim=2),
+    pose: wp.array(dtype=wp.transform, ndim=2),
 ):
-    """One thread = (world w, point k): ``out = R^T (p - t)`` (points) or ``R^T p`` (vectors)."""
-    w, k = wp.tid()
-    X = root_pose[w]
-    r = canonical_rotation(wp.transform_get_rotation(X), heading_only)
-    p = points[w, k]
-    if as_vectors == 0:
-        p = p - wp.transform_get_translation(X)
-    out[w, k] = wp.quat_rotate_inv(r, p)
+    """One thread = (world w, listed body b): ``pose[w, b] = body_q[body_world_start[w] + bodies[b]]``."""
+    w, b = wp.tid()
+    pose[w, b] = body_q[body_world_start[w] + bodies[b]]
 
 
-@wp.kernel
-def _rotations_to_root_kernel(
-    rots: wp.array(dtype=wp.quat, ndim=2),
-    root_pose: wp.array(dtype=wp.transform),
-    heading_only: int,
-    # outputs
-    out: wp.array(dtype=wp.quat, ndim=2),
-):
-    """One thread = (world w, rotation k): ``out = R^-1 * rots[w, k]``."""
-    w, k = wp.tid()
-    r = canonical_rotation(wp.transform_get_rotation(root_pose[w]), heading_only)
-    out[w, k] = wp.mul(wp.quat_inverse(r), rots[w, k])
-
-
-@wp.kernel
-def _gather_points_kernel(
-    src: wp.array(dtype=wp.vec3, ndim=2),
-    index: wp.array(dtype=wp.int32),
-    # outputs
-    out: wp.array(dtype=wp.vec3, ndim=2),
-):
-    """One thread = (world w, mapped point m): ``out[w, m] = src[w, index[m]]``."""
-    w, m = wp.tid()
-    out[w, m] = src[w, index[m]]
-
-
-def keypoints_from_bodies(body_q, body_world_start, kp_body, kp_offset, kp_pos, kp_rot) -> None:
-    """World positions and rotations of robot keypoints (body frame + offset).
+def keypoints_from_bodies(body_q, body_world_start, kp_body, kp_offset, kp_pos, kp_rot=None) -> None:
+    """World positions (and optionally rotations) of points fixed on bodies (body frame + offset).
 
     Args:
         body_q: (Btot,) transform, all bodies of all worlds (Newton ``state.body_q``).
         body_world_start: (N,) int32, index of each world's first body (``model.body_world_start[:N]``).
         kp_body: (K,) int32, body of each keypoint, counted from the world's first body.
         kp_offset: (K,) vec3, keypoint in its body's frame [m].
-        kp_pos: output (N, K) vec3 [m, world]; kp_rot: output (N, K) quat, body rotation.
+        kp_pos: output (N, K) vec3 [m, world]; kp_rot: optional output (N, K) quat, body rotation.
     """
     check_array("body_world_start", body_world_start, wp.int32, (None,))
     check_array("kp_body", kp_body, wp.int32, (None,))
@@ -130,9 +101,12 @@ def keypoints_from_bodies(body_q, body_world_start, kp_body, kp_offset, kp_pos, 
     check_array("body_q", body_q, wp.transform, (None,))
     check_array("kp_offset", kp_offset, wp.vec3, (k,))
     check_array("kp_pos", kp_pos, wp.vec3, (n, k))
-    check_array("kp_rot", kp_rot, wp.quat, (n, k))
+    if kp_rot is not None:
+        check_array("kp_rot", kp_rot, wp.quat, (n, k))
+    if n * k == 0:
+        return
     wp.launch(_keypoints_from_bodies_kernel, dim=(n, k), device=dev,
-              inputs=[body_q, body_world_start, kp_body, kp_offset], outputs=[kp_pos, kp_rot])
+              inputs=[body_q, body_world_start, kp_body, kp_offset, int(kp_rot is not None)], outputs=[kp_pos, kp_rot])
 
 
 def world_bodies(body_q, body_qd, body_world_start, body_local: int, pose, vel) -> None:
@@ -154,42 +128,22 @@ def world_bodies(body_q, body_qd, body_world_start, body_local: int, pose, vel) 
               outputs=[pose, vel])
 
 
-def _to_root(points, root_pose, out, heading_only, as_vectors):
-    check_array("points", points, wp.vec3, (None, None))
-    n, k = points.shape
-    dev = common_device(points=points, root_pose=root_pose, out=out)
-    check_array("root_pose", root_pose, wp.transform, (n,))
-    check_array("out", out, wp.vec3, (n, k))
-    wp.launch(_points_to_root_kernel, dim=(n, k), device=dev,
-              inputs=[points, root_pose, int(bool(heading_only)), as_vectors], outputs=[out])
+def body_poses(body_q, body_world_start, bodies, pose) -> None:
+    """Poses of listed bodies in every world.
 
-
-def points_to_root(points, root_pose, out, heading_only: bool = False) -> None:
-    """World points (N, K) vec3 [m] -> root-frame points ``out`` (N, K) vec3 [m]; root_pose (N,) transform."""
-    _to_root(points, root_pose, out, heading_only, 0)
-
-
-def vectors_to_root(vectors, root_pose, out, heading_only: bool = False) -> None:
-    """World vectors (N, K) vec3 -> root-frame vectors ``out`` (N, K) vec3 (rotation only)."""
-    _to_root(vectors, root_pose, out, heading_only, 1)
-
-
-def rotations_to_root(rots, root_pose, out, heading_only: bool = False) -> None:
-    """World rotations (N, K) quat -> root-frame rotations ``out`` (N, K) quat."""
-    check_array("rots", rots, wp.quat, (None, None))
-    n, k = rots.shape
-    dev = common_device(rots=rots, root_pose=root_pose, out=out)
-    check_array("root_pose", root_pose, wp.transform, (n,))
-    check_array("out", out, wp.quat, (n, k))
-    wp.launch(_rotations_to_root_kernel, dim=(n, k), device=dev,
-              inputs=[rots, root_pose, int(bool(heading_only))], outputs=[out])
-
-
-def gather_points(src, index, out) -> None:
-    """Mapped keypoints: ``out[w, m] = src[w, index[m]]``; src (N, K) vec3, index (M,) int32, out (N, M) vec3."""
-    check_array("src", src, wp.vec3, (None, None))
-    check_array("index", index, wp.int32, (None,))
-    n, m = src.shape[0], index.shape[0]
-    dev = common_device(src=src, index=index, out=out)
-    check_array("out", out, wp.vec3, (n, m))
-    wp.launch(_gather_points_kernel, dim=(n, m), device=dev, inputs=[src, index], outputs=[out])
+    Args:
+        body_q: (Btot,) transform (Newton ``state.body_q``).
+        body_world_start: (N,) int32 first body of each world.
+        bodies: (B,) int32 body indices counted from the world's first body.
+        pose: output (N, B) transform [m, unit quat xyzw] (a (N, B, 7) float32 buffer seen as
+            transforms works: same memory layout).
+    """
+    check_array("body_world_start", body_world_start, wp.int32, (None,))
+    check_array("bodies", bodies, wp.int32, (None,))
+    n, b = body_world_start.shape[0], bodies.shape[0]
+    dev = common_device(body_q=body_q, body_world_start=body_world_start, bodies=bodies, pose=pose)
+    check_array("body_q", body_q, wp.transform, (None,))
+    check_array("pose", pose, wp.transform, (n, b))
+    if n * b == 0:
+        return
+    wp.launch(_body_poses_kernel, dim=(n, b), device=dev, inputs=[body_q, body_world_start, bodies], outputs=[pose])

@@ -8,8 +8,9 @@ the reference frame is ``min(frame + k, length - 1)`` (clamped at the sequence e
 
 state: joint_pos (Dq), joint_vel (Dq), prev_action (A), keypoint_pos (Kr*3), root_height (1,
 world z of the root [m]), gravity (3, unit world -z in the root frame), root_lin_vel (3),
-root_ang_vel (3), obj_pos (3), obj_rot (6), obj_lin_vel (3), obj_ang_vel (3), surf_vec (Kr*3,
-D_t), contact (B, C_t).
+root_ang_vel (3), obj_pos (3), obj_rot (6), obj_lin_vel (3), obj_ang_vel (3), surf_vec (P*3,
+D_t at the P surface query points: the Kr keypoints first, so the mapping's robot indices
+address both, then any further points, e.g. every hand body's joint frame), contact (B, C_t).
 
 goal j (prefix ``goal{j}/``, horizon K[j]): kp_delta (Mk*3, M(J_hat) - M(J)), wrist_rot_delta (6,
 reference wrist (aligned) relative to the robot root), obj_pos_delta (3), obj_rot_delta (6,
@@ -34,11 +35,11 @@ wp.set_module_options({"enable_backward": False})
 __all__ = ["observation_layout", "obs_dim", "build_observations"]
 
 
-def _state_blocks(dof_count, action_count, keypoint_count, body_count):
+def _state_blocks(dof_count, action_count, keypoint_count, body_count, surface_point_count):
     return [("joint_pos", dof_count), ("joint_vel", dof_count), ("prev_action", action_count),
             ("keypoint_pos", 3 * keypoint_count), ("root_height", 1), ("gravity", 3), ("root_lin_vel", 3),
             ("root_ang_vel", 3), ("obj_pos", 3), ("obj_rot", 6), ("obj_lin_vel", 3), ("obj_ang_vel", 3),
-            ("surf_vec", 3 * keypoint_count), ("contact", body_count)]
+            ("surf_vec", 3 * surface_point_count), ("contact", body_count)]
 
 
 def _goal_blocks(mapped_count, contact_pair_count, ref_keypoint_count):
@@ -49,20 +50,24 @@ def _goal_blocks(mapped_count, contact_pair_count, ref_keypoint_count):
 
 
 def observation_layout(dof_count: int, action_count: int, keypoint_count: int, body_count: int, mapped_count: int,
-                       contact_pair_count: int, ref_keypoint_count: int,
-                       horizons: Sequence[int]) -> list[tuple[str, int, int]]:
+                       contact_pair_count: int, ref_keypoint_count: int, horizons: Sequence[int], *,
+                       surface_point_count: int) -> list[tuple[str, int, int]]:
     """``[(name, start, size), ...]`` of the observation row, in order (see module docstring).
 
     Args: Dq hand DoFs, A action dims, Kr robot keypoints, B contact bodies, Mk mapped keypoint
-    pairs, Mc contact pairs, Kh reference keypoints, horizons K (frames ahead, e.g. (1, 2, 4, 8)).
+    pairs, Mc contact pairs, Kh reference keypoints, horizons K (frames ahead, e.g. (1, 2, 4, 8)),
+    P surface query points of D (``surface_point_count`` >= Kr: the keypoints come first).
     """
     counts = (dof_count, action_count, keypoint_count, body_count, mapped_count, contact_pair_count,
-              ref_keypoint_count)
+              ref_keypoint_count, surface_point_count)
     if any(int(c) < 0 for c in counts) or not len(horizons) or any(int(k) < 0 for k in horizons):
         raise KernelArgumentError(f"observation_layout: counts must be >= 0 and horizons non-empty, got "
                                   f"{counts}, horizons {tuple(horizons)}")
+    if surface_point_count < keypoint_count:
+        raise KernelArgumentError(f"observation_layout: surface_point_count {surface_point_count} < keypoint_count "
+                                  f"{keypoint_count} (D starts with the keypoints)")
     out, o = [], 0
-    for name, size in _state_blocks(dof_count, action_count, keypoint_count, body_count):
+    for name, size in _state_blocks(dof_count, action_count, keypoint_count, body_count, surface_point_count):
         out.append((name, o, size))
         o += size
     for j in range(len(horizons)):
@@ -227,7 +232,8 @@ def build_observations(
         root_pose: (N,) transform; root_vel: (N,) spatial_vector (linear [m/s] first, then angular
             [rad/s], world frame: Newton's ``body_qd`` convention).
         obj_pose: (N,) transform; obj_vel: (N,) spatial_vector, same convention.
-        surf_vec: (N, Kr) vec3 robot D [m, world]; contact: (N, B) float32 robot C.
+        surf_vec: (N, P) vec3 robot D [m, world] at P >= Kr query points, the Kr keypoints first
+            (``kmap.robot`` indexes both); contact: (N, B) float32 robot C.
         seq, frame: (N,) int32 reference sequence and current frame.
         ref: reference arrays; kmap: the mapping M.
         horizons: (H,) int32 frames ahead of each goal block (the same list as the layout's).
@@ -245,8 +251,11 @@ def build_observations(
     _, _, kh = ref.shape
     kr, bc, mk, mc, h = kp_pos.shape[1], contact.shape[1], kmap.robot.shape[0], kmap.contact_robot.shape[0], \
         horizons.shape[0]
-    dims = (dq, prev_action.shape[1], kr, bc, mk, mc, kh)
-    state_dim = sum(size for _, size in _state_blocks(*dims[:4]))
+    check_array("surf_vec", surf_vec, wp.vec3, (n, None))
+    p = surf_vec.shape[1]
+    if p < kr:
+        raise KernelArgumentError(f"surf_vec: {p} points, fewer than the {kr} keypoints (D starts with the keypoints)")
+    state_dim = sum(size for _, size in _state_blocks(dq, prev_action.shape[1], kr, bc, p))
     goal_dim = sum(size for _, size in _goal_blocks(mk, mc, kh))
     dev = common_device(joint_q=joint_q, joint_qd=joint_qd, prev_action=prev_action, kp_pos=kp_pos,
                         root_pose=root_pose, root_vel=root_vel, obj_pose=obj_pose, obj_vel=obj_vel,
@@ -257,7 +266,6 @@ def build_observations(
     check_array("root_vel", root_vel, wp.spatial_vector, (n,))
     check_array("obj_pose", obj_pose, wp.transform, (n,))
     check_array("obj_vel", obj_vel, wp.spatial_vector, (n,))
-    check_array("surf_vec", surf_vec, wp.vec3, (n, kr))
     check_array("seq", seq, wp.int32, (n,))
     check_array("frame", frame, wp.int32, (n,))
     check_array("obs", obs, wp.float32, (n, state_dim + h * goal_dim))

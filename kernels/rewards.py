@@ -13,7 +13,9 @@ total is ``reward = sum_t weight_t * term_t`` (weight 0 switches a term off; it 
 - ``object_position`` (R_p^o): ``x = e_p^2``, ``e_p`` = |p_obj - p_obj_hat| [m].
 - ``object_rotation`` (R_R^o): ``x = e_Ro^2``, ``e_Ro`` = geodesic angle [rad].
 - ``surface_vectors`` (R_D): ``x = e_D^2``, ``e_D`` = RMS over mapped pairs of
-  ``|D_hat[map.ref] - D[map.robot]|`` [m], both world-frame vectors.
+  ``|D_hat[map.ref] - D[map.robot]|`` [m], both world-frame vectors. D_hat exists only at the
+  reference (MANO) keypoints, so the term compares the pairs of the mapping M, as the goal's
+  ``M(D_hat) - M(D)`` does; robot D at further points (every hand body) feeds the observation only.
 - ``contacts`` (R_C): ``x`` = mean over contact pairs of ``(C_hat - C)^2`` (fraction mismatched).
 - ``action_rate``: ``x`` = mean over action dims of ``(a_t - a_{t-1})^2``.
 - ``joint_velocity``: ``x`` = mean over DoFs of ``qd^2`` [rad^2/s^2].
@@ -214,7 +216,8 @@ def compute_rewards(
         kp_pos: (N, Kr) vec3, robot keypoints [m, world].
         root_pose: (N,) transform, robot root (wrist) pose.
         obj_pose: (N,) transform, object pose.
-        surf_vec: (N, Kr) vec3, robot D at the keypoints [m, world] (:func:`surface.surface_vectors`).
+        surf_vec: (N, P) vec3, robot D [m, world] (:func:`surface.surface_vectors`) at P >= Kr
+            query points, the Kr keypoints first (``kmap.robot`` indexes both).
         contact: (N, B) float32, robot C flags.
         action, prev_action: (N, A) float32, PD targets this and last control step.
         joint_qd, prev_joint_qd: (N, Dq) float32, hand joint velocities now and one control step ago.
@@ -246,7 +249,10 @@ def compute_rewards(
     check_array("frame", frame, wp.int32, (n,))
     check_array("root_pose", root_pose, wp.transform, (n,))
     check_array("obj_pose", obj_pose, wp.transform, (n,))
-    check_array("surf_vec", surf_vec, wp.vec3, kp_pos.shape)
+    check_array("surf_vec", surf_vec, wp.vec3, (n, None))
+    if surf_vec.shape[1] < kp_pos.shape[1]:
+        raise KernelArgumentError(f"surf_vec: {surf_vec.shape[1]} points, fewer than the {kp_pos.shape[1]} keypoints "
+                                  f"(D starts with the keypoints)")
     check_array("prev_action", prev_action, wp.float32, action.shape)
     check_array("prev_joint_qd", prev_joint_qd, wp.float32, joint_qd.shape)
     check_array("weights", weights, wp.float32, (t,))

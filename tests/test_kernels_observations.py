@@ -52,13 +52,16 @@ def oracle(c, root_vel, obj_vel, jq, horizons, heading_only):
 @pytest.mark.parametrize("heading_only", [False, True])
 def test_observations_match_oracle(heading_only):
     rng = np.random.default_rng(11 + heading_only)
-    n, dq, a, kr, b, mk, mc, kh = 3, 5, 4, 4, 3, 3, 2, 5
-    c, ref, kmap = make_case(rng, n=n, kh=kh, kr=kr, b=b, mk=mk, mc=mc, a=a, dq=dq)
+    # D at P = Kr + 3 points: the keypoints, then three more (hand body joints)
+    n, dq, a, kr, b, mk, mc, kh, p = 3, 5, 4, 4, 3, 3, 2, 5, 7
+    c, ref, kmap = make_case(rng, n=n, kh=kh, kr=kr, b=b, mk=mk, mc=mc, a=a, dq=dq, p=p)
     horizons = (1, 2, 4, 8)
     jq = rng.normal(size=(n, dq))
     root_vel, obj_vel = rng.normal(size=(n, 6)), rng.normal(size=(n, 6))
-    layout = dk.observation_layout(dq, a, kr, b, mk, mc, kh, horizons)
-    dim = dk.obs_dim(dq, a, kr, b, mk, mc, kh, horizons)
+    layout = dk.observation_layout(dq, a, kr, b, mk, mc, kh, horizons, surface_point_count=p)
+    dim = dk.obs_dim(dq, a, kr, b, mk, mc, kh, horizons, surface_point_count=p)
+    assert ("surf_vec", 3 * p) in [(e[0], e[2]) for e in layout]
+    assert dim == dk.obs_dim(dq, a, kr, b, mk, mc, kh, horizons, surface_point_count=kr) + 3 * (p - kr)
     assert [e[0] for e in layout][:3] == ["joint_pos", "joint_vel", "prev_action"]
     assert all(s0 + z0 == s1 for (_, s0, z0), (_, s1, _) in zip(layout, layout[1:]))
     obs = wp.full((n, dim), np.nan, dtype=float)
@@ -80,4 +83,6 @@ def test_observations_match_oracle(heading_only):
 
 def test_observation_layout_rejects_bad_counts():
     with pytest.raises(dk.KernelArgumentError):
-        dk.observation_layout(1, 1, 1, 1, 1, 1, 1, ())
+        dk.observation_layout(1, 1, 1, 1, 1, 1, 1, (), surface_point_count=1)
+    with pytest.raises(dk.KernelArgumentError, match="surface_point_count 1 < keypoint_count 2"):
+        dk.observation_layout(1, 1, 2, 1, 1, 1, 1, (1,), surface_point_count=1)

@@ -18,7 +18,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_import_pulls_in_neither_torch_nor_newton():
-    code = ("import sys, dexplore_kernels, dexplore_kernels.surface, dexplore_kernels.observations; "
+    code = ("import sys, dexplore_kernels, dexplore_kernels.surface, dexplore_kernels.observations, "
+            "dexplore_kernels.contacts, dexplore_kernels.worlds, dexplore_kernels.frames; "
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'newton')); print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
@@ -26,8 +27,7 @@ def test_import_pulls_in_neither_torch_nor_newton():
 
 def test_torch_view_sees_kernel_writes_and_wrappers_do_not_allocate(monkeypatch):
     torch = pytest.importorskip("torch")
-    d = np.array([[0.0, 0.01, 0.2]], np.float32)
-    out = wp.zeros((1, 3), dtype=float)
+    out, out_qd = wp.zeros((1, 3), dtype=float), wp.zeros((1, 3), dtype=float)
     view = wp.to_torch(out)                   # made once, before the kernel runs
     assert view.data_ptr() == out.ptr
     made = []
@@ -37,13 +37,14 @@ def test_torch_view_sees_kernel_writes_and_wrappers_do_not_allocate(monkeypatch)
         made.append(kw.get("shape"))
         orig(self, *a, **kw)
 
-    dist = wp.array(d, dtype=float)
+    q = wp.array(np.array([1.0, 2.0, 3.0], np.float32), dtype=float)
+    index = wp.array(np.array([2, 0, 1], np.int32), dtype=wp.int32)
     monkeypatch.setattr(wp.array, "__init__", counting_init)
-    dk.contacts_from_distance(dist, 0.005, out)
-    dk.contacts_from_distance(dist, 0.05, out)
+    dk.gather_joints(q, q, 3, 3, index, out, out_qd)
+    dk.gather_joints(q, q, 3, 3, index, out, out_qd)
     monkeypatch.undo()
     assert made == []                         # no wp.array built inside the wrapper calls
-    assert torch.equal(view, torch.tensor([[1.0, 1.0, 0.0]]))
+    assert torch.equal(view, torch.tensor([[3.0, 1.0, 2.0]]))
 
 
 def test_benchmark_cpu_smoke(tmp_path):

@@ -12,14 +12,15 @@ import dexplore_kernels as dk
 wp.config.log_level = wp.LOG_WARNING
 
 
-def make_case(rng, n=3, s=2, f=6, kh=5, kr=4, b=3, mk=3, mc=2, a=4, dq=5):
-    """Random robot state + reference + map, as NumPy (dict) and Warp objects."""
+def make_case(rng, n=3, s=2, f=6, kh=5, kr=4, b=3, mk=3, mc=2, a=4, dq=5, p=None):
+    """Random robot state + reference + map, as NumPy (dict) and Warp objects; robot D at
+    ``p`` (default ``kr``) query points, the keypoints first."""
     quat = lambda *shape: Rotation.random(int(np.prod(shape)), random_state=rng).as_quat().reshape(*shape, 4)
     c = dict(
         seq=rng.integers(0, s, n).astype(np.int32),
         frame=rng.integers(0, f + 2, n).astype(np.int32),   # some past the end: clamped
         kp=rng.normal(0, 0.1, (n, kr, 3)), root=np.concatenate([rng.normal(0, 0.1, (n, 3)), quat(n)], -1),
-        obj=np.concatenate([rng.normal(0, 0.1, (n, 3)), quat(n)], -1), D=rng.normal(0, 0.05, (n, kr, 3)),
+        obj=np.concatenate([rng.normal(0, 0.1, (n, 3)), quat(n)], -1), D=rng.normal(0, 0.05, (n, kr if p is None else p, 3)),
         C=rng.integers(0, 2, (n, b)).astype(np.float32), act=rng.normal(size=(n, a)), pact=rng.normal(size=(n, a)),
         qd=rng.normal(size=(n, dq)), pqd=rng.normal(size=(n, dq)),
         rkp=rng.normal(0, 0.1, (s, f, kh, 3)), rwrist=quat(s, f),
@@ -154,3 +155,26 @@ def test_rewards_reject_wrong_term_count():
     c, ref, kmap = make_case(rng, n=2)
     with pytest.raises(dk.KernelArgumentError, match="weights"):
         run_rewards(c, ref, kmap, np.ones(8), np.ones(9))
+
+
+def test_reward_d_term_compares_the_mapped_keypoints_only():
+    """D at further points (every hand body's joint) feeds the observation, not the reward: the
+    D term compares the mapping's pairs, where D_hat exists (the paper's M(D_hat) - M(D))."""
+    rng = np.random.default_rng(5)
+    c, ref, kmap = make_case(rng, n=3, kr=4, p=9)
+    weights, lambdas = rng.uniform(0.1, 1, 9), rng.uniform(1, 50, 9)
+    terms, total, errors = run_rewards(c, ref, kmap, weights, lambdas)
+    t0, r0, e0 = reward_oracle(c, weights, lambdas, 1 / 30, 0.2, 0.1)
+    np.testing.assert_allclose(terms, t0, rtol=2e-4, atol=1e-6)
+    np.testing.assert_allclose(errors, e0, rtol=2e-4, atol=2e-6)
+    c["D"][:, 4:] += 1.0  # the extra points move: nothing changes
+    t1, r1, e1 = run_rewards(c, ref, kmap, weights, lambdas)
+    np.testing.assert_array_equal(t1, terms)
+    np.testing.assert_array_equal(e1, errors)
+    c["D"][:, c["mrobot"][0]] += 0.05  # a mapped point moves: the D term and error change
+    t2, _, e2 = run_rewards(c, ref, kmap, weights, lambdas)
+    d = dk.REWARD_TERMS.index("surface_vectors")
+    assert not np.allclose(t2[:, d], terms[:, d]) and not np.allclose(e2[:, 3], errors[:, 3])
+    c["D"] = c["D"][:, :3]
+    with pytest.raises(dk.KernelArgumentError, match="surf_vec: 3 points, fewer than the 4 keypoints"):
+        run_rewards(c, ref, kmap, weights, lambdas)

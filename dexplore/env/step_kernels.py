@@ -33,15 +33,6 @@ def smooth_actions(raw: wp.array(dtype=float, ndim=2), prev: wp.array(dtype=floa
 
 
 @wp.kernel
-def int_to_float_2d(src: wp.array(dtype=wp.int32, ndim=2),
-                    # outputs
-                    dst: wp.array(dtype=float, ndim=2)):
-    """One thread = (world, body): contact flag int32 -> float32."""
-    w, b = wp.tid()
-    dst[w, b] = float(src[w, b])
-
-
-@wp.kernel
 def cache_good_states(
     done: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), frame: wp.array(dtype=wp.int32),
     errors: wp.array(dtype=float, ndim=2), envelope: wp.array(dtype=float, ndim=3), fraction: float,

@@ -30,6 +30,7 @@ import dexplore_kernels as dk
 from dexplore.sim.config import SimConfig
 from dexplore.sim.world import HandObjectWorld
 
+from . import hand_points as hp
 from . import step_kernels as sk
 from .config import EnvConfig
 from .reference_bank import build_reference_bank
@@ -122,9 +123,7 @@ class DexploreEnv:
             # keypoints that sit on contact bodies (the wrist excepted)
             kp_specs = {k.name: k for k in hand.keypoints}
             mano = [kp_specs[nm].mano_index for nm in w.keypoint_names]
-            body_col = {b: i for i, b in enumerate(w.contact_body_names)}
-            pairs = [(body_col[kp_specs[nm].body], kp_specs[nm].mano_index) for nm in w.keypoint_names
-                     if kp_specs[nm].body in body_col and kp_specs[nm].mano_index != 0]
+            pairs = hp.contact_pairs(hand)
             self.kmap = dk.KeypointMap(robot=i32(np.arange(K)), ref=i32(mano),
                                        contact_robot=i32([p[0] for p in pairs]), contact_ref=i32([p[1] for p in pairs]),
                                        wrist_align=tuple(float(x) for x in hand.mano_wrist_to_root[3:]))
@@ -135,13 +134,22 @@ class DexploreEnv:
             self.root_pose = _view(w.wrist_pose, wp.transform, (n,))
             self.obj_pose = _view(w.object_pose, wp.transform, (n,))
             self.obj_vel = _view(w.object_vel, wp.spatial_vector, (n,))
-            self.root_vel = wp.zeros(n, dtype=wp.spatial_vector)
-            self._root_pose_tmp = wp.zeros(n, dtype=wp.transform)
+            self.root_vel = _view(w.wrist_vel, wp.spatial_vector, (n,))
             self.body_world_start = w.model.body_world_start[:n]
             self.obj_index = i32(world_obj)
             self.mesh_ids = wp.array([m.id for m in self._meshes], dtype=wp.uint64)
-            self.surf_vec, self.surf_dist = wp.zeros((n, K), dtype=wp.vec3), wp.zeros((n, K), dtype=float)
-            self.contact = wp.zeros((n, B), dtype=float)
+            # D query points: the keypoints (so the mapping's robot indices address D too), then
+            # every hand body's joint frame (`hand_points.surface_points`)
+            points = hp.surface_points(hand)
+            self.surface_point_names = [p.name for p in points]
+            local = dict(zip([kp_specs[nm].body for nm in w.keypoint_names], w.layout.keypoint_bodies))
+            local.update(zip(w.contact_body_names, w.layout.contact_bodies))
+            self.surf_body = i32([local[p.body] for p in points])
+            self.surf_offset = wp.array(np.array([p.offset for p in points], np.float32), dtype=wp.vec3)
+            P = len(points)
+            self.surf_points = wp.zeros((n, P), dtype=wp.vec3)
+            self.surf_vec, self.surf_dist = wp.zeros((n, P), dtype=wp.vec3), wp.zeros((n, P), dtype=float)
+            self.contact = w.contacts  # (N, B) float32 flags, refreshed by the world's read-outs
             self.prev_action, self.prev_qd = wp.zeros((n, A), dtype=float), wp.zeros((n, J), dtype=float)
             self.policy_action = wp.zeros((n, A), dtype=float)  # what step() was given, clamped
             t = len(dk.REWARD_TERMS)
@@ -156,8 +164,11 @@ class DexploreEnv:
             self.all_worlds = i32(np.ones(n))
             self.no_worlds = i32(np.zeros(n))
             self.horizons = i32(cfg.horizons)
-            self.obs_layout = dk.observation_layout(J, A, K, B, K, len(pairs), 21, cfg.horizons)
-            self.num_obs = dk.obs_dim(J, A, K, B, K, len(pairs), 21, cfg.horizons)
+            if (J, A, K, B) != (hand.num_finger_dofs, hand.num_actions, len(hand.keypoints), len(hand.contact_bodies)):
+                raise ValueError(f"{hand.name}: the world has {(J, A, K, B)} finger DoFs, actions, keypoints and "
+                                 f"contact bodies; its spec names {(hand.num_finger_dofs, hand.num_actions, len(hand.keypoints), len(hand.contact_bodies))}")
+            self.obs_layout = hp.observation_layout(hand, cfg.horizons)
+            self.num_obs = self.obs_layout[-1][1] + self.obs_layout[-1][2]
             self.obs = wp.zeros((n, self.num_obs), dtype=float)
             # resets: sequence groups (worlds draw among their object's sequences), uniforms
             groups = [np.flatnonzero(bank.object_of_seq == o) for o in range(len(self.objects))]
@@ -279,14 +290,13 @@ class DexploreEnv:
             self._observe(changed=self.no_worlds)
 
     def _sense(self, changed: wp.array | None = None) -> None:
-        """Root velocity, D and C from the current read-outs (D only for the ``changed`` worlds
-        when given: the BVH query is the costly part)."""
+        """D at the query points from the current state (only for the ``changed`` worlds when
+        given: the BVH query is the costly part); root velocity and C are the world's read-outs."""
         w = self.world
-        dk.world_bodies(w.state.body_q, w.state.body_qd, self.body_world_start, w.layout.root_body,
-                        self._root_pose_tmp, self.root_vel)
-        dk.surface_vectors(w.keypoints, self.obj_index, self.mesh_ids, self.obj_pose, w.object_scale,
+        dk.keypoints_from_bodies(w.state.body_q, self.body_world_start, self.surf_body, self.surf_offset,
+                                 self.surf_points)
+        dk.surface_vectors(self.surf_points, self.obj_index, self.mesh_ids, self.obj_pose, w.object_scale,
                            self.cfg.surface_max_dist, self.surf_vec, self.surf_dist, mask=changed)
-        wp.launch(sk.int_to_float_2d, dim=self.contact.shape, inputs=[w.contacts], outputs=[self.contact])
 
     def _reset_masked(self, mask: wp.array, sample: bool = True, palm_offset: np.ndarray | None = None) -> None:
         """Reset the masked worlds: with ``sample``, a new sequence and a prioritized start frame

@@ -1,9 +1,11 @@
 """`HandObjectWorld`: N parallel Newton worlds (hand on a floating wrist, one object, a table)
 stepped by SolverMuJoCo at the control rate, with read-outs refreshed inside the step.
 
-On CUDA the whole control step (actions -> targets, `substeps` solver steps, read-outs) is
-captured once into a CUDA graph and replayed; nothing is allocated per step. On CPU the
-same calls run eagerly.
+On CUDA, `step()` captures the whole control step (actions -> targets, `substeps` solver
+steps, read-outs) into a CUDA graph on its first call and replays it after that; nothing is
+allocated per step. On CPU the same calls run eagerly. A caller that captures a larger graph
+around the control step (the env's step) calls `_simulate()` inside its own capture instead,
+so the world captures nothing of its own then.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import numpy as np
 import warp as wp
 
 import newton
+
+import dexplore_kernels as dk
 
 from . import control as ck
 from . import readout as rk
@@ -33,13 +37,15 @@ class HandObjectWorld:
 
     - `actions` (N, 6 + A): the policy writes here before `step()` (see `dexplore.sim.control`).
     - `wrist_pose` (N, 7): root (palm) body frame, pos [m] + quat xyzw, world.
+    - `wrist_vel` (N, 6): root body twist as Newton's `body_qd` (COM linear [m/s], angular
+      [rad/s], world frame).
     - `joint_q`, `joint_qd` (N, J): finger joints in model order (`finger_names`) [rad, rad/s].
     - `keypoints` (N, K, 3): the spec's keypoints in the world [m] (`keypoint_names`).
     - `body_pose` (N, B, 7): poses of the spec's contact bodies (`contact_body_names`).
     - `object_pose` (N, 7), `object_vel` (N, 6): object frame (volume centroid) pose; COM linear
       [m/s] and angular [rad/s] velocity, world frame.
-    - `contacts` (N, B) int32: 1 if contact body b touches the object (a MuJoCo contact with
-      signed distance <= cfg.contact_dist).
+    - `contacts` (N, B) float32: 1.0 if contact body b touches the object (a MuJoCo contact
+      with signed distance <= cfg.contact_dist), else 0.0.
     - `diverged` (N,) int32: 1 once a world's state became NaN/Inf or exceeded the bounds; the
       world is parked at its defaults and stays flagged until `reset()` of that world.
     - `targets` (N, 6 + J) view of the hand's PD targets (wrist coordinates, then fingers).
@@ -89,27 +95,20 @@ class HandObjectWorld:
             self._allocate()
             newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
             self._readouts()
-            self._capture()
+        self.graph = None
         self.build_times["total_s"] = time.perf_counter() - t0
         return self
 
-    def _capture(self) -> None:
-        self.graph = None
-        if wp.get_device(self.cfg.device).is_cuda:
-            with wp.ScopedDevice(self.cfg.device), wp.ScopedCapture() as capture:
-                self._simulate()
-            self.graph = capture.graph
-
     def set_substeps(self, substeps: int) -> None:
-        """Change the number of physics steps per control step (re-captures the graph)."""
+        """Change the number of physics steps per control step (the next `step()` re-captures)."""
         self.cfg = dataclasses.replace(self.cfg, substeps=substeps).validate()
-        self._capture()
+        self.graph = None
 
     def set_wrist_frame(self, frame: str) -> None:
         """Read wrist residuals in the wrist's own frame ("root") or the world frame ("world");
-        see `dexplore.sim.control` (re-captures the graph)."""
+        see `dexplore.sim.control` (the next `step()` re-captures)."""
         self.cfg = dataclasses.replace(self.cfg, wrist_frame=frame).validate()
-        self._capture()
+        self.graph = None
 
     # ------------------------------------------------------------------ set-up
     def _allocate(self) -> None:
@@ -127,20 +126,18 @@ class HandObjectWorld:
         self._mult, self._offset = f32(L.mimic_mult), f32(L.mimic_offset)
         self._kp_body, self._cbodies = i32(L.keypoint_bodies), i32(L.contact_bodies)
         self._kp_off = wp.array(L.keypoint_offsets.reshape(-1, 3), dtype=wp.vec3)
-        slot = np.full(L.bodies_per_world, -1, np.int32)
-        slot[L.contact_bodies] = np.arange(B)
-        self._body_slot = i32(slot)
         self._wrist_X_p = wp.transform(*[float(v) for v in L.wrist_X_p])
 
         self.actions = wp.zeros((n, 6 + A), dtype=float)
         self.wrist_pose = wp.zeros((n, 7), dtype=float)
+        self.wrist_vel = wp.zeros((n, 6), dtype=float)
         self.joint_q = wp.zeros((n, J), dtype=float)
         self.joint_qd = wp.zeros((n, J), dtype=float)
         self.keypoints = wp.zeros((n, K), dtype=wp.vec3)
         self.body_pose = wp.zeros((n, B, 7), dtype=float)
         self.object_pose = wp.zeros((n, 7), dtype=float)
         self.object_vel = wp.zeros((n, 6), dtype=float)
-        self.contacts = wp.zeros((n, B), dtype=wp.int32)
+        self.contacts = wp.zeros((n, B), dtype=float)
         self.diverged = wp.zeros(n, dtype=wp.int32)
         self.object_scale = f32(self.randomization.shape_scale)
         self._reset_flag = wp.zeros(n, dtype=wp.int32)
@@ -151,6 +148,7 @@ class HandObjectWorld:
         self._fingerqd_in = wp.zeros((n, J), dtype=float)
         self._object_in = wp.zeros((n, 7), dtype=float)
         self._objvel_in = wp.zeros((n, 6), dtype=float)
+        self._readout = rk.Readout.of(self)
         # actions that hold the initial pose
         wp.copy(self.control.joint_target_q, m.joint_q)
         self._reset_flag.fill_(1)
@@ -161,10 +159,15 @@ class HandObjectWorld:
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
         """Advance every world by one control step (cfg.control_dt) using `actions`."""
-        if self.graph is not None:
-            wp.capture_launch(self.graph)
-        else:
+        if not wp.get_device(self.cfg.device).is_cuda:
             self._simulate()
+            return
+        with wp.ScopedDevice(self.cfg.device):
+            if self.graph is None:
+                with wp.ScopedCapture() as capture:
+                    self._simulate()
+                self.graph = capture.graph
+            wp.capture_launch(self.graph)
 
     def _simulate(self) -> None:
         L, cfg, n = self.layout, self.cfg, self.cfg.world_count
@@ -184,34 +187,13 @@ class HandObjectWorld:
         self._readouts()
 
     def _check_divergence(self) -> None:
-        m, L, cfg, n = self.model, self.layout, self.cfg, self.cfg.world_count
-        wp.launch(rk.check_divergence, dim=n, inputs=[
-            self.state.joint_q, self.state.joint_qd, m.joint_q, L.coords_per_world, L.dofs_per_world, L.wrist_q,
-            cfg.max_abs_q, cfg.max_abs_qd], outputs=[self.diverged, self.solver.mjw_data.qacc_warmstart])
+        m = self.model
+        rk.check_divergence(self)
         # refresh body_q of parked worlds so the read-outs below stay finite
-        wp.launch(rk.world_mask_to_articulations, dim=m.articulation_count,
-                  inputs=[self.diverged, m.articulation_world], outputs=[self._amask])
         newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
 
     def _readouts(self) -> None:
-        m, L, cfg, n = self.model, self.layout, self.cfg, self.cfg.world_count
-        nb = L.bodies_per_world
-        s = self.state
-        wp.launch(rk.read_world_state, dim=n, inputs=[
-            s.body_q, s.body_qd, s.joint_q, s.joint_qd, nb, L.coords_per_world, L.dofs_per_world, L.root_body,
-            L.object_body, self._finger_q], outputs=[
-            self.wrist_pose, self.object_pose, self.object_vel, self.joint_q, self.joint_qd])
-        if len(L.keypoint_bodies):
-            wp.launch(rk.read_keypoints, dim=(n, len(L.keypoint_bodies)), inputs=[s.body_q, nb, self._kp_body,
-                      self._kp_off], outputs=[self.keypoints])
-        if len(L.contact_bodies):
-            wp.launch(rk.read_body_poses, dim=(n, len(L.contact_bodies)), inputs=[s.body_q, nb, self._cbodies],
-                      outputs=[self.body_pose])
-            self.contacts.zero_()
-            d = self.solver.mjw_data
-            wp.launch(rk.read_contacts, dim=d.naconmax, inputs=[
-                d.nacon, d.contact.geom, d.contact.dist, d.contact.worldid, self.solver.mjc_geom_to_newton_shape,
-                m.shape_body, nb, L.object_body, self._body_slot, cfg.contact_dist], outputs=[self.contacts])
+        rk.read_outs(self)
 
     # ------------------------------------------------------------------ reset
     def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None) -> None:
@@ -250,10 +232,9 @@ class HandObjectWorld:
             L.object_q, L.object_dof], outputs=[
             self.state.joint_q, self.state.joint_qd, self.control.joint_target_q, self.diverged])
         self._launch_hold_actions()
-        wp.launch(rk.world_mask_to_articulations, dim=m.articulation_count,
-                  inputs=[self._reset_flag, m.articulation_world], outputs=[self._amask])
+        dk.world_flags_to_mask(self._reset_flag, m.articulation_world, self._amask)
         newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
-        wp.launch(rk.world_mask_to_solver_mask, dim=n, inputs=[self._reset_flag], outputs=[self._smask])
+        dk.world_flags_to_global_mask(self._reset_flag, self._smask)
         self.solver.reset(self.state, world_mask=self._smask, flags=0)
         self._readouts()
 
@@ -309,7 +290,7 @@ class HandObjectWorld:
 
             n, L = self.cfg.world_count, self.layout
             v = {name: wp.to_torch(getattr(self, name)) for name in (
-                "actions", "wrist_pose", "joint_q", "joint_qd", "keypoints", "body_pose", "object_pose",
+                "actions", "wrist_pose", "wrist_vel", "joint_q", "joint_qd", "keypoints", "body_pose", "object_pose",
                 "object_vel", "contacts", "diverged", "object_scale")}
             tq = wp.to_torch(self.control.joint_target_q).view(n, L.coords_per_world)
             hand_cols = [L.wrist_q + i for i in range(6)] + list(L.finger_q)
