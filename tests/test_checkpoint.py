@@ -174,3 +174,39 @@ def test_a_checkpoint_outside_its_run_asks_for_config(tmp_path: Path):
         resolve_run(inside, "dexplore-eval")
     assert "not in a run folder" not in str(e.value)
     assert str((tmp_path / "run/train_config.json").resolve()) in str(e.value)
+
+
+def test_a_checkpoint_of_another_observation_layout_is_refused_naming_the_file(tmp_path: Path, capsys):
+    # D at every hand body grew the observation row: a policy trained on the D-at-keypoints
+    # layout must fail at load time with one line naming its file, not inside the first step
+    import dataclasses
+
+    from dexplore.assets import load_hand
+    from dexplore.cli.evaluate import main
+    from dexplore.cli.train_config import TrainConfig, config_to_json
+    from dexplore.env import EnvConfigError
+    from dexplore.env.hand_points import check_policy_inputs, observation_layout, surface_points
+    from dexplore.learn import ActorCritic, EmpiricalNormalizer, PPOConfig
+    from dexplore.learn.config import config_to_dict
+
+    cfg = TrainConfig()
+    hand = load_hand(cfg.env.hand)
+    layout = observation_layout(hand, cfg.env.horizons)
+    new = layout[-1][1] + layout[-1][2]
+    extra = len(surface_points(hand)) - len(hand.keypoints)
+    assert extra >= 12 and dict((n, z) for n, _, z in layout)["surf_vec"] == 3 * len(surface_points(hand))
+    old = new - 3 * extra  # the row with D at the keypoints only
+    check_policy_inputs("fits.pt", new, hand, cfg.env.horizons)  # the current layout passes
+    with pytest.raises(EnvConfigError, match=rf"^old.pt: the policy takes {old} observations, the inspire env"):
+        check_policy_inputs("old.pt", old, hand, cfg.env.horizons)
+    ppo = PPOConfig(actor_hidden_dims=(16, 8), critic_hidden_dims=(16, 8))
+    ac = ActorCritic(old, hand.num_actions, ppo.actor_hidden_dims, ppo.critic_hidden_dims, ppo.activation)
+    path = tmp_path / "run/checkpoints/model_000001.pt"
+    save_checkpoint(path, {"format_version": 1, "iteration": 1, "model": ac.state_dict(),
+                           "normalizer": EmpiricalNormalizer(old).state_dict(), "config": {"ppo": config_to_dict(ppo)}})
+    cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, device="cpu"))
+    (tmp_path / "run/train_config.json").write_text(config_to_json(cfg))
+    assert main([str(path), "--device", "cpu"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"dexplore-eval: error: {path}: the policy takes {old} observations") and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "run/eval").exists()

@@ -144,3 +144,17 @@ def test_sigkill_then_resume_finishes_the_same_run(tmp_path: Path):
     straight = make_runner(tmp_path / "straight")
     straight.learn(total)
     assert_same_run(tmp_path / "straight", straight, run_dir, resumed)
+
+
+def test_resume_refuses_a_checkpoint_of_another_observation_layout(tmp_path: Path):
+    import pytest
+
+    from dexplore.learn.errors import CheckpointError
+
+    first = make_runner(tmp_path / "a", save_interval=1)
+    first.learn(1)
+    first.close()
+    wider = make_runner(tmp_path / "a", save_interval=1)
+    wider.env.num_obs = 3  # an env whose observation row grew since the checkpoint
+    with pytest.raises(CheckpointError, match=r"model_000001.pt: its policy takes 2 observations, this env makes 3"):
+        wider.resume()

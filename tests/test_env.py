@@ -101,10 +101,54 @@ def test_surface_vectors_after_resets_match_a_full_query(env):
     for _ in range(4):
         env.step(torch.rand(env.num_envs, env.num_actions) * 2 - 1)
         vec, dist = wp.zeros_like(env.surf_vec), wp.zeros_like(env.surf_dist)
-        dk.surface_vectors(env.world.keypoints, env.obj_index, env.mesh_ids, env.obj_pose, env.world.object_scale,
+        dk.surface_vectors(env.surf_points, env.obj_index, env.mesh_ids, env.obj_pose, env.world.object_scale,
                            env.cfg.surface_max_dist, vec, dist)
         np.testing.assert_array_equal(env.surf_vec.numpy(), vec.numpy())
         np.testing.assert_array_equal(env.surf_dist.numpy(), dist.numpy())
+
+
+def test_d_is_queried_at_the_keypoints_and_every_hand_body(env):
+    """D: the keypoints first (the mapping M addresses them in D too), then the joint frame of
+    every contact body (palm included) that no zero-offset keypoint marks; each vector equals a
+    brute-force NumPy closest point on the object's triangle mesh, and the observation's
+    surf_vec block has one entry per point."""
+    from scipy.spatial.transform import Rotation
+    from test_kernels_surface import nearest_oracle
+
+    from dexplore.env.hand_points import observation_layout
+
+    hand, w = env.hand, env.world
+    marked = {k.body for k in hand.keypoints if not any(k.offset)}
+    bodies = [b for b in hand.contact_bodies if b not in marked]
+    assert env.surface_point_names == [k.name for k in hand.keypoints] + bodies
+    assert len(bodies) >= 12 and "index_proximal" in bodies and "thumb_proximal_base" in bodies
+    assert ("palm" in bodies) == ("palm" not in marked)
+    env.reset()
+    env.step(torch.rand(env.num_envs, env.num_actions) * 2 - 1)
+    K = len(hand.keypoints)
+    pts, body_pose = env.surf_points.numpy(), w.body_pose.numpy()
+    np.testing.assert_allclose(pts[:, :K], w.keypoints.numpy(), atol=1e-6)
+    cols = [w.contact_body_names.index(b) for b in bodies]
+    np.testing.assert_allclose(pts[:, K:], body_pose[:, cols, :3], atol=1e-6)
+    vec, dist = env.surf_vec.numpy(), env.surf_dist.numpy()
+    obj, scale, index = w.object_pose.numpy(), w.object_scale.numpy(), env.obj_index.numpy()
+    checked = 0
+    for i in range(env.num_envs):
+        mesh = env.objects[index[i]].mesh
+        verts, faces = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces)
+        R = Rotation.from_quat(obj[i, 3:])
+        for p in range(pts.shape[1]):
+            local = R.inv().apply(pts[i, p] - obj[i, :3]) / scale[i]
+            v, d = nearest_oracle(local, verts, faces)
+            if d * scale[i] >= env.cfg.surface_max_dist:
+                continue
+            np.testing.assert_allclose(dist[i, p], d * scale[i], atol=2e-5)
+            np.testing.assert_allclose(vec[i, p], R.apply(v) * scale[i], atol=2e-5)
+            checked += 1
+    assert checked >= pts.shape[1]
+    layout = observation_layout(hand, env.cfg.horizons)
+    assert env.obs_layout == layout and env.num_obs == layout[-1][1] + layout[-1][2]
+    assert dict((n, z) for n, _, z in layout)["surf_vec"] == 3 * pts.shape[1]
 
 
 def test_scope_counts_rollouts_in_the_step(env):

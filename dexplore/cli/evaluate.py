@@ -174,6 +174,7 @@ def _main(argv: list[str] | None) -> int:
     wp.config.log_level = wp.LOG_WARNING
     from dexplore.assets import load_hand
     from dexplore.env import resolve_device
+    from dexplore.env.hand_points import check_policy_inputs
 
     from .train import _load_corpus
 
@@ -213,8 +214,10 @@ def _main(argv: list[str] | None) -> int:
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
-    policy, _ = load_policy(ckpt, device)
-    evaluate_run(out, policy, cfg, load_hand(cfg.env.hand), _load_corpus(cfg), device,
+    policy, ck = load_policy(ckpt, device)
+    hand = load_hand(cfg.env.hand)
+    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons)  # before the env is built
+    evaluate_run(out, policy, cfg, hand, _load_corpus(cfg), device,
                  splits=a.split, max_sequences=a.max_sequences, repeats=a.repeats,
                  perturb=a.perturb if a.repeats > 1 else 0.0, sim_overrides=overrides)
     return 0

@@ -303,6 +303,10 @@ class OnPolicyRunner:
         if trained != self.cfg.normalize_value:  # the critic's output would change meaning
             raise CheckpointError(f"{path}: its critic was trained with normalize_value={trained}; resume it with "
                                   f"the same setting (this run has normalize_value={self.cfg.normalize_value})")
+        w = ckpt.get("model", {}).get("actor.0.weight")
+        if w is not None and w.shape[1] != self.env.num_obs:  # e.g. trained before the observation layout changed
+            raise CheckpointError(f"{path}: its policy takes {w.shape[1]} observations, this env makes "
+                                  f"{self.env.num_obs} (another observation layout: train a new run)")
         self.actor_critic.load_state_dict(ckpt["model"])
         self.normalizer.load_state_dict(ckpt["normalizer"])
         if "value_normalizer" in ckpt:
