@@ -164,9 +164,10 @@ class DexploreEnv:
             self.all_worlds = i32(np.ones(n))
             self.no_worlds = i32(np.zeros(n))
             self.horizons = i32(cfg.horizons)
-            if (J, A, K, B) != (hand.num_finger_dofs, hand.num_actions, len(hand.keypoints), len(hand.contact_bodies)):
+            spec = (hand.num_finger_dofs, hand.num_actions, len(hand.keypoints), len(hand.contact_bodies))
+            if (J, A, K, B) != spec:  # the layout below is computed from the spec alone
                 raise ValueError(f"{hand.name}: the world has {(J, A, K, B)} finger DoFs, actions, keypoints and "
-                                 f"contact bodies; its spec names {(hand.num_finger_dofs, hand.num_actions, len(hand.keypoints), len(hand.contact_bodies))}")
+                                 f"contact bodies; its spec names {spec}")
             self.obs_layout = hp.observation_layout(hand, cfg.horizons)
             self.num_obs = self.obs_layout[-1][1] + self.obs_layout[-1][2]
             self.obs = wp.zeros((n, self.num_obs), dtype=float)
