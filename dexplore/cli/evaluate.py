@@ -35,6 +35,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.assets import load_hand
     from dexplore.data.corpus import load_run_corpus
     from dexplore.env import resolve_device
+    from dexplore.env.hand_points import check_policy_inputs
     from dexplore.eval.run_report import evaluate_run
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
@@ -75,8 +76,10 @@ def _main(argv: list[str] | None) -> int:
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
-    policy, _ = load_policy(ckpt, device)
-    evaluate_run(out, policy, cfg, load_hand(cfg.env.hand), load_run_corpus(cfg.corpus, cfg.references), device,
+    policy, ck = load_policy(ckpt, device)
+    hand = load_hand(cfg.env.hand)
+    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons)  # before the env is built
+    evaluate_run(out, policy, cfg, hand, load_run_corpus(cfg.corpus, cfg.references), device,
                  splits=a.split, max_sequences=a.max_sequences, repeats=a.repeats,
                  perturb=a.perturb if a.repeats > 1 else 0.0, sim_overrides=overrides)
     return 0
