@@ -299,3 +299,41 @@ def test_bench_sim_solver_overrides_and_smoke(tmp_path):
     rows = json.loads(out.read_text())
     assert len(rows) == 1 and rows[0]["sim_overrides"] == {"iterations": 5}
     assert rows[0]["ours_env_steps_per_s"] > 0 and rows[0]["bare_env_steps_per_s"] > 0
+
+
+def _palm_on_sphere(world, w):
+    """Reset world ``w`` palm down with the open palm pressing 4 mm into the top of its resting
+    sphere (hand geometry of test_closing_fingers_touch_the_object) and step once; returns the
+    read-out (wrist pose, finger q, object pose) of every world after the step."""
+    n = world.cfg.world_count
+    r = world.objects[1].rest_height * world.randomization.shape_scale[w]
+    # sphere centre 6.1 cm along the palm normal clears the open palm; 2 cm closer it touches
+    wrist_pos = np.array([0.0, 0.0, r]) - np.array([0.12, 0.0, -(0.061 - 0.024)])
+    wrist = np.tile([*wrist_pos, *PALM_DOWN], (n, 1))
+    fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
+    obj = np.tile([0, 0, r, 0, 0, 0, 1.0], (n, 1))
+    mask = np.zeros(n, bool)
+    mask[w] = True
+    world.reset(mask, wrist, fq, obj)
+    world.step()
+    return world.wrist_pose.numpy().copy(), world.joint_q.numpy().copy(), world.object_pose.numpy().copy()
+
+
+def test_contacts_after_a_reset_describe_the_new_state(world):
+    """A reset's read-out C comes from the new state, not from the last physics step: a world in
+    hand-object contact reset to a start with the hand far from the object reads no contact at
+    once, and a world reset from a contact-free state straight into contact reads the contact."""
+    w = 1
+    _home(world)
+    touch_wrist, touch_fq, touch_obj = _palm_on_sphere(world, w)
+    touching = world.contacts.numpy()[w].copy()
+    palm = world.contact_body_names.index("palm")
+    assert touching[palm] == 1 and world.contacts.numpy()[[0, 2]].sum() == 0
+    _home(world)  # palm 30 cm up, open fingers
+    assert world.contacts.numpy().sum() == 0
+    world.step()
+    assert world.contacts.numpy().sum() == 0
+    world.reset(np.array([False, True, False]), touch_wrist, touch_fq, touch_obj)
+    got = world.contacts.numpy()
+    assert got[w, palm] == 1, got[w]
+    assert got[[0, 2]].sum() == 0

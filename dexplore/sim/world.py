@@ -15,6 +15,7 @@ from typing import Sequence
 import numpy as np
 import warp as wp
 
+import mujoco_warp
 import newton
 
 from . import control as ck
@@ -88,6 +89,7 @@ class HandObjectWorld:
             self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
             self._allocate()
             newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
+            self._collide()
             self._readouts()
             self._capture()
         self.build_times["total_s"] = time.perf_counter() - t0
@@ -255,7 +257,24 @@ class HandObjectWorld:
         newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
         wp.launch(rk.world_mask_to_solver_mask, dim=n, inputs=[self._reset_flag], outputs=[self._smask])
         self.solver.reset(self.state, world_mask=self._smask, flags=0)
+        self._collide()
         self._readouts()
+
+    def _collide(self) -> None:
+        """MuJoCo's collision detection for the current state of every world, so that `contacts`
+        describes it: a step leaves the contacts its last substep found, and a reset moves the
+        bodies without colliding them. Kinematics and collision only (no dynamics, no allocation
+        beyond what `solver.step` does, so it stays inside a captured graph); the next step
+        recomputes both from its own input state. Worlds not reset get the contacts of their
+        current state too (one physics step later than the last substep's). Costs one collision
+        pass of every world per call."""
+        s = self.solver
+        # SolverMuJoCo has no public "collide the current state": the same push (state -> qpos)
+        # and the same scoped execution its `step` uses (newton 1.8, pinned in pyproject.toml)
+        with s._scoped_mujoco_warp_execution():
+            s._update_mjc_data(s.mjw_data, self.model, self.state)
+            mujoco_warp.kinematics(s.mjw_model, s.mjw_data)
+            mujoco_warp.collision(s.mjw_model, s.mjw_data)
 
     def _launch_hold_actions(self) -> None:
         L = self.layout
