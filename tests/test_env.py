@@ -178,6 +178,12 @@ def test_state_dict_roundtrip_weights_only(env):
         old = {**sd, "cache": {k: v for k, v in sd["cache"].items() if k != "action"}}
         env.load_state_dict(old)
         assert int(valid.sum()) == 0 and int(sd["cache"]["valid"].sum()) >= 1  # the checkpoint is not modified
+        # nor are those of a checkpoint from before the cache kept the palm twist (they would
+        # restart a moving hand at rest)
+        env.load_state_dict(sd)
+        assert valid[0, 3] == 1
+        env.load_state_dict({**sd, "cache": {k: v for k, v in sd["cache"].items() if k != "wristv"}})
+        assert int(valid.sum()) == 0
     finally:
         valid.zero_(), action.zero_()
 
@@ -288,7 +294,8 @@ def test_starts_use_cached_states_and_fall_back_to_approach_frames(env):
 
 def _cache_inputs(n, J):
     rng = np.random.default_rng(3)
-    return dict(wrist=rng.normal(size=(n, 7)).astype(np.float32), fq=rng.normal(size=(n, J)).astype(np.float32),
+    return dict(wrist=rng.normal(size=(n, 7)).astype(np.float32), wristv=rng.normal(size=(n, 6)).astype(np.float32),
+                fq=rng.normal(size=(n, J)).astype(np.float32),
                 fqd=rng.normal(size=(n, J)).astype(np.float32), obj=rng.normal(size=(n, 7)).astype(np.float32),
                 objv=rng.normal(size=(n, 6)).astype(np.float32))
 
@@ -315,14 +322,15 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     C = S * bins
     claim, valid, c_scale = zeros(C, F, dtype=wp.int32), zeros(C, F, dtype=wp.int32), zeros(C, F)
     c_wrist, c_obj, c_objv, c_fq, c_fqd = zeros(C, F, 7), zeros(C, F, 7), zeros(C, F, 6), zeros(C, F, J), zeros(C, F, J)
+    c_wristv = zeros(C, F, 6)
     A = 4
     applied = np.random.default_rng(5).uniform(-1, 1, (n, A)).astype(np.float32)
     c_action = zeros(C, F, A)
     envelope = f32(np.full((S, F, 5), 1.0))
     wp.launch(sk.cache_good_states, dim=n, device=dev, inputs=[
-        i32(done), i32(seq), i32(frame), f32(errors), envelope, 0.5, f32([1.0] * 4), f32(x["wrist"]), f32(x["fq"]),
-        f32(x["fqd"]), f32(x["obj"]), f32(x["objv"]), f32(scale), i32(scale_bin), bins, f32(applied)],
-        outputs=[claim, valid, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv, c_action])
+        i32(done), i32(seq), i32(frame), f32(errors), envelope, 0.5, f32([1.0] * 4), f32(x["wrist"]), f32(x["wristv"]),
+        f32(x["fq"]), f32(x["fqd"]), f32(x["obj"]), f32(x["objv"]), f32(scale), i32(scale_bin), bins, f32(applied)],
+        outputs=[claim, valid, c_scale, c_wrist, c_wristv, c_fq, c_fqd, c_obj, c_objv, c_action])
     v = valid.numpy()
     expect = np.zeros((C, F), np.int32)
     expect[1 * bins + 0, 2] = 1  # worlds 0 and 4 (bin 0): one of them, whole
@@ -330,6 +338,8 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     np.testing.assert_array_equal(v, expect)
     np.testing.assert_allclose(c_wrist.numpy()[3, 2], x["wrist"][1])
     np.testing.assert_allclose(c_fq.numpy()[3, 2], x["fq"][1])
+    for name, arr in (("wristv", c_wristv), ("fqd", c_fqd), ("objv", c_objv)):  # every velocity, same world
+        np.testing.assert_allclose(arr.numpy()[3, 2], x[name][1])
     np.testing.assert_allclose(c_scale.numpy()[3, 2], 0.9)
     winner = [w for w in (0, 4) if np.allclose(c_wrist.numpy()[2, 2], x["wrist"][w])]
     assert len(winner) == 1 and np.allclose(c_obj.numpy()[2, 2], x["obj"][winner[0]])
@@ -346,17 +356,21 @@ def test_start_cache_keeps_one_slot_per_object_scale_bin():
     ref_root, ref_obj = np.random.default_rng(4).normal(size=(2, S, F, 7)).astype(np.float32)
     outs = [zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, 7), zeros(m, J), zeros(m, J),
             zeros(m, 7), zeros(m, 6), zeros(m, dtype=wp.int32), zeros(m, dtype=wp.int32), zeros(m, A)]
+    r_wristv = wp.full((m, 6), 7.0, dtype=float, device=dev)
     outs[0] = i32(r_frame)
     wp.launch(sk.resolve_start_states, dim=m, device=dev, inputs=[
         i32([1, 1, 1]), i32(r_seq), f32([0.0] * m), 0.8, 1, i32(startable), valid, f32(ref_root), f32(ref_obj),
-        f32([0.0] * J), f32(r_scale), f32([0.0] * m), i32(r_bin), bins, c_scale, c_wrist, c_fq, c_fqd, c_obj, c_objv,
-        c_action], outputs=outs)
+        f32([0.0] * J), f32(r_scale), f32([0.0] * m), i32(r_bin), bins, c_scale, c_wrist, c_wristv, c_fq, c_fqd, c_obj,
+        c_objv, c_action], outputs=outs[:3] + [r_wristv] + outs[3:])
     fr, _, r_wrist, r_fq = (o.numpy() for o in outs[:4])
     np.testing.assert_array_equal(fr, [2, 2, 1])
     np.testing.assert_allclose(r_wrist[0], x["wrist"][1])  # bin 1's slot
     np.testing.assert_allclose(r_wrist[1], x["wrist"][winner[0]])  # bin 0's slot
     np.testing.assert_allclose(r_wrist[2], ref_root[1, 1])  # scale mismatch: palm init at frame 1
     np.testing.assert_allclose(r_fq[2], 0.0)
+    np.testing.assert_allclose(r_wristv.numpy()[0], x["wristv"][1])  # a cached start moves as it was recorded
+    np.testing.assert_allclose(r_wristv.numpy()[1], x["wristv"][winner[0]])
+    np.testing.assert_allclose(r_wristv.numpy()[2], 0.0)  # the palm initialization starts at rest
     np.testing.assert_array_equal(outs[7].numpy(), [1, 1, 0])  # from_cache
     np.testing.assert_array_equal(outs[8].numpy(), fr)  # start_frame: the frame each episode starts at
     r_action = outs[9].numpy()
@@ -444,3 +458,58 @@ def test_kinematic_weight_floor_reaches_the_reward():
     assert torch.all(terms["paper"][:, i_kp] > terms["floor1"][:, i_kp])
     with pytest.raises(Exception, match="kinematic_weight_floor"):
         EnvConfig(kinematic_weight_floor=1.5).validate()
+
+
+def test_cached_start_restores_every_velocity(env):
+    """A state the start cache records in a real step (wrist, fingers and object moving) comes
+    back whole when a reset starts from it: every DoF's joint_qd and the bodies' body_qd."""
+    s, bank, w = 0, env.bank, env.world
+    L, n = w.layout, env.num_envs
+    manip = np.flatnonzero(bank.startable[s] == 0)
+    f = int(manip[(manip > 0) & (bank.startable[s, manip - 1] == 0)][3])  # f - 1 is not an approach frame
+    cdf, envelope = wp.to_torch(env.scopes.cdf), wp.to_torch(env.scopes.envelope)
+    kappa, valid = wp.to_torch(env.kappa_cache), wp.to_torch(env.cache_valid)
+    saved = cdf.clone(), envelope.clone(), kappa.clone()
+    try:
+        # every world on sequence s starts at f - 1 from a slot holding the reference palm pose
+        valid.zero_()
+        wp.to_torch(env.cache_wrist)[s, f - 1] = torch.as_tensor(bank.root_pose[s, f - 1])
+        wp.to_torch(env.cache_obj)[s, f - 1] = torch.as_tensor(bank.obj_pose[s, f - 1])
+        wp.to_torch(env.cache_fq)[s, f - 1] = wp.to_torch(env.default_fq)
+        wp.to_torch(env.cache_scale)[s, f - 1] = 1.0
+        valid[s, f - 1] = 1
+        cdf[:] = 1.0
+        cdf[s, :f - 1] = 0.0
+        env.reset()
+        on_s = env.seq.numpy() == s
+        assert on_s.any() and (env.frame.numpy()[on_s] == f - 1).all()
+        # wide envelopes and cache bounds: the step caches every live world's state at f
+        envelope.fill_(1.0e3), kappa.fill_(1.0e3)
+        a = torch.zeros(n, env.num_actions)
+        a[:, 0:3], a[:, 3:6], a[:, 6:] = 0.6, -0.4, 0.7
+        env.step(a)
+        assert (env.frame.numpy()[on_s] == f).all() and valid[s, f] == 1
+        qd = w.state.joint_qd.numpy().reshape(n, -1).copy()
+        bqd = w.state.body_qd.numpy().reshape(n, L.bodies_per_world, 6).copy()
+        winner = [i for i in np.flatnonzero(on_s) if np.allclose(env.cache_fq.numpy()[s, f], w.joint_q.numpy()[i])]
+        assert winner, "the slot holds a world on sequence s"
+        i = winner[0]
+        wrist = slice(L.wrist_q, L.wrist_q + 6)
+        assert np.abs(qd[i, wrist]).max() > 0.05 and np.abs(qd[i, L.finger_q]).max() > 0.05  # it moves
+        cdf[s, :f] = 0.0  # now every world on s starts at f, a manipulation frame: from the cache
+        env.reset()
+        on_s = env.seq.numpy() == s
+        assert (env.frame.numpy()[on_s] == f).all() and (env.from_cache.numpy()[on_s] == 1).all()
+        qd2 = w.state.joint_qd.numpy().reshape(n, -1)
+        bqd2 = w.state.body_qd.numpy().reshape(n, L.bodies_per_world, 6)
+        for j in np.flatnonzero(on_s):
+            np.testing.assert_allclose(qd2[j, wrist], qd[i, wrist], atol=1e-4, rtol=1e-4)
+            np.testing.assert_allclose(qd2[j, L.finger_q], qd[i, L.finger_q], atol=1e-4, rtol=1e-4)
+            np.testing.assert_allclose(qd2[j, L.object_dof:L.object_dof + 6], qd[i, L.object_dof:L.object_dof + 6],
+                                       atol=1e-4, rtol=1e-4)
+            for b in (L.root_body, L.object_body):
+                np.testing.assert_allclose(bqd2[j, b], bqd[i, b], atol=1e-4, rtol=1e-4)
+    finally:
+        for dst, src in zip((cdf, envelope, kappa), saved):
+            dst.copy_(src)
+        valid.zero_()

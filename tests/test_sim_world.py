@@ -337,3 +337,38 @@ def test_contacts_after_a_reset_describe_the_new_state(world):
     got = world.contacts.numpy()
     assert got[w, palm] == 1, got[w]
     assert got[[0, 2]].sum() == 0
+
+
+def test_wrist_velocity_round_trips_through_reset(world):
+    """`wrist_vel` is the palm's world twist: a reset given one reads it back (every hinge
+    configuration of test_reset_and_hold_palm_down_and_sideways' kind), and it matches a
+    finite-difference oracle of the palm frame over one physics step."""
+    from scipy.spatial.transform import Rotation
+
+    n, L = world.cfg.world_count, world.layout
+    rots = [Rotation.from_quat(PALM_DOWN), Rotation.from_quat(PALM_DOWN) * Rotation.from_euler("z", 2.5),
+            Rotation.from_euler("z", 2.1) * Rotation.from_euler("y", 0.5) * Rotation.from_quat(PALM_DOWN)]
+    wrist = np.array([[0.02, -0.03, 0.3, *r.as_quat()] for r in rots])
+    fq = np.tile(np.clip(0.0, L.finger_lower, L.finger_upper), (n, 1))
+    obj = np.zeros((n, 7)); obj[:, 6] = 1.0
+    obj[:, 2] = np.array([world.objects[i].rest_height for i in world.object_index]) * world.randomization.shape_scale
+    twist = np.random.default_rng(2).uniform(-0.5, 0.5, (n, 6)).astype(np.float32)
+    world.reset(np.ones(n, bool), wrist, fq, obj, wrist_vel=twist)
+    np.testing.assert_allclose(world.wrist_vel.numpy(), twist, atol=1e-5)
+    # oracle: the palm frame moved with joint rates qd for dt (coordinates q + qd dt, by FK)
+    dt = 1e-4
+    q = world.state.joint_q.numpy().reshape(n, -1).astype(np.float64)
+    qd = world.state.joint_qd.numpy().reshape(n, -1).astype(np.float64)
+    wq = slice(L.wrist_q, L.wrist_q + 6)
+    parent = Rotation.from_quat(L.wrist_X_p[3:])
+
+    def palm(c):
+        return (parent.apply(c[:3]) + L.wrist_X_p[:3],
+                parent * Rotation.from_euler("x", c[3]) * Rotation.from_euler("y", c[4]) * Rotation.from_euler("z", c[5]))
+
+    for w in range(n):
+        (p0, r0), (p1, r1) = palm(q[w, wq]), palm(q[w, wq] + qd[w, wq] * dt)
+        np.testing.assert_allclose((p1 - p0) / dt, twist[w, :3], atol=1e-4)
+        np.testing.assert_allclose((r1 * r0.inv()).as_rotvec() / dt, twist[w, 3:], atol=1e-3)
+    world.reset(np.ones(n, bool), wrist, fq, obj)  # default: at rest
+    np.testing.assert_allclose(world.wrist_vel.numpy(), 0.0, atol=1e-7)

@@ -46,21 +46,23 @@ def cache_good_states(
     done: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), frame: wp.array(dtype=wp.int32),
     errors: wp.array(dtype=float, ndim=2), envelope: wp.array(dtype=float, ndim=3), fraction: float,
     bound: wp.array(dtype=float),
-    wrist: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
+    wrist: wp.array(dtype=float, ndim=2), wrist_vel: wp.array(dtype=float, ndim=2), finger_q: wp.array(dtype=float, ndim=2),
     finger_qd: wp.array(dtype=float, ndim=2), obj: wp.array(dtype=float, ndim=2),
     obj_vel: wp.array(dtype=float, ndim=2), obj_scale: wp.array(dtype=float),
     scale_bin: wp.array(dtype=wp.int32), bins: int, applied: wp.array(dtype=float, ndim=2),
     # outputs
     claim: wp.array(dtype=wp.int32, ndim=2), valid: wp.array(dtype=wp.int32, ndim=2),
     c_scale: wp.array(dtype=float, ndim=2),
-    c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
+    c_wrist: wp.array(dtype=float, ndim=3), c_wristv: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
     c_action: wp.array(dtype=float, ndim=3),
 ):
     """One thread = one world: if the world is alive and each error of criteria I-IV is below ``fraction`` of its
     envelope at its (sequence, frame) and below ``bound`` (4,), its state becomes that frame's
     cached start state for its object-scale bin: slot ``seq * bins + scale_bin[w]`` of the
-    cache arrays (``S * bins`` rows), so worlds of every randomized scale keep starts of their
+    cache arrays (``S * bins`` rows): palm pose and twist (``wrist_vel``, the world's read-out),
+    finger positions and rates, object pose and twist, so a start from it moves as the rollout
+    did; worlds of every randomized scale keep starts of their
     own. The first world to claim a slot in this step writes it (``claim`` is zeroed every
     step), so a slot never mixes two worlds' states. ``applied`` (N, A) is the action the step
     applied (after smoothing): the state of the action filter and the ``prev_action`` the policy
@@ -81,6 +83,7 @@ def cache_good_states(
         c_obj[k, f, i] = obj[w, i]
     for i in range(6):
         c_objv[k, f, i] = obj_vel[w, i]
+        c_wristv[k, f, i] = wrist_vel[w, i]
     for j in range(finger_q.shape[1]):
         c_fq[k, f, j] = finger_q[w, j]
         c_fqd[k, f, j] = finger_qd[w, j]
@@ -122,12 +125,12 @@ def resolve_start_states(
     ref_root: wp.array(dtype=float, ndim=3), ref_obj: wp.array(dtype=float, ndim=3),
     default_fq: wp.array(dtype=float), obj_scale: wp.array(dtype=float), rest_drop: wp.array(dtype=float),
     scale_bin: wp.array(dtype=wp.int32), bins: int, c_scale: wp.array(dtype=float, ndim=2),
-    c_wrist: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
+    c_wrist: wp.array(dtype=float, ndim=3), c_wristv: wp.array(dtype=float, ndim=3), c_fq: wp.array(dtype=float, ndim=3),
     c_fqd: wp.array(dtype=float, ndim=3), c_obj: wp.array(dtype=float, ndim=3), c_objv: wp.array(dtype=float, ndim=3),
     c_action: wp.array(dtype=float, ndim=3),
     # outputs
     frame: wp.array(dtype=wp.int32), episode_len: wp.array(dtype=wp.int32),
-    r_wrist: wp.array(dtype=float, ndim=2), r_fq: wp.array(dtype=float, ndim=2),
+    r_wrist: wp.array(dtype=float, ndim=2), r_wristv: wp.array(dtype=float, ndim=2), r_fq: wp.array(dtype=float, ndim=2),
     r_fqd: wp.array(dtype=float, ndim=2), r_obj: wp.array(dtype=float, ndim=2), r_objv: wp.array(dtype=float, ndim=2),
     from_cache: wp.array(dtype=wp.int32), start_frame: wp.array(dtype=wp.int32), r_action: wp.array(dtype=float, ndim=2),
 ):
@@ -141,7 +144,8 @@ def resolve_start_states(
     otherwise the palm initialization (``from_cache[w]`` says which one it got; ``start_frame[w]``
     keeps the frame the episode starts at): root at the reference palm pose, fingers at
     ``default_fq``, the object at its reference pose lowered by ``rest_drop[w]`` (a scaled-down
-    object rests lower), at rest. A cached start also gets the slot's applied action in
+    object rests lower), everything at rest. A cached start restores the slot's velocities too
+    (palm twist ``r_wristv``, finger rates, object twist). A cached start also gets the slot's applied action in
     ``r_action`` (`after_reset` makes it the previous action); other starts leave it untouched.
     """
     w = wp.tid()
@@ -164,6 +168,7 @@ def resolve_start_states(
             r_obj[w, i] = c_obj[k, f, i]
         for i in range(6):
             r_objv[w, i] = c_objv[k, f, i]
+            r_wristv[w, i] = c_wristv[k, f, i]
         for j in range(r_fq.shape[1]):
             r_fq[w, j] = c_fq[k, f, j]
             r_fqd[w, j] = c_fqd[k, f, j]
@@ -176,6 +181,7 @@ def resolve_start_states(
         r_obj[w, 2] = ref_obj[s, f, 2] - rest_drop[w]
         for i in range(6):
             r_objv[w, i] = 0.0
+            r_wristv[w, i] = 0.0
         for j in range(r_fq.shape[1]):
             r_fq[w, j] = default_fq[j]
             r_fqd[w, j] = 0.0

@@ -37,6 +37,9 @@ from .scopes import ReferenceScopes
 
 __all__ = ["DexploreEnv", "resolve_device"]
 
+_CACHE_FIELDS = ("valid", "scale", "wrist", "wristv", "fq", "fqd", "obj", "objv", "action")
+"""The start cache's arrays (``cache_<name>``), as checkpoints keep them."""
+
 
 def resolve_device(device: str) -> str:
     """"auto" -> "cuda:0" when Warp sees a CUDA device, else "cpu"."""
@@ -175,11 +178,12 @@ class DexploreEnv:
             self.cache_claim, self.cache_valid = wp.zeros((C, F), dtype=wp.int32), wp.zeros((C, F), dtype=wp.int32)
             self.cache_wrist, self.cache_obj = wp.zeros((C, F, 7), dtype=float), wp.zeros((C, F, 7), dtype=float)
             self.cache_objv = wp.zeros((C, F, 6), dtype=float)
+            self.cache_wristv = wp.zeros((C, F, 6), dtype=float)  # palm twist (HandObjectWorld.wrist_vel)
             self.cache_scale = wp.zeros((C, F), dtype=float)
             self.cache_fq, self.cache_fqd = wp.zeros((C, F, J), dtype=float), wp.zeros((C, F, J), dtype=float)
             self.cache_action = wp.zeros((C, F, A), dtype=float)  # the applied action (filter state)
             self.r_wrist, self.r_obj = wp.zeros((n, 7), dtype=float), wp.zeros((n, 7), dtype=float)
-            self.r_objv = wp.zeros((n, 6), dtype=float)
+            self.r_objv, self.r_wristv = wp.zeros((n, 6), dtype=float), wp.zeros((n, 6), dtype=float)
             self.from_cache = wp.zeros(n, dtype=wp.int32)
             # each episode's start frame, and a copy taken before the resets of a step (the log
             # reads the start frames of the episodes that just ended)
@@ -265,9 +269,9 @@ class DexploreEnv:
             self.cache_claim.zero_()
             wp.launch(sk.cache_good_states, dim=n, inputs=[
                 self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
-                self.kappa_cache, w.wrist_pose, w.joint_q, w.joint_qd, w.object_pose, w.object_vel,
+                self.kappa_cache, w.wrist_pose, w.wrist_vel, w.joint_q, w.joint_qd, w.object_pose, w.object_vel,
                 w.object_scale, self.cache_bin, self.cache_bins, w.actions], outputs=[
-                self.cache_claim, self.cache_valid, self.cache_scale, self.cache_wrist, self.cache_fq, self.cache_fqd, self.cache_obj,
+                self.cache_claim, self.cache_valid, self.cache_scale, self.cache_wrist, self.cache_wristv, self.cache_fq, self.cache_fqd, self.cache_obj,
                 self.cache_objv, self.cache_action])
         wp.copy(self.prev_action, w.actions)
         wp.copy(self.prev_qd, w.joint_qd)
@@ -304,14 +308,15 @@ class DexploreEnv:
         wp.launch(sk.resolve_start_states, dim=n, inputs=[
             mask, self.seq, self.u_cache, cfg.cache_probability, int(cfg.start_cache and sample), self.startable,
             self.cache_valid, self.ref_root, self.ref_obj, self.default_fq, w.object_scale, self.rest_drop,
-            self.cache_bin, self.cache_bins, self.cache_scale, self.cache_wrist, self.cache_fq,
+            self.cache_bin, self.cache_bins, self.cache_scale, self.cache_wrist, self.cache_wristv, self.cache_fq,
             self.cache_fqd, self.cache_obj, self.cache_objv, self.cache_action], outputs=[
-            self.frame, self.episode_len, self.r_wrist, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
+            self.frame, self.episode_len, self.r_wrist, self.r_wristv, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
             self.from_cache, self.start_frame, self.r_action])
         if palm_offset is not None:
             wp.to_torch(self.r_wrist)[:, :3] += torch.as_tensor(palm_offset, dtype=torch.float32,
                                                                 device=torch.device(self.device))
-        w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv)
+        w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv,
+                wrist_vel=self.r_wristv)
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd, self.from_cache, self.r_action],
                   outputs=[self.prev_action, self.prev_qd])
 
@@ -455,7 +460,7 @@ class DexploreEnv:
     def state_dict(self) -> dict:
         state = {"scopes": self.scopes.state_dict(),
                  "cache": {name: wp.to_torch(getattr(self, f"cache_{name}")).cpu().clone()
-                           for name in ("valid", "scale", "wrist", "fq", "fqd", "obj", "objv", "action")}}
+                           for name in _CACHE_FIELDS}}
         if self.adr_active:
             rnd = self.world.randomization
             state["adr"] = {"widenings": torch.tensor(self.adr_widenings),
@@ -471,12 +476,16 @@ class DexploreEnv:
                              f"(3, {self.cfg.world_count})")  # checked before anything is loaded
         with self._on_device():
             self.scopes.load_state_dict(state["scopes"])
-            if "action" not in state["cache"]:
-                # a checkpoint from before the cache kept the applied action (session 10): its
-                # slots would restart the action filter from zeros, so the cache starts empty
-                # and refills from the rollouts within a few iterations
-                state = {**state, "cache": {k: (torch.zeros_like(v) if k == "valid" else v) for k, v in state["cache"].items()}}
-            for name, value in state["cache"].items():
+            cache = state["cache"]
+            missing = [k for k in _CACHE_FIELDS if k not in cache]
+            if missing:
+                # a checkpoint whose cache lacks fields (the applied action, the palm twist): its
+                # slots would restart the action filter or the wrist from zeros, so the cache
+                # starts empty and refills from the rollouts within a few iterations
+                cache = {k: (torch.zeros_like(v) if k == "valid" else v) for k, v in cache.items()}
+                for name in missing:
+                    wp.to_torch(getattr(self, f"cache_{name}")).zero_()
+            for name, value in cache.items():
                 dst = wp.to_torch(getattr(self, f"cache_{name}"))
                 if tuple(dst.shape) != tuple(value.shape):
                     raise ValueError(f"checkpoint start cache {name!r} has shape {tuple(value.shape)}, "

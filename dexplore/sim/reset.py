@@ -5,6 +5,7 @@ from __future__ import annotations
 import warp as wp
 
 from .control import wrist_hinge_angles
+from .wrist_velocity import omega_to_hinge_rates
 
 
 @wp.kernel(enable_backward=False)
@@ -15,8 +16,10 @@ def write_reset_state(
     finger_qd: wp.array2d[float],  # (N, J) [rad/s], read iff has_fqd
     object_pose: wp.array2d[float],  # (N, 7)
     object_vel: wp.array2d[float],  # (N, 6) COM linear + angular, world; read iff has_ov
+    wrist_vel: wp.array2d[float],  # (N, 6) palm origin linear + angular, world; read iff has_wv
     has_fqd: int,
     has_ov: int,
+    has_wv: int,
     nq: int,
     nqd: int,
     wrist_q: int,
@@ -30,9 +33,10 @@ def write_reset_state(
     joint_target_q: wp.array[float],  # control.joint_target_q
     diverged: wp.array[wp.int32],  # (N,)
 ):
-    """One thread = one world: if masked, write wrist coordinates (from the pose), finger and
-    object coordinates and velocities, set the hand's PD targets to the new coordinates and
-    clear the divergence flag. Unmasked worlds are not touched."""
+    """One thread = one world: if masked, write wrist coordinates (from the pose) and rates (from
+    the palm twist, `dexplore.sim.wrist_velocity`), finger and object coordinates and velocities,
+    set the hand's PD targets to the new coordinates and clear the divergence flag. Unmasked
+    worlds are not touched."""
     w = wp.tid()
     if mask[w] == 0:
         return
@@ -45,8 +49,17 @@ def write_reset_state(
     for i in range(3):
         joint_q[q0 + wrist_q + i] = lin[i]
         joint_q[q0 + wrist_q + 3 + i] = ang[i]
+    q_p = wp.transform_get_rotation(wrist_X_p)
+    v_lin = wp.vec3(0.0)
+    om = wp.vec3(0.0)
+    if has_wv != 0:
+        v_lin = wp.quat_rotate_inv(q_p, wp.vec3(wrist_vel[w, 0], wrist_vel[w, 1], wrist_vel[w, 2]))
+        om = wp.quat_rotate_inv(q_p, wp.vec3(wrist_vel[w, 3], wrist_vel[w, 4], wrist_vel[w, 5]))
+    rates = omega_to_hinge_rates(ang[0], ang[1], om)
+    for i in range(3):
+        joint_qd[d0 + wrist_q + i] = v_lin[i]
+        joint_qd[d0 + wrist_q + 3 + i] = rates[i]
     for i in range(6):
-        joint_qd[d0 + wrist_q + i] = 0.0
         joint_target_q[q0 + wrist_q + i] = joint_q[q0 + wrist_q + i]
     for j in range(finger_idx.shape[0]):
         k = finger_idx[j]

@@ -24,6 +24,7 @@ from .builder import apply_material, build_model
 from .config import SimConfig
 from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
 from .reset import write_reset_state
+from .wrist_velocity import read_wrist_velocity
 
 
 class HandObjectWorld:
@@ -34,6 +35,8 @@ class HandObjectWorld:
 
     - `actions` (N, 6 + A): the policy writes here before `step()` (see `dexplore.sim.control`).
     - `wrist_pose` (N, 7): root (palm) body frame, pos [m] + quat xyzw, world.
+    - `wrist_vel` (N, 6): the palm frame origin's linear velocity [m/s] and the palm's angular
+      velocity [rad/s], world (`dexplore.sim.wrist_velocity`).
     - `joint_q`, `joint_qd` (N, J): finger joints in model order (`finger_names`) [rad, rad/s].
     - `keypoints` (N, K, 3): the spec's keypoints in the world [m] (`keypoint_names`).
     - `body_pose` (N, B, 7): poses of the spec's contact bodies (`contact_body_names`).
@@ -136,6 +139,7 @@ class HandObjectWorld:
 
         self.actions = wp.zeros((n, 6 + A), dtype=float)
         self.wrist_pose = wp.zeros((n, 7), dtype=float)
+        self.wrist_vel = wp.zeros((n, 6), dtype=float)
         self.joint_q = wp.zeros((n, J), dtype=float)
         self.joint_qd = wp.zeros((n, J), dtype=float)
         self.keypoints = wp.zeros((n, K), dtype=wp.vec3)
@@ -153,6 +157,7 @@ class HandObjectWorld:
         self._fingerqd_in = wp.zeros((n, J), dtype=float)
         self._object_in = wp.zeros((n, 7), dtype=float)
         self._objvel_in = wp.zeros((n, 6), dtype=float)
+        self._wristvel_in = wp.zeros((n, 6), dtype=float)
         # actions that hold the initial pose
         wp.copy(self.control.joint_target_q, m.joint_q)
         self._reset_flag.fill_(1)
@@ -203,6 +208,8 @@ class HandObjectWorld:
             s.body_q, s.body_qd, s.joint_q, s.joint_qd, nb, L.coords_per_world, L.dofs_per_world, L.root_body,
             L.object_body, self._finger_q], outputs=[
             self.wrist_pose, self.object_pose, self.object_vel, self.joint_q, self.joint_qd])
+        wp.launch(read_wrist_velocity, dim=n, inputs=[s.joint_q, s.joint_qd, L.coords_per_world, L.dofs_per_world,
+                  L.wrist_q, self._wrist_X_p], outputs=[self.wrist_vel])
         if len(L.keypoint_bodies):
             wp.launch(rk.read_keypoints, dim=(n, len(L.keypoint_bodies)), inputs=[s.body_q, nb, self._kp_body,
                       self._kp_off], outputs=[self.keypoints])
@@ -216,7 +223,8 @@ class HandObjectWorld:
                 m.shape_body, nb, L.object_body, self._body_slot, cfg.contact_dist], outputs=[self.contacts])
 
     # ------------------------------------------------------------------ reset
-    def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None) -> None:
+    def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None,
+              wrist_vel=None) -> None:
         """Write the state of the masked worlds; other worlds are untouched.
 
         Args (Warp arrays or torch tensors on the world's device, or numpy; only masked rows
@@ -227,7 +235,8 @@ class HandObjectWorld:
             finger_q: (N, J) finger joint positions [rad], model order (mimic joints included).
             object_pose: (N, 7) object pose (frame at the volume centroid).
             finger_qd: (N, J) [rad/s], default 0.  object_vel: (N, 6) COM linear [m/s] +
-                angular [rad/s], world, default 0.
+                angular [rad/s], world, default 0.  wrist_vel: (N, 6) the palm twist as
+                `wrist_vel` reads it (origin linear [m/s] + angular [rad/s], world), default 0.
         The PD targets of those worlds are set to the new pose, their action rows to the
         action that holds it (zero wrist residual), and their divergence flag is cleared.
         """
@@ -237,18 +246,20 @@ class HandObjectWorld:
         wp.copy(self._wrist_in, self._as_wp(wrist_pose, (n, 7), "wrist_pose"))
         wp.copy(self._finger_in, self._as_wp(finger_q, (n, J), "finger_q"))
         wp.copy(self._object_in, self._as_wp(object_pose, (n, 7), "object_pose"))
-        has_fqd, has_ov = finger_qd is not None, object_vel is not None
+        has_fqd, has_ov, has_wv = finger_qd is not None, object_vel is not None, wrist_vel is not None
         if has_fqd:
             wp.copy(self._fingerqd_in, self._as_wp(finger_qd, (n, J), "finger_qd"))
         if has_ov:
             wp.copy(self._objvel_in, self._as_wp(object_vel, (n, 6), "object_vel"))
-        self._reset_flagged(int(has_fqd), int(has_ov))
+        if has_wv:
+            wp.copy(self._wristvel_in, self._as_wp(wrist_vel, (n, 6), "wrist_vel"))
+        self._reset_flagged(int(has_fqd), int(has_ov), int(has_wv))
 
-    def _reset_flagged(self, has_fqd: int, has_ov: int) -> None:
+    def _reset_flagged(self, has_fqd: int, has_ov: int, has_wv: int) -> None:
         m, L, n = self.model, self.layout, self.cfg.world_count
         wp.launch(write_reset_state, dim=n, inputs=[
             self._reset_flag, self._wrist_in, self._finger_in, self._fingerqd_in, self._object_in, self._objvel_in,
-            has_fqd, has_ov, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
+            self._wristvel_in, has_fqd, has_ov, has_wv, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
             L.object_q, L.object_dof], outputs=[
             self.state.joint_q, self.state.joint_qd, self.control.joint_target_q, self.diverged])
         self._launch_hold_actions()
@@ -328,7 +339,7 @@ class HandObjectWorld:
 
             n, L = self.cfg.world_count, self.layout
             v = {name: wp.to_torch(getattr(self, name)) for name in (
-                "actions", "wrist_pose", "joint_q", "joint_qd", "keypoints", "body_pose", "object_pose",
+                "actions", "wrist_pose", "wrist_vel", "joint_q", "joint_qd", "keypoints", "body_pose", "object_pose",
                 "object_vel", "contacts", "diverged", "object_scale")}
             tq = wp.to_torch(self.control.joint_target_q).view(n, L.coords_per_world)
             hand_cols = [L.wrist_q + i for i in range(6)] + list(L.finger_q)
