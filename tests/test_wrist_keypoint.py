@@ -21,6 +21,9 @@ SIM = SimConfig(world_count=1, substeps=2, iterations=8, ls_iterations=4, random
 @pytest.mark.parametrize("name,spec_gap", [("inspire", 0.049), ("allegro", 0.035)])
 def test_hand_on_the_reference_palm_pose_has_no_wrist_error(name, spec_gap):
     hand = load_hand(name)
+    tracked = hand.tracked_keypoints  # only the wrist moves, onto the root body
+    assert [k for k in tracked if k.mano_index] == [k for k in hand.keypoints if k.mano_index]
+    assert [k.body for k in tracked if k.mano_index == 0] == [hand.root_body]
     corpus = load_corpus()
     env = DexploreEnv(hand, Corpus((corpus.get("box_000"),)), EnvConfig(hand=name, world_count=1, device="cpu"), SIM)
     env.reset_for_evaluation(np.array([0]))  # frame 0: palm on the reference palm pose, fingers open

@@ -72,7 +72,9 @@ class HandSpec:
     fingertips: tuple[Keypoint, ...]
     """One per finger: the tip points (also listed in ``keypoints``)."""
     keypoints: tuple[Keypoint, ...]
-    """Mapping M: robot points <-> MANO 21-keypoint indices (wrist, mano_index 0, included)."""
+    """Mapping M: robot points <-> MANO 21-keypoint indices (wrist, mano_index 0, included), as
+    the model names them: the points the palm alignment is fitted to. The env tracks
+    :attr:`tracked_keypoints`."""
     contact_bodies: tuple[str, ...]
     """Bodies reported by the binary contact C (all finger links + palm)."""
     mano_wrist_to_root: tuple[float, ...]
@@ -86,6 +88,29 @@ class HandSpec:
     finger_effort_limit: float | None = None
     """Largest actuator torque of every finger joint [N m] (the PD force is clamped to it), as
     a real hand's motors are; None: unlimited (only kp x error bounds it)."""
+
+    # ------------------------------------------------------------------ tracked keypoints
+    @property
+    def mano_wrist_in_root(self) -> tuple[float, float, float]:
+        """Where the palm alignment puts the MANO wrist (keypoint 0) in the root-body frame [m]:
+        the origin of the MANO wrist frame seen from the root, ``-R^T t`` for
+        ``mano_wrist_to_root = (t, R)``."""
+        t, (x, y, z, w) = self.mano_wrist_to_root[:3], self.mano_wrist_to_root[3:]
+        # rows of R^T = columns of R (unit quaternion xyzw)
+        cols = ((1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)),
+                (2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)),
+                (2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)))
+        return tuple(-sum(c[i] * t[i] for i in range(3)) for c in cols)
+
+    @property
+    def tracked_keypoints(self) -> tuple[Keypoint, ...]:
+        """Mapping M as the env tracks it (the robot keypoints of rewards, criterion I, D and the
+        start cache): :attr:`keypoints` with the wrist (mano_index 0) moved onto the root body at
+        :attr:`mano_wrist_in_root`, so a hand whose palm sits on the reference palm pose has no
+        wrist error. The model's own wrist landmark (``keypoints``) stays the fit's input: it
+        misses the MANO wrist by the fit's residual (4.9 cm Inspire, 3.5 cm Allegro)."""
+        return tuple(Keypoint(k.name, self.root_body, self.mano_wrist_in_root, 0) if k.mano_index == 0 else k
+                     for k in self.keypoints)
 
     # ------------------------------------------------------------------ derived counts
     @property

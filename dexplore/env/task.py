@@ -123,7 +123,7 @@ class DexploreEnv:
             self.episode_len = wp.zeros(n, dtype=wp.int32)
             # mapping M: every spec keypoint against its MANO keypoint; contact pairs for the
             # keypoints that sit on contact bodies (the wrist excepted)
-            kp_specs = {k.name: k for k in hand.keypoints}
+            kp_specs = {k.name: k for k in hand.tracked_keypoints}
             mano = [kp_specs[nm].mano_index for nm in w.keypoint_names]
             body_col = {b: i for i, b in enumerate(w.contact_body_names)}
             pairs = [(body_col[kp_specs[nm].body], kp_specs[nm].mano_index) for nm in w.keypoint_names

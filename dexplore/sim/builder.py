@@ -163,8 +163,9 @@ def hand_layout(hand, hb: newton.ModelBuilder, n_hand_bodies: int) -> HandLayout
     labels = hb.body_label[:n_hand_bodies]
     root = _find(labels, hand.root_body, "root body", src)
     cbodies = np.array([_find(labels, b, "contact body", src) for b in hand.contact_bodies], np.int32)
-    kbodies = np.array([_find(labels, k.body, f"keypoint {k.name!r} body", src) for k in hand.keypoints], np.int32)
-    koff = np.array([k.offset for k in hand.keypoints], np.float32).reshape(-1, 3)
+    keypoints = hand.tracked_keypoints  # the wrist at the palm-aligned MANO wrist
+    kbodies = np.array([_find(labels, k.body, f"keypoint {k.name!r} body", src) for k in keypoints], np.int32)
+    koff = np.array([k.offset for k in keypoints], np.float32).reshape(-1, 3)
     X_p = hb.joint_X_p[0]
     return HandLayout(
         coords_per_world=0, dofs_per_world=0, bodies_per_world=0, wrist_q=hb.joint_q_start[0],
@@ -172,7 +173,7 @@ def hand_layout(hand, hb: newton.ModelBuilder, n_hand_bodies: int) -> HandLayout
         finger_lower=lower, finger_upper=upper, actuated_finger=actuated, mimic_driver=driver,
         mimic_mult=mult, mimic_offset=off, root_body=root, object_body=-1, object_q=-1, object_dof=-1,
         contact_bodies=cbodies, contact_body_names=list(hand.contact_bodies), keypoint_bodies=kbodies,
-        keypoint_offsets=koff, keypoint_names=[k.name for k in hand.keypoints],
+        keypoint_offsets=koff, keypoint_names=[k.name for k in keypoints],
     )
 
 
