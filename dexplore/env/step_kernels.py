@@ -60,11 +60,11 @@ def cache_good_states(
     """One thread = one world: if the world is alive and each error of criteria I-IV is below ``fraction`` of its
     envelope at its (sequence, frame) and below ``bound`` (4,), its state becomes that frame's
     cached start state for its object-scale bin: slot ``seq * bins + scale_bin[w]`` of the
-    cache arrays (``S * bins`` rows): palm pose and twist (``wrist_vel``, the world's read-out),
-    finger positions and rates, object pose and twist, so a start from it moves as the rollout
-    did; worlds of every randomized scale keep starts of their
-    own. The first world to claim a slot in this step writes it (``claim`` is zeroed every
-    step), so a slot never mixes two worlds' states. ``applied`` (N, A) is the action the step
+    cache arrays (``S * bins`` rows), so worlds of every randomized scale keep starts of their
+    own. It keeps the palm pose and twist (``wrist_vel``, the world's read-out), finger positions
+    and rates, and the object pose and twist: a start from it moves as the rollout did. The first
+    world to claim a slot in this step writes it (``claim`` is zeroed every step), so a slot
+    never mixes two worlds' states. ``applied`` (N, A) is the action the step
     applied (after smoothing): the state of the action filter and the ``prev_action`` the policy
     observes next, so a start from the slot continues the filter where the rollout left it."""
     w = wp.tid()
@@ -145,7 +145,7 @@ def resolve_start_states(
     keeps the frame the episode starts at): root at the reference palm pose, fingers at
     ``default_fq``, the object at its reference pose lowered by ``rest_drop[w]`` (a scaled-down
     object rests lower), everything at rest. A cached start restores the slot's velocities too
-    (palm twist ``r_wristv``, finger rates, object twist). A cached start also gets the slot's applied action in
+    (palm twist ``r_wristv``, finger rates, object twist) and gets the slot's applied action in
     ``r_action`` (`after_reset` makes it the previous action); other starts leave it untouched.
     """
     w = wp.tid()

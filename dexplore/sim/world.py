@@ -38,7 +38,8 @@ class HandObjectWorld:
     - `wrist_vel` (N, 6): the palm frame origin's linear velocity [m/s] and the palm's angular
       velocity [rad/s], world (`dexplore.sim.wrist_velocity`).
     - `joint_q`, `joint_qd` (N, J): finger joints in model order (`finger_names`) [rad, rad/s].
-    - `keypoints` (N, K, 3): the spec's keypoints in the world [m] (`keypoint_names`).
+    - `keypoints` (N, K, 3): the spec's tracked keypoints (`HandSpec.tracked_keypoints`: the wrist
+      at the palm-aligned MANO wrist) in the world [m] (`keypoint_names`).
     - `body_pose` (N, B, 7): poses of the spec's contact bodies (`contact_body_names`).
     - `object_pose` (N, 7), `object_vel` (N, 6): object frame (volume centroid) pose; COM linear
       [m/s] and angular [rad/s] velocity, world frame.
