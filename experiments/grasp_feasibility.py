@@ -33,14 +33,25 @@ from dexplore.sim.config import SimConfig  # noqa: E402
 TIPS = [4, 8, 12, 16, 20]
 
 
-def closure_grid(hand_name: str) -> list[tuple[np.ndarray, float]]:
-    """(finger action targets (A,), palm offset along the palm normal [m]) per world."""
+def closure_grid(hand_name: str, kind: str = "closures") -> list[tuple[np.ndarray, np.ndarray, bool]]:
+    """Per world: (finger action targets (A,), palm offset in the palm frame (3,) [m], thumb yaw
+    pre-shaped from the start). "closures": 24 closures, the palm on its reference or 1.5 cm
+    along its normal; "palm": 4 closures, palm moved along its normal and the finger axis, the
+    thumb opposed from the start or not."""
     if hand_name != "inspire":
         raise SystemExit("grasp_feasibility.py: the closure grid is written for the Inspire hand's 6 channels")
     grid = []
     # channels: thumb yaw, thumb pitch, index, middle, ring, pinky; -1 open, +1 closed
-    for yaw, pitch, fingers, offset in itertools.product((-1.0, 0.0, 1.0), (0.0, 1.0), (0.3, 1.0), (0.0, 0.015)):
-        grid.append((np.array([yaw, pitch, fingers, fingers, fingers, fingers], np.float32), offset))
+    # palm frame: +x the palm normal (the side the fingers curl to), +z along the fingers
+    if kind == "closures":
+        for yaw, pitch, fingers, dx in itertools.product((-1.0, 0.0, 1.0), (0.0, 1.0), (0.3, 1.0), (0.0, 0.015)):
+            grid.append((np.array([yaw, pitch, fingers, fingers, fingers, fingers], np.float32),
+                         np.array([dx, 0.0, 0.0]), False))
+    else:
+        for pre, (pitch, fingers), dx, dz in itertools.product((False, True), ((1.0, 1.0), (0.5, 0.6)), (0.0, 0.015),
+                                                                (-0.02, 0.0, 0.02)):
+            grid.append((np.array([1.0, pitch, fingers, fingers, fingers, fingers], np.float32),
+                         np.array([dx, 0.0, dz]), pre))
     return grid
 
 
@@ -55,17 +66,20 @@ def run_sequence(hand, ref, grid, substeps: int, close_frames: int, lead: int, b
     first, last = int(np.flatnonzero(touch)[0]), int(np.flatnonzero(touch)[-1])
     start = max(0, first - close_frames - before)
     root = bank.root_pose[0].astype(np.float64)
-    normal = np.array([1.0, 0.0, 0.0])  # palm frame +x: the side the fingers curl to
-    offs = np.array([o for _, o in grid])[:, None]
+    offs = np.stack([o for _, o, _ in grid])
+    pre = np.array([p for _, _, p in grid])
 
     def palm_target(f):
-        p = root[f, :3] + offs * quat_rotate(root[f, 3:], normal)[None]
+        p = root[f, :3] + quat_rotate(np.broadcast_to(root[f, 3:], (n, 4)), offs)
         return np.concatenate([p, np.broadcast_to(root[f, 3:], (n, 4))], -1)
 
-    fq = np.tile(np.clip(0.0, w.layout.finger_lower, w.layout.finger_upper), (n, 1))
+    lo, hi = w.layout.finger_lower, w.layout.finger_upper
+    fq = np.tile(np.clip(0.0, lo, hi), (n, 1))
+    yaw = w.layout.actuated_finger[0]  # thumb yaw's finger slot
+    fq[pre, yaw] = hi[yaw]
     obj = np.tile(bank.obj_pose[0, start], (n, 1))
     w.reset(np.ones(n, bool), palm_target(start), fq, obj)
-    closed = np.stack([g for g, _ in grid])
+    closed = np.stack([g for g, _, _ in grid])
     ok = np.ones(n, bool)
     played = np.zeros(n, int)
     lift = np.zeros(n)
@@ -78,6 +92,7 @@ def run_sequence(hand, ref, grid, substeps: int, close_frames: int, lead: int, b
         a[:, 3:6] = quat_to_axis_angle(quat_mul(tgt[:, 3:], quat_conj(cur[:, 3:]))) / w.cfg.wrist_rot_scale
         ramp = np.clip((f - (first - close_frames)) / close_frames, 0.0, 1.0) if f <= last else 0.0
         a[:, 6:] = -1.0 + (closed + 1.0) * ramp
+        a[pre, 6] = 1.0 if f <= last else -1.0
         w.actions.assign(np.clip(a, -1.0, 1.0))
         w.step()
         po = w.object_pose.numpy().astype(np.float64)
@@ -92,7 +107,7 @@ def run_sequence(hand, ref, grid, substeps: int, close_frames: int, lead: int, b
     return {"name": ref.name, "frames": length, "start": start, "first_contact": first, "last_contact": last,
             "ref_lift_cm": 100 * ref_lift, "held": int(ok.sum()), "worlds": n,
             "best_frames_played": int(played[best]), "best_lift_cm": float(100 * lift[best]),
-            "best_closure": closed[best].tolist(), "best_offset_m": grid[best][1],
+            "best_closure": closed[best].tolist(), "best_offset_m": offs[best].tolist(), "best_preshaped": bool(pre[best]),
             "frames_played": played.tolist(), "lift_cm": (100 * lift).round(2).tolist(),
             "held_worlds": np.flatnonzero(ok).tolist()}
 
@@ -105,17 +120,18 @@ def main() -> None:
     p.add_argument("--close-frames", type=int, default=6)
     p.add_argument("--before", type=int, default=4, help="frames of approach before the closing starts")
     p.add_argument("--lead", type=int, default=1)
+    p.add_argument("--grid", choices=("closures", "palm"), default="closures", help="see closure_grid")
     p.add_argument("--out", default=None)
     a = p.parse_args()
     hand, corpus = load_hand(a.hand), load_corpus()
-    grid = closure_grid(a.hand)
+    grid = closure_grid(a.hand, a.grid)
     rows = []
     for name in a.sequences:
         r = run_sequence(hand, corpus.get(name), grid, a.substeps, a.close_frames, a.lead, a.before)
         rows.append(r)
         print(f"{name:<16} held {r['held']:>2}/{r['worlds']}  best: played {r['best_frames_played']:>3} of "
               f"{r['frames'] - 1 - r['start']} frames, lift {r['best_lift_cm']:5.1f} cm (ref {r['ref_lift_cm']:.1f}), "
-              f"closure {r['best_closure']} offset {r['best_offset_m']}", flush=True)
+              f"closure {r['best_closure']} offset {r['best_offset_m']} preshaped {r['best_preshaped']}", flush=True)
         if a.out:
             with open(a.out, "w") as fh:
                 json.dump(rows, fh, indent=1)
