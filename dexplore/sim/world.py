@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 import warp as wp
 
+import mujoco_warp
 import newton
 
 import dexplore_kernels as dk
@@ -28,6 +29,7 @@ from .builder import apply_material, build_model
 from .config import SimConfig
 from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
 from .reset import write_reset_state
+from .wrist_velocity import read_wrist_velocity
 
 _log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
 
@@ -40,10 +42,11 @@ class HandObjectWorld:
 
     - `actions` (N, 6 + A): the policy writes here before `step()` (see `dexplore.sim.control`).
     - `wrist_pose` (N, 7): root (palm) body frame, pos [m] + quat xyzw, world.
-    - `wrist_vel` (N, 6): root body twist as Newton's `body_qd` (COM linear [m/s], angular
-      [rad/s], world frame).
+    - `wrist_vel` (N, 6): the palm frame origin's linear velocity [m/s] and the palm's angular
+      velocity [rad/s], world (`dexplore.sim.wrist_velocity`).
     - `joint_q`, `joint_qd` (N, J): finger joints in model order (`finger_names`) [rad, rad/s].
-    - `keypoints` (N, K, 3): the spec's keypoints in the world [m] (`keypoint_names`).
+    - `keypoints` (N, K, 3): the spec's tracked keypoints (`HandSpec.tracked_keypoints`: the wrist
+      at the palm-aligned MANO wrist) in the world [m] (`keypoint_names`).
     - `body_pose` (N, B, 7): poses of the spec's contact bodies (`contact_body_names`).
     - `object_pose` (N, 7), `object_vel` (N, 6): object frame (volume centroid) pose; COM linear
       [m/s] and angular [rad/s] velocity, world frame.
@@ -98,6 +101,7 @@ class HandObjectWorld:
             self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
             self._allocate()
             newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
+            self._collide()
             self._readouts()
         self.graph = None
         self.build_times["total_s"] = time.perf_counter() - t0
@@ -153,6 +157,7 @@ class HandObjectWorld:
         self._fingerqd_in = wp.zeros((n, J), dtype=float)
         self._object_in = wp.zeros((n, 7), dtype=float)
         self._objvel_in = wp.zeros((n, 6), dtype=float)
+        self._wristvel_in = wp.zeros((n, 6), dtype=float)
         self._readout = rk.Readout.of(self)
         # actions that hold the initial pose
         wp.copy(self.control.joint_target_q, m.joint_q)
@@ -199,9 +204,16 @@ class HandObjectWorld:
 
     def _readouts(self) -> None:
         rk.read_outs(self)
+        # the palm twist from the wrist's joint rates (what the start cache keeps and resets
+        # restore), in place of read_outs' root-body COM twist
+        L, s = self.layout, self.state
+        wp.launch(read_wrist_velocity, dim=self.cfg.world_count, inputs=[
+            s.joint_q, s.joint_qd, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p],
+            outputs=[self.wrist_vel])
 
     # ------------------------------------------------------------------ reset
-    def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None) -> None:
+    def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None,
+              wrist_vel=None) -> None:
         """Write the state of the masked worlds; other worlds are untouched.
 
         Args (Warp arrays or torch tensors on the world's device, or numpy; only masked rows
@@ -212,7 +224,8 @@ class HandObjectWorld:
             finger_q: (N, J) finger joint positions [rad], model order (mimic joints included).
             object_pose: (N, 7) object pose (frame at the volume centroid).
             finger_qd: (N, J) [rad/s], default 0.  object_vel: (N, 6) COM linear [m/s] +
-                angular [rad/s], world, default 0.
+                angular [rad/s], world, default 0.  wrist_vel: (N, 6) the palm twist as
+                `wrist_vel` reads it (origin linear [m/s] + angular [rad/s], world), default 0.
         The PD targets of those worlds are set to the new pose, their action rows to the
         action that holds it (zero wrist residual), and their divergence flag is cleared.
         """
@@ -222,18 +235,20 @@ class HandObjectWorld:
         wp.copy(self._wrist_in, self._as_wp(wrist_pose, (n, 7), "wrist_pose"))
         wp.copy(self._finger_in, self._as_wp(finger_q, (n, J), "finger_q"))
         wp.copy(self._object_in, self._as_wp(object_pose, (n, 7), "object_pose"))
-        has_fqd, has_ov = finger_qd is not None, object_vel is not None
+        has_fqd, has_ov, has_wv = finger_qd is not None, object_vel is not None, wrist_vel is not None
         if has_fqd:
             wp.copy(self._fingerqd_in, self._as_wp(finger_qd, (n, J), "finger_qd"))
         if has_ov:
             wp.copy(self._objvel_in, self._as_wp(object_vel, (n, 6), "object_vel"))
-        self._reset_flagged(int(has_fqd), int(has_ov))
+        if has_wv:
+            wp.copy(self._wristvel_in, self._as_wp(wrist_vel, (n, 6), "wrist_vel"))
+        self._reset_flagged(int(has_fqd), int(has_ov), int(has_wv))
 
-    def _reset_flagged(self, has_fqd: int, has_ov: int) -> None:
+    def _reset_flagged(self, has_fqd: int, has_ov: int, has_wv: int) -> None:
         m, L, n = self.model, self.layout, self.cfg.world_count
         wp.launch(write_reset_state, dim=n, inputs=[
             self._reset_flag, self._wrist_in, self._finger_in, self._fingerqd_in, self._object_in, self._objvel_in,
-            has_fqd, has_ov, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
+            self._wristvel_in, has_fqd, has_ov, has_wv, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
             L.object_q, L.object_dof], outputs=[
             self.state.joint_q, self.state.joint_qd, self.control.joint_target_q, self.diverged])
         self._launch_hold_actions()
@@ -241,7 +256,24 @@ class HandObjectWorld:
         newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
         dk.world_flags_to_global_mask(self._reset_flag, self._smask)
         self.solver.reset(self.state, world_mask=self._smask, flags=0)
+        self._collide()
         self._readouts()
+
+    def _collide(self) -> None:
+        """MuJoCo's collision detection for the current state of every world, so that `contacts`
+        describes it: a step leaves the contacts its last substep found, and a reset moves the
+        bodies without colliding them. Kinematics and collision only (no dynamics, no allocation
+        beyond what `solver.step` does, so it stays inside a captured graph); the next step
+        recomputes both from its own input state. Worlds not reset get the contacts of their
+        current state too (one physics step later than the last substep's). Costs one collision
+        pass of every world per call."""
+        s = self.solver
+        # SolverMuJoCo has no public "collide the current state": the same push (state -> qpos)
+        # and the same scoped execution its `step` uses (newton 1.8, pinned in pyproject.toml)
+        with s._scoped_mujoco_warp_execution():
+            s._update_mjc_data(s.mjw_data, self.model, self.state)
+            mujoco_warp.kinematics(s.mjw_model, s.mjw_data)
+            mujoco_warp.collision(s.mjw_model, s.mjw_data)
 
     def _launch_hold_actions(self) -> None:
         L = self.layout
