@@ -184,7 +184,7 @@ def test_a_checkpoint_of_another_observation_layout_is_refused_naming_the_file(t
 
     from dexplore.assets import load_hand
     from dexplore.cli.evaluate import main
-    from dexplore.cli.train_config import TrainConfig, config_to_json
+    from dexplore.learn.train_config import TrainConfig, config_to_json
     from dexplore.env import EnvConfigError
     from dexplore.env.hand_points import check_policy_inputs, observation_layout, surface_points
     from dexplore.learn import ActorCritic, EmpiricalNormalizer, PPOConfig

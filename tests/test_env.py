@@ -119,7 +119,7 @@ def test_d_is_queried_at_the_keypoints_and_every_hand_body(env):
     from dexplore.env.hand_points import observation_layout
 
     hand, w = env.hand, env.world
-    marked = {k.body for k in hand.keypoints if not any(k.offset)}
+    marked = {k.body for k in hand.tracked_keypoints if not any(k.offset)}
     bodies = [b for b in hand.contact_bodies if b not in marked]
     assert env.surface_point_names == [k.name for k in hand.keypoints] + bodies
     assert len(bodies) >= 12 and "index_proximal" in bodies and "thumb_proximal_base" in bodies

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from dexplore.cli.train_config import TrainConfig, config_from_json, config_to_json
+from dexplore.learn.train_config import TrainConfig, config_from_json, config_to_json
 
 OLD = {("ppo", "bounds_loss_coef"): 0.0, ("ppo", "critic_learning_rate"): 0.0, ("ppo", "value_clip_scale"): "absolute",
        ("env", "scope_failure_ratio"): "any"}

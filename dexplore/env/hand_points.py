@@ -3,7 +3,7 @@ pairs of the mapping M, and the observation layout they make. No simulation is n
 policy's input size can be checked against an env's before the env is built.
 
 D (the paper's "vectors pointing from each hand joint to the nearest surface points of the
-object") is queried at the spec's keypoints first (the mapping M's robot indices then address
+object") is queried at the spec's tracked keypoints first (`HandSpec.tracked_keypoints`) (the mapping M's robot indices then address
 both the keypoints and D), then at the joint frame (body origin) of every contact body, palm
 included, that no keypoint already marks with a zero offset.
 """
@@ -33,8 +33,9 @@ class SurfacePoint:
 
 def surface_points(hand) -> list[SurfacePoint]:
     """The D query points of ``hand``, in observation order (keypoints, then body joint frames)."""
-    points = [SurfacePoint(k.name, k.body, tuple(float(v) for v in k.offset)) for k in hand.keypoints]
-    marked = {k.body for k in hand.keypoints if not any(k.offset)}
+    tracked = hand.tracked_keypoints  # the keypoints as the world reads them (wrist at the MANO wrist)
+    points = [SurfacePoint(k.name, k.body, tuple(float(v) for v in k.offset)) for k in tracked]
+    marked = {k.body for k in tracked if not any(k.offset)}
     points += [SurfacePoint(b, b, (0.0, 0.0, 0.0)) for b in hand.contact_bodies if b not in marked]
     return points
 
