@@ -1,26 +1,27 @@
-"""experiments/eval_phases.py: failed evaluation rollouts are counted in the phase that holds
-their last played frame, and "past the lift" counts every rollout that ended after the lift."""
+"""dexplore.eval.phases and .per_sequence: failed evaluation rollouts are counted in the phase
+that holds their last played frame, "past the lift" counts every rollout that ended after the
+lift; several policies' per-sequence tables side by side, with the best of them per sequence;
+`dexplore-eval compare` reads the CSVs and writes both, bad input failing in one line."""
 
 from __future__ import annotations
 
 import csv
-import importlib.util
-import subprocess
-import sys
-from pathlib import Path
+import json
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("eval_phases", REPO / "experiments" / "eval_phases.py")
-eval_phases = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(eval_phases)
-phase_counts = eval_phases.phase_counts
+from dexplore.eval.errors import EvalInputError
+from dexplore.eval.per_sequence import best_of, compare, format_per_sequence, per_sequence, read_sequence_table
+from dexplore.eval.phases import ended_by_phase, failure_phases, phase_counts, write_failure_phases
+
 PHASES = {"approach": (0, 9), "close": (10, 19), "lift": (20, 29), "move": (30, 39), "retreat": (40, 49)}
 
 
-def row(name: str, success: bool, played: int) -> dict:
-    return {"name": name, "success": str(success), "frames_played": str(played)}
+def row(name: str, success: bool, played: int, ended_by: str | None = None) -> dict:
+    r = {"name": name, "success": success, "frames_played": played}
+    if ended_by is not None:
+        r["ended_by"] = ended_by
+    return r
 
 
 def test_phase_counts_by_last_played_frame():
@@ -34,6 +35,7 @@ def test_phase_counts_by_last_played_frame():
     ]
     counts, past = phase_counts(rows, phases)
     assert counts == {"success": 1, "close": 1, "lift": 1, "retreat": 1, "unlabelled": 1}
+    assert list(counts) == ["success", "close", "lift", "retreat", "unlabelled"]  # time order
     assert past == 2
 
 
@@ -42,95 +44,81 @@ def test_unknown_sequence_names_it():
         phase_counts([row("zzz", False, 3)], {"a": PHASES})
 
 
-def test_cli_on_the_bundled_corpus(tmp_path):
-    from dexplore.data.corpus import load_corpus
-
-    ref = next(r for r in load_corpus().references if "lift" in r.meta.get("phases", {}))
-    lift_end = ref.meta["phases"]["lift"][1]
-    path = tmp_path / "train.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["name", "success", "frames_played"])
-        w.writeheader()
-        w.writerow(row(ref.name, False, lift_end + 2))  # one frame after the lift: "move"
-    out = subprocess.run([sys.executable, str(REPO / "experiments" / "eval_phases.py"), str(path)],
-                         capture_output=True, text=True, cwd=REPO, check=True).stdout
-    assert "1 rollouts; move 1; past the lift 1" in out
-
-
-def test_cli_rejects_a_csv_without_its_columns(tmp_path):
-    bad = tmp_path / "bad.csv"
-    bad.write_text("name,success\nx,False\n")
-    res = subprocess.run([sys.executable, str(REPO / "experiments" / "eval_phases.py"), str(bad)],
-                         check=False, capture_output=True, text=True, cwd=REPO)
-    assert res.returncode != 0 and "frames_played" in res.stderr and "bad.csv" in res.stderr
+def test_ended_by_split_per_phase_and_written(tmp_path):
+    rows = [row("a", False, 25, "fingers"), row("b", False, 26, "fingers"),
+            row("c", False, 35, "object_position"), row("d", True, 50, "")]
+    phases = {k: PHASES for k in "abcd"}
+    assert ended_by_phase(rows, phases) == {("lift", "fingers"): 2, ("move", "object_position"): 1}
+    summary = write_failure_phases(tmp_path, "train", rows, phases)
+    assert summary == failure_phases(rows, phases)
+    assert json.loads((tmp_path / "train_phases.json").read_text()) == {
+        "rollouts": 4, "outcomes": {"success": 1, "lift": 2, "move": 1}, "past_lift": 2,
+        "failed_by_phase_and_limit": {"lift/fingers": 2, "move/object_position": 1}}
+    text = (tmp_path / "train_phases.txt").read_text()
+    assert "train: 4 rollouts; success 1, lift 2, move 1; past the lift 2" in text
+    assert "lift/fingers 2, move/object_position 1" in text
 
 
-def test_ended_by_split_per_phase():
-    rows = [{**row("a", False, 25), "ended_by": "fingers"}, {**row("b", False, 26), "ended_by": "fingers"},
-            {**row("c", False, 35), "ended_by": "object_position"}, {**row("d", True, 50), "ended_by": ""}]
-    split = eval_phases.ended_by_phase(rows, {k: PHASES for k in "abcd"})
-    assert split == {("lift", "fingers"): 2, ("move", "object_position"): 1}
-
-
-@pytest.mark.parametrize("per_sequence", [False, True])
-@pytest.mark.parametrize("case", ["missing_file", "unknown_sequence", "bad_corpus", "bad_frames"])
-def test_cli_bad_input_names_the_file(tmp_path, case, per_sequence):
-    csv_path = tmp_path / "train.csv"
-    args = [str(csv_path)] + (["--per-sequence"] if per_sequence else [])
-    if case == "unknown_sequence":
-        csv_path.write_text("name,success,frames_played\nnot_a_sequence,False,3\n")
-    elif case == "bad_frames":
-        from dexplore.data.corpus import load_corpus
-
-        csv_path.write_text(f"name,success,frames_played\n{load_corpus().references[0].name},False,abc\n")
-    elif case == "bad_corpus":
-        csv_path.write_text("name,success,frames_played\nx,False,3\n")
-        args += ["--corpus", str(tmp_path / "no_such_corpus")]
-    res = subprocess.run([sys.executable, str(REPO / "experiments" / "eval_phases.py"), *args],
-                         check=False, capture_output=True, text=True, cwd=REPO)
-    assert res.returncode != 0 and "Traceback" not in res.stderr
-    named = {"missing_file": "train.csv", "unknown_sequence": "not_a_sequence", "bad_corpus": "no_such_corpus",
-             "bad_frames": "train.csv:2: frames_played must be a whole number, got 'abc'"}[case]
-    assert named in res.stderr
-
-
-def test_per_sequence_counts_and_best_of():
+def test_per_sequence_counts_stops_and_best_of():
     phases = {"a": PHASES, "b": PHASES}
     tables = {
         "p": [row("a", True, 50), row("a", False, 25), row("b", False, 45), row("b", False, 35)],
-        "q": [row("a", False, 25), row("a", False, 26), row("b", True, 50), row("b", False, 45)],
+        "q": [row("a", False, 25), row("a", False, 27), row("b", True, 50), row("b", False, 45)],
     }
-    table = eval_phases.per_sequence(tables, phases)
-    assert table == {"a": {"p": (1, 2, "lift"), "q": (0, 2, "lift")},
-                     "b": {"p": (0, 2, "retreat"), "q": (1, 2, "retreat")}}
-    assert eval_phases.best_of(table) == (2, 4)  # a from p, b from q
+    table = per_sequence(tables, phases)
+    assert table["a"]["p"] == {"successes": 1, "rollouts": 2, "stop_phase": "lift", "stop_frames": 25.0}
+    assert table["a"]["q"] == {"successes": 0, "rollouts": 2, "stop_phase": "lift", "stop_frames": 26.0}
+    assert table["b"]["p"]["stop_frames"] == 40.0 and table["b"]["q"]["stop_phase"] == "retreat"
+    assert best_of(table) == (2, 4)  # a from p, b from q
+    res = compare(tables, phases)
+    assert res["totals"]["p"] == {"successes": 1, "rollouts": 4, "success_rate": 25.0}
+    assert res["best_of"] == {"successes": 2, "rollouts": 4, "success_rate": 50.0}
+    lines = format_per_sequence(res).splitlines()
+    assert lines[0].split()[:3] == ["sequence", "p", "q"]
+    assert lines[1].split() == ["a", "1/2", "lift@25", "0/2", "lift@26"]
+    assert "best of the 2 per sequence: 2/4 (50.0 %)" in lines
 
 
-def _csv(path, rows):
+def test_a_sequence_one_table_lacks_has_no_cell():
+    table = per_sequence({"p": [row("a", True, 50)], "q": [row("b", False, 12)]}, {"a": PHASES, "b": PHASES})
+    assert set(table["a"]) == {"p"} and set(table["b"]) == {"q"}
+    assert "-" in format_per_sequence(compare({"p": [row("a", True, 50)], "q": [row("b", False, 12)]},
+                                              {"a": PHASES, "b": PHASES})).splitlines()[1].split()
+
+
+def _csv(path, rows, fields=("name", "success", "frames_played")):
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["name", "success", "frames_played"])
+        w = csv.DictWriter(f, fieldnames=list(fields))
         w.writeheader()
         w.writerows(rows)
+    return path
 
 
-def test_cli_per_sequence_on_the_bundled_corpus(tmp_path):
-    from dexplore.data.corpus import load_corpus
+@pytest.mark.parametrize("case,message", [
+    ("missing", "no_such.csv: cannot read it"),
+    ("columns", "bad.csv: not a dexplore-eval per-sequence CSV (no column frames_played)"),
+    ("unknown", "bad.csv:2: sequence 'zzz' is not in the corpus"),
+    ("frames", "bad.csv:2: frames_played must be a whole number, got 'abc'"),
+    ("success", "bad.csv:3: success must be True or False, got 'yes'"),
+])
+def test_read_sequence_table_names_the_file_and_line(tmp_path, case, message):
+    bad = tmp_path / "bad.csv"
+    if case == "columns":
+        bad.write_text("name,success\na,False\n")
+    elif case == "unknown":
+        _csv(bad, [{"name": "zzz", "success": "False", "frames_played": "3"}])
+    elif case == "frames":
+        _csv(bad, [{"name": "a", "success": "False", "frames_played": "abc"}])
+    elif case == "success":
+        _csv(bad, [{"name": "a", "success": "False", "frames_played": "3"},
+                   {"name": "a", "success": "yes", "frames_played": "3"}])
+    with pytest.raises(EvalInputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        read_sequence_table(tmp_path / ("no_such.csv" if case == "missing" else "bad.csv"), {"a": PHASES})
 
-    refs = [r for r in load_corpus().references if "lift" in r.meta.get("phases", {})][:2]
-    n0, n1 = refs[0].name, refs[1].name
-    lift_end = refs[0].meta["phases"]["lift"][1]
-    (tmp_path / "rse").mkdir()
-    (tmp_path / "norse").mkdir()
-    _csv(tmp_path / "rse" / "train.csv", [row(n0, True, 100), row(n1, False, lift_end + 2)])
-    _csv(tmp_path / "norse" / "train.csv", [row(n0, False, lift_end + 2), row(n1, True, 100)])
-    cmd = [sys.executable, str(REPO / "experiments" / "eval_phases.py"), "--per-sequence",
-           str(tmp_path / "rse" / "train.csv"), str(tmp_path / "norse" / "train.csv")]
-    out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, check=True).stdout
-    lines = out.splitlines()
-    assert lines[0].split() == ["sequence", "rse", "norse"]
-    assert lines[1].split()[:2] == [n0, "1/1"] and lines[1].split()[2] == "0/1"
-    assert "best of the 2 per sequence: 2/2 (100.0 %)" in out
-    labelled = subprocess.run(cmd + ["--labels", "A", "B"], capture_output=True, text=True, cwd=REPO, check=True).stdout
-    assert labelled.splitlines()[0].split() == ["sequence", "A", "B"]
-    bad = subprocess.run(cmd + ["--labels", "A"], capture_output=True, text=True, cwd=REPO, check=False)
-    assert bad.returncode != 0 and "1 labels for 2 CSVs" in bad.stderr
+
+def test_read_sequence_table_parses_the_values(tmp_path):
+    path = _csv(tmp_path / "t.csv", [{"name": "a", "success": "True", "frames_played": "50", "ended_by": ""},
+                                     {"name": "a", "success": "False", "frames_played": "21", "ended_by": "fingers"}],
+                ("name", "success", "frames_played", "ended_by"))
+    rows = read_sequence_table(path, {"a": PHASES})
+    assert [(r["success"], r["frames_played"], r["ended_by"]) for r in rows] == [(True, 50, ""), (False, 21, "fingers")]

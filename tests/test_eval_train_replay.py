@@ -45,7 +45,7 @@ def test_held_hand_completes_its_first_episodes(env):
     assert res["first_episode_steps"] == [STEPS, STEPS]  # each ran to its sequence's end
     assert res["ended_from_frame_0"] >= 2 and res["episodes_ended"] >= res["ended_from_frame_0"]
     assert "mean_beyond_1_share" not in res  # a scripted policy has no raw mean
-    assert "first episode of each world:  100.0 % (2/2 ended)" in format_train_replay(res)
+    assert "first episode of each world:  100.0 % (2 of the 2 that ended)" in format_train_replay(res)
 
 
 def test_flung_hand_is_ended_by_the_criteria(env):

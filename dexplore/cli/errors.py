@@ -14,6 +14,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from dexplore.assets.meshes import MeshError
     from dexplore.data.reference import ReferenceError
     from dexplore.env.config import EnvConfigError
+    from dexplore.eval.errors import EvalInputError
     from dexplore.learn.errors import CheckpointError, LearnConfigError
     from dexplore.sim.config import SimConfigError
     from dexplore.sweep.spec import SweepError
@@ -22,7 +23,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from .train_config import PresetError
 
     return (HandSpecError, MeshError, ReferenceError, EnvConfigError, CheckpointError, LearnConfigError,
-            SimConfigError, PresetError, SweepError, RolloutError)
+            SimConfigError, PresetError, SweepError, RolloutError, EvalInputError)
 
 
 def run_cli(prog: str, fn: Callable[[], int]) -> int:

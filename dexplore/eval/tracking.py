@@ -107,11 +107,13 @@ def format_tracking(track: dict) -> str:
         lines.append(f"{e['name']:<18}{outcome:<20}" + _cells(e["phases"], names))
     for label in ("successes", "failures"):
         if track[label]["rollouts"]:
-            lines.append(f"{'mean of ' + str(track[label]['rollouts']) + ' ' + label:<38}" + _cells(track[label]["phases"], names))
+            head = f"mean of {track[label]['rollouts']} {label}"
+            lines.append(f"{head:<38}" + _cells(track[label]["phases"], names))
     if track["groups"]:
         lines.append("by object group (successes / rollouts):")
         for g, d in track["groups"].items():
-            lines.append(f"  {g + ' ' + str(d['successes']) + '/' + str(d['rollouts']):<36}" + _cells(d["phases"], names))
+            head = f"{g} {d['successes']}/{d['rollouts']}"
+            lines.append(f"  {head:<36}" + _cells(d["phases"], names))
     return "\n".join(lines)
 
 

@@ -114,7 +114,7 @@ def format_train_replay(res: dict) -> str:
         f"success from frame 0:         {pct('success_from_frame_0')} "
         f"({res['succeeded_from_frame_0']}/{res['ended_from_frame_0']})",
         f"first episode of each world:  {pct('first_episode_success')} "
-        f"({res['first_episodes_succeeded']}/{res['first_episodes_ended']} ended)"]
+        f"({res['first_episodes_succeeded']} of the {res['first_episodes_ended']} that ended)"]
     sat = res.get("mean_beyond_1_share")
     if sat:
         lines.append(f"raw mean beyond +-1: {100 * float(np.mean(sat)):.1f} % of world-steps over all channels, "
