@@ -70,7 +70,7 @@ def test_train_replay(run, capsys):
     assert len(res["mean_beyond_1_share"]) == len(res["learned_std"])
     assert "training env: 2 worlds x 12 steps" in (run / "eval" / "train_replay.txt").read_text()
     # a policy-only file holds no env state: one line naming it
-    from dexplore.cli.evaluate import export_policy
+    from dexplore.learn.policy_file import export_policy
 
     slim = export_policy(latest_checkpoint(run / "checkpoints"),
                          run.parent / "slim" / "checkpoints" / "policy.pt")

@@ -1,5 +1,4 @@
-"""The analysis subcommands of ``dexplore-eval`` (``dexplore-eval compare|train-replay|envelopes ...``)
-and its ``--noise-std`` evaluation.
+"""The analysis subcommands of ``dexplore-eval`` (``dexplore-eval compare|train-replay|envelopes ...``).
 
 - ``compare RUN_OR_CSV ...``: several policies' evaluations side by side, one row per sequence
   (successes / rollouts, the phase most failures stop in), their totals, the best of them per
@@ -18,7 +17,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-__all__ = ["SUBCOMMANDS", "evaluate_noisy_run", "main"]
+__all__ = ["SUBCOMMANDS", "learned_std", "main", "policy_module"]
 
 SUBCOMMANDS = ("compare", "train-replay", "envelopes")
 
@@ -57,12 +56,13 @@ def _compare(argv: list[str]) -> int:
     return 0
 
 
-def _module(policy):
-    """The InferencePolicy module under ``load_policy``'s no_grad wrapper."""
+def policy_module(policy):
+    """The `InferencePolicy` module under ``load_policy``'s no_grad wrapper (for its raw mean)."""
     return getattr(policy, "__wrapped__", policy)
 
 
-def _learned_std(ck: dict):
+def learned_std(ck: dict):
+    """The action std (A,) of a checkpoint's policy, on the CPU."""
     import torch
 
     return torch.exp(ck["model"]["log_std"].float().cpu())
@@ -80,8 +80,9 @@ def _train_replay(argv: list[str]) -> int:
         write_train_replay,
     )
 
-    from .evaluate import load_policy, resolve_run
-    from .train import _load_corpus, _subset
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.learn.policy_file import load_policy
+    from dexplore.learn.run_folder import resolve_run
 
     p = argparse.ArgumentParser(prog="dexplore-eval train-replay", description=(
         "the policy plays the training env (its RSE state from the checkpoint) and counts training's success"))
@@ -101,13 +102,13 @@ def _train_replay(argv: list[str]) -> int:
     device = resolve_device(a.device)
     policy, ck = load_policy(ckpt, device)
     state = training_env_state(ck, ckpt)  # a policy-only file fails here, before the env is built
-    std = _learned_std(ck)
+    std = learned_std(ck)
     env_cfg = dataclasses.replace(cfg.env, device=device, world_count=a.worlds or cfg.env.world_count, seed=a.seed)
     sim_cfg = dataclasses.replace(cfg.sim, randomize=cfg.sim.randomize and not a.no_randomize)
     print(f"dexplore-eval train-replay: building the training env ({env_cfg.world_count} worlds)", flush=True)
-    env = training_env(load_hand(cfg.env.hand), _subset(_load_corpus(cfg), cfg.split, cfg.max_sequences),
-                       env_cfg, sim_cfg, state)
-    sampled = SampledPolicy(_module(policy), 0.0 * std if a.mean else std, a.seed)
+    corpus = load_run_corpus(cfg.corpus, cfg.references).subset(cfg.split, cfg.max_sequences)
+    env = training_env(load_hand(cfg.env.hand), corpus, env_cfg, sim_cfg, state)
+    sampled = SampledPolicy(policy_module(policy), 0.0 * std if a.mean else std, a.seed)
     res = {"checkpoint": str(ckpt), "mean_action": a.mean, "learned_std": std.tolist(),
            **replay_training_env(env, sampled, a.steps)}
     print(format_train_replay(res))
@@ -144,30 +145,3 @@ def main(argv: list[str]) -> int:
     """Run the subcommand ``argv[0]`` (one of :data:`SUBCOMMANDS`) with the rest of ``argv``."""
     return {"compare": _compare, "train-replay": _train_replay, "envelopes": _envelopes}[argv[0]](argv[1:])
 
-
-def evaluate_noisy_run(run_dir: Path, policy, ck: dict, cfg, hand, corpus, device: str, scales, *, learned: bool,
-                       channels: str, splits, max_sequences: int, repeats: int, perturb: float, seed: int) -> dict:
-    """``dexplore-eval --noise-std``: per split, :func:`dexplore.eval.noisy.evaluate_noisy` of the
-    checkpoint's policy (``policy`` as ``load_policy`` returns it, ``ck`` its checkpoint), the std
-    scales times its learned std when ``learned``; writes ``RUN/eval/<split>_noisy.json`` / ``.txt``
-    (not the deterministic evaluation's files). Returns split -> result."""
-    from dexplore.eval.noisy import evaluate_noisy, format_noisy, write_noisy
-
-    from .train import _subset
-
-    out = Path(run_dir) / "eval"
-    env_cfg = dataclasses.replace(cfg.env, device=device)
-    std = _learned_std(ck)
-    results = {}
-    for split in splits:
-        try:
-            sub = _subset(corpus, split, max_sequences)
-        except SystemExit as e:
-            print(f"dexplore-eval: skipped {split}: {e}")
-            continue
-        res = evaluate_noisy(_module(policy), scales, hand, sub, env_cfg, cfg.sim, learned_std=std if learned else None,
-                             channels=channels, repeats=repeats, perturb=perturb, seed=seed)
-        write_noisy(out, split, res)
-        print(f"dexplore-eval: {split}:\n{format_noisy(res)}", flush=True)
-        results[split] = res
-    return results

@@ -11,6 +11,14 @@ sim-to-sim check: ``--sim substeps=8`` asks whether the training physics was con
 ``--sim friction=0.6`` how robust the policy is). Its results go to
 ``<run>/sim-KEY=VALUE.../eval/`` unless ``--out`` is given, so the run's own evaluation is
 kept, and ``summary.json`` lists the overrides.
+
+Beside each split's tables, ``<split>_phases.json`` / ``.txt`` count in which phase of the
+reference the failed rollouts stop (`dexplore.eval.phases`); ``--tracking`` adds
+``<split>_tracking.json`` / ``.txt``, how far the robot's fingertips are from the human's per phase
+and object group (`dexplore.eval.tracking`). ``--noise-std S ...`` evaluates with the training's
+action noise instead (`dexplore.eval.noisy`; writes ``<split>_noisy.json`` / ``.txt`` only). The
+analysis subcommands ``dexplore-eval compare|train-replay|envelopes`` are described in
+`dexplore.cli.eval_tools` (``dexplore-eval compare --help``).
 """
 
 from __future__ import annotations
@@ -29,17 +37,25 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
+    import sys
+
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
+    from . import eval_tools
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in eval_tools.SUBCOMMANDS:
+        return eval_tools.main(argv)
     from dexplore.assets import load_hand
     from dexplore.data.corpus import load_run_corpus
     from dexplore.env import resolve_device
-    from dexplore.eval.run_report import evaluate_run
+    from dexplore.eval.run_report import evaluate_noisy_run, evaluate_run
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
 
-    p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0])
+    p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
+                                epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
     p.add_argument("--split", nargs="+", default=["train", "test"], help="splits to evaluate")
     p.add_argument("--corpus", default=None, help="evaluate on another corpus folder")
@@ -57,9 +73,22 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--sim", nargs="+", default=[], metavar="KEY=VALUE",
                    help="evaluate in other physics: SimConfig fields replacing the run's (e.g. substeps=8 "
                         "friction=0.6); results go to RUN/sim-KEY=VALUE.../ unless --out is given")
+    p.add_argument("--seed", type=int, default=0, help="seed of the palm offsets of --repeats and of --noise-std's noise")
+    p.add_argument("--tracking", action="store_true",
+                   help="also write SPLIT_tracking.json/.txt: fingertip error and hand opening against the human's, "
+                        "per phase of the reference and object group")
+    p.add_argument("--noise-std", type=float, nargs="+", default=None, metavar="S",
+                   help="evaluate with PPO's action noise of std S around the raw mean (one evaluation per S; "
+                        "0: the deterministic one); writes SPLIT_noisy.json/.txt only")
+    p.add_argument("--noise-learned", action="store_true",
+                   help="each S scales the policy's learned per-channel std (1: the training's noise)")
+    p.add_argument("--noise-channels", choices=["all", "wrist", "fingers"], default="all",
+                   help="action channels that get the noise (wrist: the first 6)")
     a = p.parse_args(argv)
     if a.repeats < 1 or a.perturb <= 0:
         p.error(f"--repeats must be >= 1 and --perturb > 0, got {a.repeats} and {a.perturb}")
+    if a.noise_std is not None and (min(a.noise_std) < 0 or a.tracking):
+        p.error(f"--noise-std wants values >= 0 (got {a.noise_std}) and goes without --tracking")
     from dexplore.sim import parse_overrides
 
     overrides = parse_overrides(a.sim)  # a bad item fails here, before anything is built
@@ -75,10 +104,17 @@ def _main(argv: list[str] | None) -> int:
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
-    policy, _ = load_policy(ckpt, device)
-    evaluate_run(out, policy, cfg, load_hand(cfg.env.hand), load_run_corpus(cfg.corpus, cfg.references), device,
-                 splits=a.split, max_sequences=a.max_sequences, repeats=a.repeats,
-                 perturb=a.perturb if a.repeats > 1 else 0.0, sim_overrides=overrides)
+    policy, ck = load_policy(ckpt, device)
+    hand, corpus = load_hand(cfg.env.hand), load_run_corpus(cfg.corpus, cfg.references)
+    perturb = a.perturb if a.repeats > 1 else 0.0
+    if a.noise_std is not None:
+        noisy_cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, **overrides))
+        evaluate_noisy_run(out, eval_tools.policy_module(policy), eval_tools.learned_std(ck), noisy_cfg, hand, corpus,
+                           device, a.noise_std, learned=a.noise_learned, channels=a.noise_channels, splits=a.split,
+                           max_sequences=a.max_sequences, repeats=a.repeats, perturb=perturb, seed=a.seed)
+        return 0
+    evaluate_run(out, policy, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
+                 repeats=a.repeats, perturb=perturb, sim_overrides=overrides, seed=a.seed, tracking=a.tracking)
     return 0
 
 

@@ -1,5 +1,6 @@
 """Evaluate a trained policy on the splits of a corpus and write the run's report
-(``RUN/eval/``): per-split tables, ``summary.json`` and ``table1.md``."""
+(``RUN/eval/``): per-split tables, failure phases (and hand tracking), ``summary.json`` and
+``table1.md``; or its evaluation with the training noise."""
 
 from __future__ import annotations
 
@@ -10,18 +11,24 @@ from pathlib import Path
 
 from dexplore.data.reference import ReferenceError
 
+from .noisy import evaluate_noisy, format_noisy, write_noisy
+from .phases import corpus_phases, format_failure_phases, write_failure_phases
 from .rollout import evaluate, table1_markdown, write_eval
+from .tracking import hand_tracking, write_tracking
 
-__all__ = ["evaluate_run"]
+__all__ = ["evaluate_noisy_run", "evaluate_run"]
 
 
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
-                 repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None) -> dict:
+                 repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
+                 tracking: bool = False) -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
     ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
-    ``perturb``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
+    ``perturb`` / ``seed``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
     that replace the run's (validated here), recorded in the summary. A split the corpus has
-    no sequence of is skipped, saying so."""
+    no sequence of is skipped, saying so. Beside each split's tables, ``<split>_phases.json`` /
+    ``.txt`` (`dexplore.eval.phases`) and, with ``tracking``, ``<split>_tracking.json`` / ``.txt``
+    (`dexplore.eval.tracking`)."""
     out = Path(run_dir) / "eval"
     splits = splits or cfg.eval_splits
     max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
@@ -38,8 +45,13 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         except ReferenceError as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
-        result = evaluate(policy, hand, sub, env_cfg, sim_cfg, repeats=repeats, perturb=perturb)
+        result = evaluate(policy, hand, sub, env_cfg, sim_cfg, repeats=repeats, perturb=perturb, seed=seed,
+                          record=tracking)
         write_eval(out, split, result)
+        phases = corpus_phases(sub)
+        stops = write_failure_phases(out, split, result["sequences"], phases)
+        if tracking:
+            write_tracking(out, split, hand_tracking(result, phases))
         summary["splits"][split] = result["overall"]
         o = result["overall"]
         spread = (f" (+- {o['success_rate_sem']:.1f} standard error over {o['repeats']} rollouts each, palm moved "
@@ -51,9 +63,34 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         if ended:
             print(f"dexplore-eval: {split}: failed rollouts ended by "
                   + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
+        print(format_failure_phases(f"dexplore-eval: {split}", stops).splitlines()[0], flush=True)
     method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
     if sim_overrides:
         method += " [sim " + ", ".join(f"{k}={v}" for k, v in sim_overrides.items()) + "]"
     (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def evaluate_noisy_run(run_dir: Path, inference, learned_std, cfg, hand, corpus, device: str, scales, *,
+                       learned: bool = False, channels: str = "all", splits=None, max_sequences: int = 0,
+                       repeats: int = 1, perturb: float = 0.0, seed: int = 0) -> dict:
+    """Per split, :func:`dexplore.eval.noisy.evaluate_noisy` of the policy ``inference`` (its
+    `InferencePolicy` module; ``learned_std`` (A,) its action std, which the std ``scales`` multiply
+    when ``learned``); writes ``RUN/eval/<split>_noisy.json`` / ``.txt`` only, leaving the
+    deterministic evaluation's files alone. ``cfg``: the run's `TrainConfig`. Returns split -> result."""
+    out = Path(run_dir) / "eval"
+    env_cfg = dataclasses.replace(cfg.env, device=device)
+    results = {}
+    for split in splits or cfg.eval_splits:
+        try:
+            sub = corpus.subset(split, max_sequences)
+        except ReferenceError as e:
+            print(f"dexplore-eval: skipped {split}: {e}")
+            continue
+        res = evaluate_noisy(inference, scales, hand, sub, env_cfg, cfg.sim, learned_std=learned_std if learned else None,
+                             channels=channels, repeats=repeats, perturb=perturb, seed=seed)
+        write_noisy(out, split, res)
+        print(f"dexplore-eval: {split}:\n{format_noisy(res)}", flush=True)
+        results[split] = res
+    return results
