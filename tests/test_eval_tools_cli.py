@@ -144,3 +144,10 @@ def test_compare_bad_input_names_the_file(tmp_path, capsys, case):
     named = {"missing_file": "train.csv: cannot read it", "unknown_sequence": "not_a_sequence",
              "bad_corpus": "no_such_corpus", "bad_frames": "train.csv:2: frames_played must be a whole number"}[case]
     assert named in err
+
+
+def test_noise_options_are_checked_before_anything_loads(tmp_path, capsys):
+    for args in (["--noise-std", "-0.1"], ["--noise-std", "0.2", "--tracking"]):
+        with pytest.raises(SystemExit):
+            eval_cli.main([str(tmp_path / "no_run"), *args])
+        assert "--noise-std wants values >= 0" in capsys.readouterr().err
