@@ -41,12 +41,14 @@ def training_env_state(checkpoint: dict, path: Path) -> dict:
 
 def training_env(hand, corpus, env_cfg, sim_cfg, env_state: dict | None = None):
     """The training env of ``env_cfg.world_count`` worlds over ``corpus`` (the training split), its
-    RSE state loaded from ``env_state`` (:func:`training_env_state`; None: a fresh env's)."""
+    RSE state loaded from ``env_state`` (:func:`training_env_state`; None: a fresh env's) and every
+    world reset from it, as a resumed training starts."""
     from dexplore.env import DexploreEnv
 
     env = DexploreEnv(hand, corpus, env_cfg, sim_cfg)
     if env_state is not None:
         env.load_state_dict(env_state)
+        env.reset()
     return env
 
 
