@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import subprocess
 import sys
@@ -9,6 +10,7 @@ import sys
 import trimesh
 
 from dexplore.assets import convex
+from dexplore.sim.progress import progress_on_stderr
 
 _COMPILE = """
 import warp as wp
@@ -49,7 +51,10 @@ def test_kernel_compilation_is_announced_once_per_cache(tmp_path):
     assert not [x for x in again.stderr.splitlines() if x.startswith("probe: ")]
 
 
-def test_coacd_says_what_it_decomposes_and_how_long_it_took(tmp_path, capsys):
+def test_coacd_says_what_it_decomposes_and_how_long_it_took(tmp_path, capsys, monkeypatch):
+    root = logging.getLogger("dexplore")  # as in a plain Python session: nothing shows INFO
+    monkeypatch.setattr(root, "handlers", [])
+    monkeypatch.setattr(root, "level", logging.NOTSET)
     box = trimesh.creation.box(extents=(0.031, 0.047, 0.029))
     calls = convex.COACD_CALLS
     convex.convex_decompose(box, max_hulls=4, cache_dir=tmp_path, name="probe-box.obj")
@@ -60,3 +65,11 @@ def test_coacd_says_what_it_decomposes_and_how_long_it_took(tmp_path, capsys):
     assert err[-1].startswith("dexplore: CoACD: probe-box.obj: 1 convex hulls in ")
     convex.convex_decompose(box, max_hulls=4, cache_dir=tmp_path, name="probe-box.obj")
     assert capsys.readouterr().err == "", "a cache hit is silent"
+
+    # A command showing progress gets the same lines under its own name, and only while it runs.
+    other = trimesh.creation.box(extents=(0.033, 0.047, 0.029))
+    with progress_on_stderr("probe"):
+        convex.convex_decompose(other, max_hulls=4, cache_dir=tmp_path, name="other.obj")
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("probe: CoACD: decomposing other.obj") and err[-1].startswith("probe: CoACD: other.obj: ")
+    assert root.handlers == [] and root.level == logging.NOTSET

@@ -289,12 +289,10 @@ def main(argv: list[str] | None = None) -> int:
         if speaks and not {"-h", "--help"} & set(args):  # the imports take tens of seconds
             print("dexplore-train: loading Warp, Newton and torch...", file=sys.stderr, flush=True)
         cfg, preset = parse_args(args)
-        from dexplore.sim.progress import KernelCompileProgress, show_progress
+        from dexplore.sim.progress import KernelCompileProgress, progress_on_stderr
 
-        if speaks:
-            show_progress("dexplore-train")
         try:
-            with KernelCompileProgress():
+            with progress_on_stderr("dexplore-train", enabled=speaks), KernelCompileProgress():
                 run_training(cfg, preset, args)
         finally:
             from dexplore.learn import distributed

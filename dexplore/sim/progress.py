@@ -14,6 +14,7 @@ Warp's internals.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import sys
@@ -21,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["KernelCompileProgress", "show_progress"]
+__all__ = ["KernelCompileProgress", "progress_on_stderr", "show_progress"]
 
 _log = logging.getLogger(__name__)
 
@@ -51,6 +52,26 @@ def show_progress(prefix: str) -> logging.Handler:
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     return handler
+
+
+@contextlib.contextmanager
+def progress_on_stderr(prefix: str, enabled: bool = True):
+    """:func:`show_progress` for the duration of a ``with`` block (a no-op when not
+    ``enabled``); the handler and the logger's level are put back afterwards."""
+    if not enabled:
+        yield None
+        return
+    root = logging.getLogger("dexplore")
+    level, handlers = root.level, list(root.handlers)
+    handler = show_progress(prefix)
+    try:
+        yield handler
+    finally:
+        root.removeHandler(handler)
+        for old in handlers:
+            if old not in root.handlers:
+                root.addHandler(old)
+        root.setLevel(level)
 
 
 class KernelCompileProgress:
