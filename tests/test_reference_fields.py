@@ -149,7 +149,9 @@ def test_the_commands_exit_with_one_line_and_no_traceback(tmp_path, prog, module
                           *(["--run-dir", str(tmp_path / "run")] if prog == "dexplore-train" else [])],
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 2, run.stderr[-2000:]
-    lines = [line for line in run.stderr.splitlines() if line.startswith(f"{prog}: ")]
+    # progress lines ("dexplore-train: loading ...") may come first; the error is one line
+    lines = [line for line in run.stderr.splitlines() if line.startswith(f"{prog}: error")]
     assert "Traceback" not in run.stderr and len(lines) == 1, run.stderr[-2000:]
+    assert run.stderr.rstrip("\n").splitlines()[-1] == lines[0]  # and the last thing said
     assert lines[0].startswith(f"{prog}: error: {bad}: ") and "keypoints" in lines[0], lines[0]
     assert not (tmp_path / "run").exists()  # refused before any run folder is written
