@@ -15,12 +15,12 @@ Per group and phase, over the group's frames of that phase:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .phases import OBJECT_GROUPS
+from .report_files import write_report
 from .tracking import TRACKING_PHASES
 
 __all__ = ["KAPPA_UNIT", "envelopes_by_phase", "format_envelopes", "write_envelopes"]
@@ -84,7 +84,4 @@ def format_envelopes(res: dict) -> str:
 
 def write_envelopes(out_dir: Path, res: dict) -> None:
     """``<out>/envelopes.json`` and ``.txt`` (the table of :func:`format_envelopes`)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "envelopes.json").write_text(json.dumps(res, indent=1))
-    (out_dir / "envelopes.txt").write_text(format_envelopes(res) + "\n")
+    write_report(out_dir, "envelopes", res, format_envelopes(res))

@@ -9,12 +9,12 @@ deterministic evaluation.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import torch
 
 from .metrics import SuccessCriteria
+from .report_files import write_report
 from .rollout import evaluate
 
 __all__ = ["CHANNELS", "SampledPolicy", "evaluate_noisy", "format_noisy", "noise_std", "write_noisy"]
@@ -100,7 +100,4 @@ def format_noisy(result: dict) -> str:
 
 def write_noisy(out_dir: Path, split: str, result: dict) -> None:
     """``<out>/<split>_noisy.json`` and ``.txt`` (the table of :func:`format_noisy`)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f"{split}_noisy.json").write_text(json.dumps(result, indent=1))
-    (out_dir / f"{split}_noisy.txt").write_text(format_noisy(result) + "\n")
+    write_report(out_dir, f"{split}_noisy", result, format_noisy(result))

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import collections
 import csv
-import json
 from pathlib import Path
 
 from .errors import EvalInputError
 from .phases import failure_phases, format_failure_phases, phase_of
+from .report_files import write_report
 
 __all__ = ["best_of", "compare", "format_per_sequence", "per_sequence", "read_sequence_table", "write_compare"]
 
@@ -121,9 +121,4 @@ def format_per_sequence(result: dict) -> str:
 
 def write_compare(out_dir: Path, name: str, result: dict) -> tuple[Path, Path]:
     """``<out>/<name>.json`` and ``<out>/<name>.txt`` (the table of :func:`format_per_sequence`)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    js, txt = out_dir / f"{name}.json", out_dir / f"{name}.txt"
-    js.write_text(json.dumps(result, indent=1))
-    txt.write_text(format_per_sequence(result) + "\n")
-    return js, txt
+    return write_report(out_dir, name, result, format_per_sequence(result))

@@ -12,10 +12,11 @@ included) whose last played frame lies after the lift.
 from __future__ import annotations
 
 import collections
-import json
 from pathlib import Path
 
 from dexplore.data.synthetic.motion import PHASES
+
+from .report_files import write_report
 
 __all__ = ["OBJECT_GROUPS", "corpus_phases", "ended_by_phase", "failure_phases", "format_failure_phases",
            "phase_counts", "phase_of", "write_failure_phases"]
@@ -94,8 +95,5 @@ def format_failure_phases(label: str, summary: dict) -> str:
 def write_failure_phases(out_dir: Path, split: str, rows: list[dict], phases: dict[str, dict]) -> dict:
     """``<out>/<split>_phases.json`` and ``.txt``: :func:`failure_phases` of a split's rows."""
     summary = failure_phases(rows, phases)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f"{split}_phases.json").write_text(json.dumps(summary, indent=1))
-    (out_dir / f"{split}_phases.txt").write_text(format_failure_phases(split, summary) + "\n")
+    write_report(out_dir, f"{split}_phases", summary, format_failure_phases(split, summary))
     return summary

@@ -15,12 +15,12 @@ A phase the rollout has no step in gives None.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .phases import OBJECT_GROUPS
+from .report_files import write_report
 
 __all__ = ["TRACKING_PHASES", "format_tracking", "hand_tracking", "rollout_tracking", "write_tracking"]
 
@@ -119,7 +119,4 @@ def format_tracking(track: dict) -> str:
 
 def write_tracking(out_dir: Path, split: str, track: dict) -> None:
     """``<out>/<split>_tracking.json`` and ``.txt`` (the table of :func:`format_tracking`)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f"{split}_tracking.json").write_text(json.dumps(track, indent=1))
-    (out_dir / f"{split}_tracking.txt").write_text(format_tracking(track) + "\n")
+    write_report(out_dir, f"{split}_tracking", track, format_tracking(track))

@@ -18,13 +18,13 @@ judged by training's criteria. Counted over ``steps`` control steps:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from .errors import EvalInputError
+from .report_files import write_report
 
 __all__ = ["format_train_replay", "replay_training_env", "training_env", "training_env_state", "write_train_replay"]
 
@@ -126,7 +126,4 @@ def format_train_replay(res: dict) -> str:
 
 def write_train_replay(out_dir: Path, res: dict) -> None:
     """``<out>/train_replay.json`` and ``.txt`` (the lines of :func:`format_train_replay`)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "train_replay.json").write_text(json.dumps(res, indent=1))
-    (out_dir / "train_replay.txt").write_text(format_train_replay(res) + "\n")
+    write_report(out_dir, "train_replay", res, format_train_replay(res))
