@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import re
 import sys
 import threading
 import time
@@ -25,6 +26,9 @@ from pathlib import Path
 __all__ = ["KernelCompileProgress", "progress_on_stderr", "show_progress"]
 
 _log = logging.getLogger(__name__)
+
+_BUILD_DIR = re.compile(r"_p\d+_t\d+$")
+"""Suffix of the folder Warp builds a module in before renaming it into place."""
 
 
 class _StderrLines(logging.Handler):
@@ -81,8 +85,8 @@ class KernelCompileProgress:
     (``compiling more Warp kernels...`` for later bursts) when its first module starts,
     ``... N kernel modules compiled, M compiling, T s`` every ``every_s`` seconds, and
     ``compiled N kernel modules in T s`` once no build has been running for ``quiet_s``
-    seconds (or at exit). Nothing is printed when every module comes from the cache. A
-    module built in less than ``poll_s`` may go uncounted.
+    seconds (or at exit); N counts the module folders that appeared in the cache meanwhile.
+    Nothing is printed when every module comes from the cache.
 
     Args:
         every_s: seconds between progress lines within a burst.
@@ -99,7 +103,7 @@ class KernelCompileProgress:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.total_modules = 0
-        """Modules this process compiled while the context was open."""
+        """Module folders added to the cache during this process's compilations."""
         self.total_s = 0.0
         """Seconds spent in bursts of compilation while the context was open."""
         self._bursts = 0
@@ -121,41 +125,44 @@ class KernelCompileProgress:
         if self._thread is not None:
             self._thread.join()
 
-    def _building(self) -> set[str]:
+    def _scan(self) -> tuple[set[str], set[str]]:
+        """(modules this process is building, finished module folders in the cache)."""
         try:
             with os.scandir(self.cache_dir) as entries:
-                return {e.name.split(self._tag)[0] for e in entries if self._tag in e.name}
+                names = [e.name for e in entries]
         except OSError:
-            return set()
+            return set(), set()
+        building = {n.split(self._tag)[0] for n in names if self._tag in n}
+        return building, {n for n in names if not _BUILD_DIR.search(n)}
 
     def _watch(self) -> None:
-        seen: set[str] = set()
         start = last_line = last_busy = None
+        before: set[str] = set()
         while True:
             stopping = self._stop.wait(self.poll_s)
             now = time.monotonic()
-            building = self._building()
+            building, finished = self._scan()
             if building:
                 if start is None:
                     start = last_line = now
-                    seen = set()
                     if self._bursts == 0:
                         _log.info(f"compiling Warp kernels (first run only, cached in {self.cache_dir})...")
                     else:
                         _log.info("compiling more Warp kernels...")
                     self._bursts += 1
-                seen |= building
                 last_busy = now
             if start is not None:
-                done = len(seen - building)
+                done = len(finished - before)
                 if building and now - last_line >= self.every_s:
                     last_line = now
                     _log.info(f"... {done} kernel modules compiled, {len(building)} compiling, "
                               f"{now - start:.0f} s")
                 if not building and (stopping or now - last_busy >= self.quiet_s):
-                    self.total_modules += len(seen)
+                    self.total_modules += done
                     self.total_s += last_busy - start
-                    _log.info(f"compiled {len(seen)} kernel modules in {last_busy - start:.0f} s")
+                    _log.info(f"compiled {done} kernel modules in {last_busy - start:.0f} s")
                     start = None
+            if start is None:
+                before = finished
             if stopping:
                 return
