@@ -12,6 +12,8 @@ import warp as wp
 
 import dexplore_kernels as dk
 
+from .wrist_velocity import read_wrist_velocity
+
 
 def _as(a: wp.array, dtype, shape) -> wp.array:
     """The same memory seen with another Warp dtype (e.g. (N, 7) float32 as (N,) transform)."""
@@ -24,8 +26,8 @@ class Readout:
     wrappers take. Build with :meth:`of` after the world's buffers are allocated."""
 
     body_world_start: wp.array  # (N,) int32
-    wrist_pose: wp.array  # (N,) transform view of world.wrist_pose
-    wrist_vel: wp.array  # (N,) spatial_vector view of world.wrist_vel
+    wrist_pose: wp.array  # (N, 1) transform view of world.wrist_pose
+    root_body: wp.array  # (1,) int32 the root (palm) body within a world
     object_pose: wp.array
     object_vel: wp.array
     body_pose: wp.array  # (N, B) transform view of world.body_pose
@@ -37,8 +39,8 @@ class Readout:
         slot = np.full(L.bodies_per_world, -1, np.int32)
         slot[L.contact_bodies] = np.arange(len(L.contact_bodies))
         return cls(body_world_start=world.model.body_world_start[:n],
-                   wrist_pose=_as(world.wrist_pose, wp.transform, (n,)),
-                   wrist_vel=_as(world.wrist_vel, wp.spatial_vector, (n,)),
+                   wrist_pose=_as(world.wrist_pose, wp.transform, (n, 1)),
+                   root_body=wp.array([L.root_body], dtype=wp.int32),
                    object_pose=_as(world.object_pose, wp.transform, (n,)),
                    object_vel=_as(world.object_vel, wp.spatial_vector, (n,)),
                    body_pose=_as(world.body_pose, wp.transform, (n, len(L.contact_bodies))),
@@ -48,7 +50,11 @@ class Readout:
 def read_outs(world) -> None:
     """Refresh every read-out of ``world`` from its current state and last contact list."""
     m, L, cfg, s, r = world.model, world.layout, world.cfg, world.state, world._readout
-    dk.world_bodies(s.body_q, s.body_qd, r.body_world_start, L.root_body, r.wrist_pose, r.wrist_vel)
+    dk.body_poses(s.body_q, r.body_world_start, r.root_body, r.wrist_pose)
+    # the palm twist from the wrist's joint rates (what the start cache keeps and resets restore)
+    wp.launch(read_wrist_velocity, dim=cfg.world_count, inputs=[
+        s.joint_q, s.joint_qd, L.coords_per_world, L.dofs_per_world, L.wrist_q, world._wrist_X_p],
+        outputs=[world.wrist_vel])
     dk.world_bodies(s.body_q, s.body_qd, r.body_world_start, L.object_body, r.object_pose, r.object_vel)
     dk.gather_joints(s.joint_q, s.joint_qd, L.coords_per_world, L.dofs_per_world, world._finger_q, world.joint_q,
                      world.joint_qd)

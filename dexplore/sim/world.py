@@ -29,7 +29,6 @@ from .builder import apply_material, build_model
 from .config import SimConfig
 from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
 from .reset import write_reset_state
-from .wrist_velocity import read_wrist_velocity
 
 _log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
 
@@ -204,12 +203,6 @@ class HandObjectWorld:
 
     def _readouts(self) -> None:
         rk.read_outs(self)
-        # the palm twist from the wrist's joint rates (what the start cache keeps and resets
-        # restore), in place of read_outs' root-body COM twist
-        L, s = self.layout, self.state
-        wp.launch(read_wrist_velocity, dim=self.cfg.world_count, inputs=[
-            s.joint_q, s.joint_qd, L.coords_per_world, L.dofs_per_world, L.wrist_q, self._wrist_X_p],
-            outputs=[self.wrist_vel])
 
     # ------------------------------------------------------------------ reset
     def reset(self, mask, wrist_pose, finger_q, object_pose, finger_qd=None, object_vel=None,
