@@ -11,6 +11,7 @@ import torch
 from test_learn_toy_env import PointEnv
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
 from dexplore.learn.errors import LearnConfigError
+from rollout_helpers import random_rollout
 from dexplore.learn.models import ActorCritic
 from dexplore.learn.ppo import PPO, bounds_loss
 from dexplore.learn.storage import RolloutStorage
@@ -39,14 +40,8 @@ def test_bounds_loss_gradient_pushes_the_mean_back():
 def _saturated_batch(ac: ActorCritic, t: int = 4, n: int = 16) -> RolloutStorage:
     """A rollout on which the actor's mean is ~2 on action 0 and ~-2 on action 1, with zero
     advantages (the surrogate then has no gradient) and returns equal to the values."""
-    g = torch.Generator().manual_seed(0)
-    st = RolloutStorage(t, n, num_obs=3, num_actions=2, device="cpu")
+    st = random_rollout(ac, t, n, torch.Generator().manual_seed(0))
     with torch.no_grad():
-        for i in range(t):
-            obs = torch.randn(n, 3, generator=g)
-            actions, logp, mean, std = ac.act(obs)
-            values = ac.evaluate(obs)
-            st.add(i, obs, actions, logp, values, mean, std, torch.zeros(n), torch.zeros(n))
         st.returns.copy_(st.values)
         st.advantages.zero_()
     return st

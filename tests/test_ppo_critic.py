@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from rollout_helpers import random_rollout
 from test_learn_toy_env import PointEnv
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig
 from dexplore.learn.errors import CheckpointError
@@ -35,12 +36,8 @@ def test_scale_aware_clip_fires_at_the_scaled_bound():
 
 def _batch(ac: ActorCritic, returns_offset: float, t: int = 4, n: int = 8) -> RolloutStorage:
     g = torch.Generator().manual_seed(0)
-    st = RolloutStorage(t, n, num_obs=3, num_actions=2, device="cpu")
+    st = random_rollout(ac, t, n, g)
     with torch.no_grad():
-        for i in range(t):
-            obs = torch.randn(n, 3, generator=g)
-            actions, logp, mean, std = ac.act(obs)
-            st.add(i, obs, actions, logp, ac.evaluate(obs), mean, std, torch.zeros(n), torch.zeros(n))
         st.returns.copy_(st.values + returns_offset + torch.randn(t, n, generator=g))
         st.advantages.copy_(torch.randn(t, n, generator=g))
     return st
