@@ -1,8 +1,10 @@
 """``dexplore-sweep EXPERIMENT``: run a sweep from ``experiments/sweeps`` (or a TOML path).
 
 Each grid point x seed becomes a ``dexplore-train`` run under ``--out/<name>/<run>``,
-executed as subprocesses (``--jobs`` at once, spread over ``--devices``); finished runs
-are skipped, so an interrupted sweep continues. The collected evaluation results are
+executed as subprocesses (``--jobs`` at once, spread over ``--devices``), or with
+``--backend ray`` as tasks on a Ray cluster (one trial per GPU; ``--ray-address`` joins a
+running cluster, whose nodes must all see ``--out``); finished runs are skipped, so an
+interrupted sweep continues on either backend. The collected evaluation results are
 written as ``results.{md,csv,json}`` and printed.
 """
 
@@ -30,6 +32,13 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs") / "sweeps", help="parent folder of the sweep's runs")
     p.add_argument("--jobs", type=int, default=1, help="runs at once")
     p.add_argument("--devices", nargs="*", default=None, help="devices dealt round-robin (e.g. cuda:0 cuda:1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: subprocesses on this machine; ray: tasks on a Ray cluster")
+    p.add_argument("--ray-address", default=None,
+                   help="address of a running Ray cluster (default: start a local one for the sweep)")
+    p.add_argument("--gpus-per-trial", type=float, default=None,
+                   help="Ray GPUs per trial (default: 1 on a cluster with GPUs, else 0)")
+    p.add_argument("--cpus-per-trial", type=float, default=1.0, help="Ray CPUs per trial")
     p.add_argument("--dry-run", action="store_true", help="print the commands only")
     p.add_argument("--collect-only", action="store_true", help="only collect existing results")
     # split at "--" by hand: a REMAINDER positional would swallow the options written after the
@@ -37,6 +46,11 @@ def _main(argv: list[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--") if "--" in argv else len(argv)
     a = p.parse_args(argv[:cut])
+    if a.backend == "ray" and (a.jobs != 1 or a.devices):
+        p.error("--jobs and --devices belong to the local backend; with --backend ray the cluster places trials "
+                "(--gpus-per-trial, --cpus-per-trial)")
+    if a.backend == "local" and (a.ray_address or a.gpus_per_trial is not None or a.cpus_per_trial != 1.0):
+        p.error("--ray-address, --gpus-per-trial and --cpus-per-trial need --backend ray")
     spec = load_sweep(a.experiment)
     extra = argv[cut + 1:]
     if extra:
@@ -45,7 +59,13 @@ def _main(argv: list[str] | None) -> int:
         spec = replace(spec, args=spec.args + tuple(extra))
     out = a.out / spec.name
     if not a.collect_only:
-        outcomes = run_sweep(spec, out, jobs=a.jobs, devices=a.devices, dry_run=a.dry_run)
+        if a.backend == "ray":
+            from dexplore.sweep.ray_backend import run_sweep_ray
+
+            outcomes = run_sweep_ray(spec, out, address=a.ray_address, gpus_per_trial=a.gpus_per_trial,
+                                     cpus_per_trial=a.cpus_per_trial, dry_run=a.dry_run)
+        else:
+            outcomes = run_sweep(spec, out, jobs=a.jobs, devices=a.devices, dry_run=a.dry_run)
         if a.dry_run:
             return 0
         failed = [o for o in outcomes if o.returncode != 0]

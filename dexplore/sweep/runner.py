@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .spec import SweepRun, SweepSpec
 
-__all__ = ["RunOutcome", "run_sweep", "collect_results", "results_markdown"]
+__all__ = ["RunOutcome", "run_sweep", "pending_trials", "trial_command", "collect_results", "results_markdown"]
 
 SUMMARY = Path("eval") / "summary.json"
 
@@ -33,7 +33,7 @@ class RunOutcome:
     skipped: bool
 
 
-def _command(run: SweepRun, run_dir: Path, device: str | None) -> list[str]:
+def trial_command(run: SweepRun, run_dir: Path, device: str | None) -> list[str]:
     """The run's ``dexplore-train`` command. A folder left by an unfinished attempt (no summary)
     is resumed from its latest checkpoint, or started over (``--overwrite``) if it has none."""
     from dexplore.learn.run_folder import held_run
@@ -50,28 +50,38 @@ def _command(run: SweepRun, run_dir: Path, device: str | None) -> list[str]:
     return cmd
 
 
+def pending_trials(spec: SweepSpec, out_dir: Path) -> tuple[list[tuple[SweepRun, Path]], list[RunOutcome]]:
+    """The runs of ``spec`` still to run (with their folders under ``out_dir``), and the
+    outcomes of those already finished (their folder holds the evaluation summary), which are
+    skipped. Both backends use it, so a sweep continues the same way on either."""
+    todo, skipped = [], []
+    for run in spec.runs():
+        run_dir = Path(out_dir) / run.name
+        if (run_dir / SUMMARY).is_file():
+            skipped.append(RunOutcome(run, run_dir, 0, 0.0, skipped=True))
+        else:
+            todo.append((run, run_dir))
+    return todo, skipped
+
+
 def run_sweep(
     spec: SweepSpec, out_dir: Path, *, jobs: int = 1, devices: list[str] | None = None, dry_run: bool = False
 ) -> list[RunOutcome]:
     """Run every run of ``spec`` under ``out_dir/<run name>``; returns their outcomes."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs = spec.runs()
     devices = devices or [None]
-    pending = list(enumerate(runs))
+    if dry_run:
+        for i, run in enumerate(spec.runs()):
+            print(" ".join(trial_command(run, out_dir / run.name, devices[i % len(devices)])))
+        return []
+    todo, outcomes = pending_trials(spec, out_dir)
+    pending = list(enumerate(todo))
     active: list[tuple[subprocess.Popen, SweepRun, Path, float, object]] = []
-    outcomes: list[RunOutcome] = []
     while pending or active:
         while pending and len(active) < max(1, jobs):
-            i, run = pending.pop(0)
-            run_dir = out_dir / run.name
-            cmd = _command(run, run_dir, devices[i % len(devices)])
-            if dry_run:
-                print(" ".join(cmd))
-                continue
-            if (run_dir / SUMMARY).is_file():
-                outcomes.append(RunOutcome(run, run_dir, 0, 0.0, skipped=True))
-                continue
+            i, (run, run_dir) = pending.pop(0)
+            cmd = trial_command(run, run_dir, devices[i % len(devices)])
             run_dir.mkdir(parents=True, exist_ok=True)
             log = open(run_dir / "stdout.log", "ab")
             env = dict(os.environ, PYTHONUNBUFFERED="1")
