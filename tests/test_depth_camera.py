@@ -92,7 +92,7 @@ def _analytic_depth(cam, pose7, box_pose, lo, hi, scale, table_half, margin=0.0)
 
 
 def _camera(world, **kw):
-    cfg = CameraConfig(**{"width": 40, "height": 32, "point_noise": 0.0, "num_points": 64, **kw})
+    cfg = CameraConfig(**{"width": 80, "height": 64, "point_noise": 0.0, "num_points": 64, **kw})
     return WorldCamera(world, cfg, seed=3)
 
 
@@ -103,7 +103,7 @@ def _set_pose(cam, poses):
 def test_depth_of_a_box_on_the_table_is_analytic(world):
     box_pose = _place(world, HAND_AWAY)
     cam = _camera(world)
-    eyes = [(0.25, -0.2, 0.45), (-0.1, 0.3, 0.6)]
+    eyes = [(0.15, -0.12, 0.25), (-0.05, 0.2, 0.3)]
     poses = [_look_at(e, (box_pose[0, 0], box_pose[0, 1], 0.02)) for e in eyes]
     _set_pose(cam, poses)
     cam.capture()
@@ -139,7 +139,7 @@ def _box_surface_distance(p, box_pose, lo, hi, scale):
 def test_points_lie_on_the_box_and_keep_only_object_and_hand(world):
     box_pose = _place(world, HAND_AWAY)
     cam = _camera(world, num_points=64)
-    _set_pose(cam, [_look_at((0.25, -0.2, 0.45), box_pose[w, :3]) for w in range(N)])
+    _set_pose(cam, [_look_at((0.15, -0.12, 0.25), box_pose[w, :3]) for w in range(N)])
     cam.capture()
     pts, lab, cnt = cam.points.numpy(), cam.point_label.numpy(), cam.valid_count.numpy()
     lo, hi = _box_half(world)
@@ -178,7 +178,7 @@ def test_point_count_and_noise_follow_the_settings(world):
     box_pose = _place(world, HAND_AWAY)
     noise = 0.01
     cam = _camera(world, num_points=48, point_noise=noise)
-    _set_pose(cam, [_look_at((0.0, -0.3, 0.5), box_pose[w, :3]) for w in range(N)])
+    _set_pose(cam, [_look_at((0.0, -0.2, 0.25), box_pose[w, :3]) for w in range(N)])
     cam.capture()
     assert cam.points.shape == (N, 48) and cam.point_label.shape == (N, 48)
     pts, cnt = cam.points.numpy(), cam.valid_count.numpy()
@@ -197,13 +197,13 @@ def test_hidden_object_gives_an_empty_flagged_cloud(world):
     _place(world, HAND_AWAY)
     cam = _camera(world)
     # looking at an empty corner of the table, then at the sky
-    _set_pose(cam, [_look_at((0.45, 0.45, 0.3), (0.5, 0.5, 0.0)), _look_at((0.0, 0.0, 1.0), (0.3, 0.0, 1.5))])
+    _set_pose(cam, [_look_at((0.35, 0.35, 0.25), (0.35, 0.35, 0.0)), _look_at((0.0, 0.0, 1.0), (0.3, 0.0, 1.5))])
     cam.capture()
     pts, lab, cnt = cam.points.numpy(), cam.point_label.numpy(), cam.valid_count.numpy()
     np.testing.assert_array_equal(cnt, 0)
     assert np.all(lab == 0) and np.all(pts == 0) and np.all(np.isfinite(pts))
     depth = cam.depth.numpy()
-    assert (depth[0] > 0).mean() > 0.9 and np.all(depth[1] == 0)  # the table is seen, then nothing
+    assert np.all(depth[0] > 0) and np.all(depth[1] == 0)  # the table is seen, then nothing
 
 
 def test_redraw_keeps_poses_on_the_hemisphere(world):
@@ -232,7 +232,7 @@ def test_torch_views_are_zero_copy(world):
     cam = _camera(world, num_points=16)
     v = cam.torch_views()
     assert tuple(v["points"].shape) == (N, 16, 3) and v["points"].data_ptr() == cam.points.ptr
-    assert tuple(v["depth"].shape) == (N, 32, 40) and v["depth"].data_ptr() == cam.depth.ptr
+    assert tuple(v["depth"].shape) == (N, 64, 80) and v["depth"].data_ptr() == cam.depth.ptr
     assert tuple(v["cam_pose"].shape) == (N, 7) and v["valid_count"].data_ptr() == cam.valid_count.ptr
     assert v["point_label"].data_ptr() == cam.point_label.ptr
 
