@@ -35,9 +35,10 @@ def squared_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Squared Euclidean distance between a (B, S, 3) and b (B, N, 3) -> (B, S, N), summed as
     (dx^2 + dy^2) + dz^2 one coordinate at a time: exact differences (no |a|^2 - 2ab + |b|^2
     cancellation) without a (B, S, N, 3) intermediate."""
-    d2 = (a[:, :, None, 0] - b[:, None, :, 0]) ** 2
+    a_t, b_t = a.transpose(1, 2).contiguous(), b.transpose(1, 2).contiguous()  # (B, 3, .)
+    d2 = (a_t[:, 0, :, None] - b_t[:, 0, None, :]) ** 2
     for k in (1, 2):
-        d2 = d2 + (a[:, :, None, k] - b[:, None, :, k]) ** 2
+        d2 = d2 + (a_t[:, k, :, None] - b_t[:, k, None, :]) ** 2
     return d2
 
 
@@ -61,21 +62,23 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int, mask: torch.Tensor | N
     rows = torch.arange(b, device=xyz.device)
     start = start.to(device=xyz.device, dtype=torch.long)
     start = torch.where(mask[rows, start], start, first_valid_index(mask))
+    xyz = torch.where(mask[..., None], xyz, 0.0)  # an empty slot may hold NaN; keep it out of the sums
+    # dist: squared distance to the picked set for an unpicked valid point (>= 0), _PICKED or
+    # _EMPTY otherwise; minimum() keeps the negative marks, so the loop needs no branch and no
+    # host sync (CUDA-graph capturable), a handful of kernels per pick.
     dist = torch.where(mask, torch.inf, _EMPTY).to(xyz.dtype)
-    idx = torch.empty(b, npoint, dtype=torch.long, device=xyz.device)
-    valid = torch.empty(b, npoint, dtype=torch.bool, device=xyz.device)
-    current = start
-    ok = mask[rows, current]
-    for k in range(npoint):
-        idx[:, k] = torch.where(ok, current, idx[:, 0] if k else current)
-        valid[:, k] = ok
-        picked = xyz[rows, current]  # (B, 3)
-        d = squared_distance(picked[:, None, :], xyz)[:, 0]
-        dist = torch.where(dist >= 0, torch.minimum(dist, d), dist)
-        dist[rows, current] = torch.where(ok, _PICKED, dist[rows, current])
-        best, current = dist.max(1)  # max returns the first maximal index, like numpy's argmax
-        ok = best >= 0
-    return idx, valid
+    xyz_t = xyz.transpose(1, 2).contiguous()  # (B, 3, N): the 3-wide sum runs over an outer axis
+    picks, bests = [start], [torch.where(mask[rows, start], 0.0, _EMPTY).to(xyz.dtype)]
+    current = start[:, None]
+    for _ in range(npoint - 1):
+        d = ((xyz_t - torch.gather(xyz_t, 2, current[:, None, :].expand(-1, 3, -1))) ** 2).sum(1)
+        dist = torch.minimum(dist, d).scatter_(1, current, _PICKED)
+        best, current = dist.max(1, keepdim=True)  # the first maximal index, like numpy's argmax
+        picks.append(current[:, 0])
+        bests.append(best[:, 0])
+    idx = torch.stack(picks, 1)
+    valid = torch.stack(bests, 1) >= 0
+    return torch.where(valid, idx, idx[:, :1]), valid
 
 
 @torch.no_grad()
@@ -124,17 +127,14 @@ def shared_mlp(in_dim: int, widths: Sequence[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-def masked_max(x: torch.Tensor, valid: torch.Tensor, dim: int) -> torch.Tensor:
-    """Max of x (..., C) over dim where valid (x's shape less C) is True; 0 where none is."""
-    filled = x.masked_fill(~valid[..., None], -torch.inf)
-    m = filled.amax(dim)
-    return torch.where(valid.any(dim)[..., None], m, torch.zeros_like(m))
-
-
 class SetAbstraction(nn.Module):
     """One PointNet++ set-abstraction layer: npoint centroids by farthest-point sampling, a ball
     of nsample neighbours (radius in m) around each, the shared MLP over [offset / radius,
-    features] of each neighbour, max-pooled over the ball's valid members."""
+    features] of each neighbour, max-pooled over the ball.
+
+    No mask is needed in the pools: a ball's padded slots repeat its first member, and a centroid
+    slot past a short cloud's valid count repeats centroid 0 (its ball and feature too), so a max
+    over all slots is the max over the valid ones. A valid centroid is a member of its own ball."""
 
     def __init__(self, npoint: int, radius: float, nsample: int, in_features: int, widths: Sequence[int]):
         super().__init__()
@@ -146,15 +146,14 @@ class SetAbstraction(nn.Module):
                 start: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """xyz (B, N, 3), features (B, N, C) or None, mask (B, N) bool ->
         (centroids (B, npoint, 3), features (B, npoint, out_features), centroid mask (B, npoint));
-        an invalid centroid's feature is 0."""
+        an invalid centroid repeats centroid 0 (features finite, meaningless for an all-empty cloud)."""
         idx, centre_ok = farthest_point_sample(xyz, self.npoint, mask, start)
         centres = gather_points(xyz, idx)
-        nbr, nbr_ok = ball_query(xyz, centres, self.radius, self.nsample, mask, centre_ok)
+        nbr, _ = ball_query(xyz, centres, self.radius, self.nsample, mask)
         grouped = (gather_points(xyz, nbr) - centres[:, :, None, :]) / self.radius
         if features is not None:
             grouped = torch.cat([grouped, gather_points(features, nbr)], -1)
-        pooled = masked_max(self.mlp(grouped), nbr_ok, dim=2)
-        return centres, pooled, centre_ok
+        return centres, self.mlp(grouped).amax(2), centre_ok
 
 
 class PointNetEncoder(nn.Module):
@@ -166,8 +165,8 @@ class PointNetEncoder(nn.Module):
     (B, out_dim)."""
 
     def __init__(self, out_dim: int = 256, npoints: Sequence[int] = (128, 32), radii: Sequence[float] = (0.04, 0.08),
-                 nsamples: Sequence[int] = (16, 16), mlps: Sequence[Sequence[int]] = ((64, 64, 128), (128, 128, 256)),
-                 global_mlp: Sequence[int] = (256, 512), in_features: int = 0):
+                 nsamples: Sequence[int] = (16, 16), mlps: Sequence[Sequence[int]] = ((32, 32, 64), (64, 64, 128)),
+                 global_mlp: Sequence[int] = (128, 256), in_features: int = 0):
         super().__init__()
         if not (len(npoints) == len(radii) == len(nsamples) == len(mlps)):
             raise ValueError(f"PointNetEncoder: {len(npoints)} npoints, {len(radii)} radii, {len(nsamples)} nsamples "
@@ -198,6 +197,6 @@ class PointNetEncoder(nn.Module):
         mask = mask.bool()
         for i, layer in enumerate(self.layers):
             xyz, feats, mask = layer(xyz, feats, mask, start if i == 0 else None)
-        pooled = masked_max(self.global_mlp(torch.cat([xyz, feats], -1)), mask, dim=1)
+        pooled = self.global_mlp(torch.cat([xyz, feats], -1)).amax(1)  # padded centroids repeat centroid 0
         pooled = torch.where(mask.any(1, keepdim=True), pooled, self.empty_feature.expand_as(pooled))
         return self.head(pooled)

@@ -49,9 +49,9 @@ class StudentConfig:
     """Ball-query radius per set-abstraction layer, m."""
     sa_nsample: tuple[int, ...] = (16, 16)
     """Neighbours per ball per set-abstraction layer."""
-    sa_mlps: tuple[tuple[int, ...], ...] = ((64, 64, 128), (128, 128, 256))
+    sa_mlps: tuple[tuple[int, ...], ...] = ((32, 32, 64), (64, 64, 128))
     """Shared-MLP widths per set-abstraction layer."""
-    global_mlp: tuple[int, ...] = (256, 512)
+    global_mlp: tuple[int, ...] = (128, 256)
     """Widths of the global PointNet layer before its max pool."""
     point_channels: int = 0
     """Per-point features beside xyz (e.g. a one-hot object/hand label); 0: xyz only."""
