@@ -181,11 +181,12 @@ class StudentPolicy(nn.Module):
         """The decoder's goal input (B, sum goal_dims + len(goal_dims)): each group normalized
         where given, its mask token where not, then the mask bits as 0/1."""
         mask = goal_mask.bool()
+        dtype = next(iter(goals.values())).dtype if goals else torch.float32
         parts = []
         for i, name in enumerate(self.goal_names):
             g = self.goal_norms[name](goals[name])
             parts.append(torch.where(mask[:, i:i + 1], g, self.goal_tokens[name].to(g.dtype).expand_as(g)))
-        parts.append(mask.to(torch.float32))
+        parts.append(mask.to(dtype))
         return torch.cat(parts, -1)
 
     def observe(self, proprio: torch.Tensor, points: torch.Tensor, point_mask: torch.Tensor,
