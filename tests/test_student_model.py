@@ -152,12 +152,19 @@ def test_mask_tokens_replace_masked_goals():
     # unmasking fingertips now lets its values through
     x2 = dict(x, goal_mask=torch.ones(B, 2, dtype=torch.bool))
     y = model.act(*act_args(x2))
-    assert not torch.allclose(model.act(*act_args(dict(x2, goals=dict(x2["goals"], fingertips=x2["goals"]["fingertips"] + 0.5)))), y)
+    moved = dict(x2["goals"], fingertips=x2["goals"]["fingertips"] + 0.5)
+    assert not torch.allclose(model.act(*act_args(dict(x2, goals=moved))), y)
     # the token is what a masked row sees: changing it changes those rows only
     with torch.no_grad():
         model.goal_tokens["fingertips"].add_(1.0)
     assert not torch.allclose(model.act(*act_args(x)), base)
     assert torch.equal(model.act(*act_args(x2)), y)
+    # per row: in one batch, only the rows that are given fingertips see their values
+    rows = torch.tensor([True, False, True, False, False])
+    x3 = dict(x, goal_mask=torch.stack([torch.ones(B, dtype=torch.bool), rows], 1))
+    y3 = model.act(*act_args(x3))
+    z3 = model.act(*act_args(dict(x3, goals=dict(x3["goals"], fingertips=x3["goals"]["fingertips"] + 0.5))))
+    assert torch.equal(z3[~rows], y3[~rows]) and not torch.allclose(z3[rows], y3[rows])
 
 
 def test_empty_cloud_gives_finite_outputs():
