@@ -177,3 +177,20 @@ def test_encoder_point_features_and_shape_errors():
         enc(pts, m)
     with pytest.raises(ValueError, match=r"\(B, N, 3\)"):
         enc(pts[..., :2], m, feats)
+
+
+def test_encoder_is_per_cloud_and_ignores_where_the_empty_slots_are():
+    enc = small_encoder()
+    xyz, mask = random_clouds(5, n=32)
+    pts, m = torch.from_numpy(xyz), torch.from_numpy(mask)
+    batched = enc(pts, m)
+    for b in range(4):  # each cloud alone gives its row of the batch
+        torch.testing.assert_close(enc(pts[b:b + 1], m[b:b + 1])[0], batched[b], rtol=1e-5, atol=1e-6)
+    # the valid points of cloud 1 packed at the front of a shorter cloud, order kept: the same
+    # picks, the same balls, the same feature
+    keep = m[1]
+    k = int(keep.sum())
+    packed = torch.zeros(1, k + 4, 3)
+    packed[0, :k] = pts[1, keep]
+    packed_mask = torch.arange(k + 4)[None] < k
+    torch.testing.assert_close(enc(packed, packed_mask)[0], batched[1], rtol=1e-5, atol=1e-6)
