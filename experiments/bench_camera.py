@@ -72,14 +72,14 @@ def bench(world, cfg: CameraConfig, order, reps: int) -> dict:
         dkd.depth_to_points(cam.depth, cam.shape_index, cam.shape_label, cam.cam_pose, cam.intrinsics,
                             cfg.point_noise, cam.seed, cam._frame, cam._cand_points, cam._cand_label)
 
-    def sample():
-        back_project()  # FPS compacts its candidates in place: refill them first
+    def sample():  # in-place compaction leaves the same candidate set: repeated calls do equal work
         dkp.farthest_points(cam._cand_points, cam._cand_label, cam._start, cam._dist, cam.points,
                             cam.point_label, cam.valid_count)
 
     t_render = _timed(render, reps, dev)
     t_back = _timed(back_project, reps, dev)
-    t_fps = _timed(sample, reps, dev) - t_back
+    back_project()
+    t_fps = _timed(sample, reps, dev)
     t_eager = _timed(cam.capture, reps, dev)
     t_graph = None
     if wp.get_device(dev).is_cuda:

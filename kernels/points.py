@@ -9,10 +9,13 @@ World w has M candidate slots (one per pixel), of which those with a non-zero la
   candidate number ``start[w] % m`` (in slot order); each next pick is the candidate with the
   largest squared distance to the picks so far (the lowest index among ties); ``count = N``.
 
-One thread per world runs the O(N m) loop; the candidates are compacted in place first, so the
-loop visits only the valid ones (for a 64 x 64 image the object and hand cover a few hundred
-pixels). Nothing is allocated: the caller passes a (W, M) float scratch row for the running
-distances.
+One block of lanes per world (`wp.launch_tiled`): the candidates are compacted in place first
+(a block prefix sum per chunk of slots), so the O(N m) loop visits only the valid ones, split
+over the lanes, with two block reductions per pick (the largest distance, then the lowest slot
+holding it, so ties resolve as in a sequential loop). A single thread per world would run
+N m steps in a row (about 3e5 for 600 visible pixels and N = 512), which is long next to a
+control step on a GPU and would dominate a batch-1 student step. Nothing is allocated: the
+caller passes a (W, M) float scratch row for the running distances.
 """
 
 from __future__ import annotations
@@ -37,60 +40,86 @@ def farthest_points_kernel(
     label: wp.array(dtype=wp.int32, ndim=2),
     count: wp.array(dtype=wp.int32),
 ):
-    """One thread = one world (module docstring)."""
-    w = wp.tid()
+    """One block = one world, its lanes splitting the candidates (module docstring). Every
+    branch below depends on block-uniform values only, so all lanes reach every tile op."""
+    w, lane = wp.tid()
+    nb = wp.block_dim()
     n_cand = cand_points.shape[1]
     n_out = points.shape[1]
+    # in-place compaction, nb slots at a time: a chunk is read before the prefix sum and
+    # written below its own end, so no slot is overwritten before it is read
     m = int(0)
-    for i in range(n_cand):  # compact in place: m <= i, so no unread slot is overwritten
-        lab = cand_label[w, i]
-        if lab != 0:
-            cand_points[w, m] = cand_points[w, i]
-            cand_label[w, m] = lab
-            m += 1
+    c0 = int(0)
+    while c0 < n_cand:
+        i = c0 + lane
+        lab = int(0)
+        p = wp.vec3(0.0)
+        if i < n_cand:
+            lab = cand_label[w, i]
+            p = cand_points[w, i]
+        flag = wp.where(lab != 0, 1, 0)
+        flags = wp.tile(flag)
+        pos = wp.tile_extract(wp.tile_scan_exclusive(flags), lane)
+        total = wp.tile_extract(wp.tile_sum(flags), 0)
+        if flag != 0:
+            cand_points[w, m + pos] = p
+            cand_label[w, m + pos] = lab
+        m += total
+        c0 += nb
+    for i in range(m + lane, n_cand, nb):  # the tail is no candidate: a second call sees the same set
+        cand_label[w, i] = 0
+    # a block-wide reduction synchronizes the lanes: the compacted slots are visible to all after it
+    m = wp.tile_extract(wp.tile_max(wp.tile(m)), 0)
     if m <= n_out:
-        for k in range(n_out):
+        for k in range(lane, n_out, nb):
             if k < m:
                 points[w, k] = cand_points[w, k]
                 label[w, k] = cand_label[w, k]
             else:
                 points[w, k] = wp.vec3(0.0)
                 label[w, k] = 0
-        count[w] = m
+        if lane == 0:
+            count[w] = m
         return
-    for j in range(m):
+    for j in range(lane, m, nb):  # lane l owns the running distances of slots l, l + nb, ...
         dist[w, j] = 3.0e38
     cur = start[w] % m
     if cur < 0:
         cur += m
     for k in range(n_out):
         p = cand_points[w, cur]
-        points[w, k] = p
-        label[w, k] = cand_label[w, cur]
+        if lane == 0:
+            points[w, k] = p
+            label[w, k] = cand_label[w, cur]
         if k + 1 < n_out:
             best = float(-1.0)
-            best_j = int(0)
-            for j in range(m):
+            best_j = int(n_cand)
+            for j in range(lane, m, nb):
                 dj = wp.min(dist[w, j], wp.length_sq(cand_points[w, j] - p))
                 dist[w, j] = dj
-                if dj > best:
+                if dj > best:  # strict: the lowest slot among a lane's ties
                     best = dj
                     best_j = j
-            cur = best_j
-    count[w] = n_out
+            # the largest distance, then the lowest slot holding it (the oracle's tie rule)
+            top = wp.tile_extract(wp.tile_max(wp.tile(best)), 0)
+            cur = wp.tile_extract(wp.tile_min(wp.tile(wp.where(best == top, best_j, n_cand))), 0)
+    if lane == 0:
+        count[w] = n_out
 
 
 def farthest_points(cand_points: wp.array, cand_label: wp.array, start: wp.array, dist: wp.array,
-                    points: wp.array, label: wp.array, count: wp.array) -> None:
+                    points: wp.array, label: wp.array, count: wp.array, block_dim: int = 128) -> None:
     """Reduce each world's labelled candidates to N points (module docstring).
 
     Args:
         cand_points: (W, M) vec3 candidates [m]; compacted in place (valid ones first).
-        cand_label: (W, M) int32, 0 = not a candidate; compacted in place with the points.
+        cand_label: (W, M) int32, 0 = not a candidate; compacted in place with the points (the
+            slots after the valid ones set to 0), so a repeated call gives the same output.
         start: (W,) int32 index (among the valid candidates, modulo their count) of the first pick.
         dist: (W, M) float32 scratch.
         points: (W, N) vec3 output points; label: (W, N) int32 their labels (0 = empty slot);
         count: (W,) int32 filled slots, min(m, N).
+        block_dim: lanes per world on CUDA (Warp runs tile kernels with one lane on the CPU).
     """
     check_array("cand_points", cand_points, wp.vec3, (None, None))
     n, m = cand_points.shape
@@ -102,5 +131,5 @@ def farthest_points(cand_points: wp.array, cand_label: wp.array, start: wp.array
     check_array("count", count, wp.int32, (n,))
     dev = common_device(cand_points=cand_points, cand_label=cand_label, start=start, dist=dist, points=points,
                         label=label, count=count)
-    wp.launch(farthest_points_kernel, dim=n, inputs=[cand_points, cand_label, start, dist],
-              outputs=[points, label, count], device=dev)
+    wp.launch_tiled(farthest_points_kernel, dim=[n], inputs=[cand_points, cand_label, start, dist],
+                    outputs=[points, label, count], block_dim=int(block_dim), device=dev)

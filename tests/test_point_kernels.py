@@ -176,15 +176,16 @@ def _fps_oracle(cand, lab, start, n_out):
     return out, out_lab, n_out
 
 
-def _run_fps(cand, lab, start, n_out):
+def _run_fps(cand, lab, start, n_out, repeat=1):
     n, m = lab.shape
     cp = wp.array(cand, dtype=wp.vec3, device=DEV)
     cl = wp.array(lab, dtype=wp.int32, device=DEV)
     pts = wp.zeros((n, n_out), dtype=wp.vec3, device=DEV)
     pl = wp.zeros((n, n_out), dtype=wp.int32, device=DEV)
     cnt = wp.zeros(n, dtype=wp.int32, device=DEV)
-    dkp.farthest_points(cp, cl, wp.array(start, dtype=wp.int32, device=DEV),
-                        wp.zeros((n, m), dtype=float, device=DEV), pts, pl, cnt)
+    for _ in range(repeat):
+        dkp.farthest_points(cp, cl, wp.array(start, dtype=wp.int32, device=DEV),
+                            wp.zeros((n, m), dtype=float, device=DEV), pts, pl, cnt)
     return pts.numpy(), pl.numpy(), cnt.numpy()
 
 
@@ -204,6 +205,10 @@ def test_farthest_points_match_the_oracle():
         np.testing.assert_array_equal(pts[w], ref)
     assert cnt[0] == n_out and cnt[2] == (lab[2] != 0).sum() < n_out and cnt[3] == 0
     assert np.all(pl[3] == 0) and np.all(pts[3] == 0) and np.all(np.isfinite(pts))
+    # in-place compaction: a second call on the same buffers selects the same points
+    again = _run_fps(cand, lab, start, n_out, repeat=2)
+    np.testing.assert_array_equal(again[0], pts)
+    np.testing.assert_array_equal(again[2], cnt)
     # another start gives another selection of the same candidates
     pts5, _, _ = _run_fps(cand, lab, np.array([5, 5, 1, 0], np.int32), n_out)
     assert not np.array_equal(pts5[0], pts[0])
