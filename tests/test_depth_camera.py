@@ -228,6 +228,32 @@ def test_redraw_keeps_poses_on_the_hemisphere(world):
         cam.redraw(np.ones(3))
 
 
+def test_capture_allocates_nothing(world, monkeypatch):
+    from warp._src import context
+
+    _place(world, (0.12, 0.0, 0.18))
+    cam = _camera(world, num_points=32, point_noise=0.01)
+    cam.capture()  # warm-up: kernels compiled and loaded
+    ptrs = [a.ptr for a in (cam.depth, cam.points, cam.point_label, cam.valid_count, cam.cam_pose)]
+    sizes = []
+    orig = context.CpuDefaultAllocator.allocate
+
+    def counting(self, size):
+        sizes.append(size)
+        return orig(self, size)
+
+    monkeypatch.setattr(context.CpuDefaultAllocator, "allocate", counting)
+    wp.zeros(4, dtype=float, device="cpu")
+    assert len(sizes) == 1  # the counter sees an allocation
+    sizes.clear()
+    cam.capture()
+    cam.capture()
+    monkeypatch.undo()
+    assert sizes == []
+    assert [a.ptr for a in (cam.depth, cam.points, cam.point_label, cam.valid_count, cam.cam_pose)] == ptrs
+    assert cam.valid_count.numpy().min() > 0
+
+
 def test_torch_views_are_zero_copy(world):
     cam = _camera(world, num_points=16)
     v = cam.torch_views()
