@@ -73,7 +73,7 @@ def bench(world, cfg: CameraConfig, order, reps: int) -> dict:
                             cfg.point_noise, cam.seed, cam._frame, cam._cand_points, cam._cand_label)
 
     def sample():  # in-place compaction leaves the same candidate set: repeated calls do equal work
-        dkp.farthest_points(cam._cand_points, cam._cand_label, cam._start, cam._dist, cam.points,
+        dkp.farthest_points(cam._cand_points, cam._cand_label, cam._start, cam._dist, cam._points_v,
                             cam.point_label, cam.valid_count)
 
     t_render = _timed(render, reps, dev)

@@ -180,7 +180,7 @@ def test_point_count_and_noise_follow_the_settings(world):
     cam = _camera(world, num_points=48, point_noise=noise)
     _set_pose(cam, [_look_at((0.0, -0.2, 0.25), box_pose[w, :3]) for w in range(N)])
     cam.capture()
-    assert cam.points.shape == (N, 48) and cam.point_label.shape == (N, 48)
+    assert cam.points.shape == (N, 48, 3) and cam.point_label.shape == (N, 48)
     pts, cnt = cam.points.numpy(), cam.valid_count.numpy()
     lo, hi = _box_half(world)
     d = np.concatenate([_box_surface_distance(pts[w, :cnt[w]], box_pose[w], lo, hi,

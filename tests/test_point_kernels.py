@@ -176,16 +176,16 @@ def _fps_oracle(cand, lab, start, n_out):
     return out, out_lab, n_out
 
 
-def _run_fps(cand, lab, start, n_out, repeat=1):
+def _run_fps(cand, lab, start, n_out, repeat=1, device=DEV, block_dim=128):
     n, m = lab.shape
-    cp = wp.array(cand, dtype=wp.vec3, device=DEV)
-    cl = wp.array(lab, dtype=wp.int32, device=DEV)
-    pts = wp.zeros((n, n_out), dtype=wp.vec3, device=DEV)
-    pl = wp.zeros((n, n_out), dtype=wp.int32, device=DEV)
-    cnt = wp.zeros(n, dtype=wp.int32, device=DEV)
+    cp = wp.array(cand, dtype=wp.vec3, device=device)
+    cl = wp.array(lab, dtype=wp.int32, device=device)
+    pts = wp.zeros((n, n_out), dtype=wp.vec3, device=device)
+    pl = wp.zeros((n, n_out), dtype=wp.int32, device=device)
+    cnt = wp.zeros(n, dtype=wp.int32, device=device)
     for _ in range(repeat):
-        dkp.farthest_points(cp, cl, wp.array(start, dtype=wp.int32, device=DEV),
-                            wp.zeros((n, m), dtype=float, device=DEV), pts, pl, cnt)
+        dkp.farthest_points(cp, cl, wp.array(start, dtype=wp.int32, device=device),
+                            wp.zeros((n, m), dtype=float, device=device), pts, pl, cnt, block_dim=block_dim)
     return pts.numpy(), pl.numpy(), cnt.numpy()
 
 
@@ -212,6 +212,25 @@ def test_farthest_points_match_the_oracle():
     # another start gives another selection of the same candidates
     pts5, _, _ = _run_fps(cand, lab, np.array([5, 5, 1, 0], np.int32), n_out)
     assert not np.array_equal(pts5[0], pts[0])
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("block_dim", [32, 128])
+def test_farthest_points_on_cuda_match_the_oracle(block_dim):
+    """The CUDA path splits each world over block_dim lanes (the CPU runs one lane)."""
+    rng = np.random.default_rng(8)
+    n, m, n_out = 6, 1000, 100
+    cand = rng.uniform(-0.1, 0.1, (n, m, 3)).astype(np.float32)
+    lab = rng.choice([0, 0, 0, 1, 2], (n, m)).astype(np.int32)
+    lab[4, 77:] = 0
+    lab[5] = 0
+    start = np.array([0, 3, 17, 400, 2, 0], np.int32)
+    pts, pl, cnt = _run_fps(cand, lab, start, n_out, device="cuda:0", block_dim=block_dim)
+    for w in range(n):
+        ref, ref_lab, ref_cnt = _fps_oracle(cand[w], lab[w], start[w], n_out)
+        assert cnt[w] == ref_cnt
+        np.testing.assert_array_equal(pl[w], ref_lab)
+        np.testing.assert_allclose(pts[w], ref, atol=0)
 
 
 def test_farthest_points_spread_the_cloud():

@@ -128,8 +128,8 @@ class WorldCamera:
 
     - `depth` (W, H, Wd) float32: depth along the optical axis [m], 0 where no ray hit.
     - `shape_index` (W, H, Wd) uint32: the hit model shape, 0xFFFFFFFF where none.
-    - `points` (W, N) vec3 (torch (W, N, 3)) float32: world frame [m], as every other read-out
-      of the world; empty slots hold 0.
+    - `points` (W, N, 3) float32: world frame [m], as every other read-out of the world; empty
+      slots hold 0.
     - `point_label` (W, N) int32: 0 = empty slot, 1 = object, 2 = hand.
     - `valid_count` (W,) int32: filled slots (the first ones), 0 when neither is seen.
     - `cam_pose` (W,) transform: camera -> world (camera looks along -Z, +Y up).
@@ -161,7 +161,10 @@ class WorldCamera:
             self._cand_label = wp.zeros((n, h * wd), dtype=wp.int32)
             self._dist = wp.zeros((n, h * wd), dtype=wp.float32)
             self._start = wp.zeros(n, dtype=wp.int32)
-            self.points = wp.zeros((n, pts), dtype=wp.vec3)
+            self.points = wp.zeros((n, pts, 3), dtype=wp.float32)
+            # the kernels' (W, N) vec3 view of the same memory
+            self._points_v = wp.array(ptr=self.points.ptr, dtype=wp.vec3, shape=(n, pts), device=self.device,
+                                      copy=False)
             self.point_label = wp.zeros((n, pts), dtype=wp.int32)
             self.valid_count = wp.zeros(n, dtype=wp.int32)
             self.cam_pose = wp.zeros(n, dtype=wp.transform)
@@ -224,7 +227,7 @@ class WorldCamera:
                                sync_deformables=False)
             dkd.depth_to_points(self.depth, self.shape_index, self.shape_label, self.cam_pose, self.intrinsics,
                                 c.point_noise, self.seed, self._frame, self._cand_points, self._cand_label)
-            dkp.farthest_points(self._cand_points, self._cand_label, self._start, self._dist, self.points,
+            dkp.farthest_points(self._cand_points, self._cand_label, self._start, self._dist, self._points_v,
                                 self.point_label, self.valid_count)
             wp.launch(_advance, dim=1, inputs=[self._frame])
 
