@@ -1,6 +1,8 @@
 """Benchmark the per-world depth camera (`dexplore.sim.camera.WorldCamera`): images per second at
 given world counts, and where the time goes (BVH refit + Newton ray tracing, back-projection,
-farthest-point sampling), for each of Newton's render orders.
+farthest-point sampling), for each of Newton's render orders; beside it, the floor of a ray
+caster of our own: `dexplore_kernels.mesh_depth`, one `wp.mesh_query_ray` per pixel against the
+object's hulls alone (no hand, no table), the least such a caster would have to do.
 
     python experiments/bench_camera.py --device cuda:0 --worlds 1024 4096 --size 64 64 --out cam.json
     python experiments/bench_camera.py --device cpu --worlds 2 4 --size 32 32 --reps 3     # toy size
@@ -15,8 +17,8 @@ one BVH over every shape of every world (each view only its own world's shapes),
 shape type the hand files use (boxes, capsules, spheres, cylinders, triangle meshes, convex
 hulls) and returns the hit shape per pixel, with no host work per call (graph-capturable). A
 caster of ours would need its own ray test per shape type and its own per-world acceleration
-structure to be correct for every hand; this benchmark measures what the tracer costs next to
-the back-projection and sampling kernels of ours that follow it.
+structure to be correct for every hand. The choice stands if the tracer, drawing every shape,
+costs about what the object-only floor costs: then a caster of ours could save little.
 """
 
 from __future__ import annotations
@@ -44,17 +46,31 @@ PALM_DOWN = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))
 
 
 def _timed(fn, reps: int, dev) -> float:
-    """Mean wall time [s] of ``fn`` over ``reps`` calls, device synchronized around them."""
+    """Median wall time [s] of ``fn`` over ``reps`` calls, each synchronized (the median, since
+    other work on a shared machine makes single calls slow)."""
     fn()
     wp.synchronize_device(dev)
-    t0 = time.perf_counter()
+    times = []
     for _ in range(reps):
+        t0 = time.perf_counter()
         fn()
-    wp.synchronize_device(dev)
-    return (time.perf_counter() - t0) / reps
+        wp.synchronize_device(dev)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
-def bench(world, cfg: CameraConfig, order, reps: int) -> dict:
+def hull_mesh(obj, device) -> wp.Mesh:
+    """The object's convex hulls as one triangle mesh (object frame, unscaled): what the tracer draws."""
+    verts, faces, base = [], [], 0
+    for v, f in obj.hulls:
+        verts.append(np.asarray(v, np.float32))
+        faces.append(np.asarray(f, np.int32).reshape(-1, 3) + base)
+        base += len(v)
+    return wp.Mesh(points=wp.array(np.concatenate(verts), dtype=wp.vec3, device=device),
+                   indices=wp.array(np.concatenate(faces).ravel(), dtype=wp.int32, device=device))
+
+
+def bench(world, cfg: CameraConfig, order, reps: int, mesh: wp.Mesh) -> dict:
     dev = world.cfg.device
     cam = WorldCamera(world, cfg, seed=0)
     cam.render_config.render_order = order
@@ -76,7 +92,16 @@ def bench(world, cfg: CameraConfig, order, reps: int) -> dict:
         dkp.farthest_points(cam._cand_points, cam._cand_label, cam._start, cam._dist, cam._points_v,
                             cam.point_label, cam.valid_count)
 
+    mesh_ids = wp.array([mesh.id], dtype=wp.uint64, device=dev)
+    obj_index = wp.zeros(n, dtype=wp.int32, device=dev)
+    mesh_out = wp.zeros_like(cam.depth)
+
+    def own_object_only():  # the floor of a caster of ours: the object alone, no hand, no table, no BVH over shapes
+        dkd.mesh_depth(mesh_ids, obj_index, world._readout.object_pose, world.object_scale, cam.cam_pose, cam.rays,
+                       mesh_out)
+
     t_render = _timed(render, reps, dev)
+    t_mesh = _timed(own_object_only, reps, dev)
     t_back = _timed(back_project, reps, dev)
     back_project()
     t_fps = _timed(sample, reps, dev)
@@ -91,7 +116,7 @@ def bench(world, cfg: CameraConfig, order, reps: int) -> dict:
     lab = cam.point_label.numpy()
     best = t_graph if t_graph is not None else t_eager
     return {"worlds": n, "width": cfg.width, "height": cfg.height, "num_points": cfg.num_points,
-            "render_order": order.name, "render_ms": 1e3 * t_render, "back_project_ms": 1e3 * t_back,
+            "render_order": order.name, "render_ms": 1e3 * t_render, "own_object_only_ms": 1e3 * t_mesh, "back_project_ms": 1e3 * t_back,
             "fps_ms": 1e3 * t_fps, "capture_eager_ms": 1e3 * t_eager,
             "capture_graph_ms": None if t_graph is None else 1e3 * t_graph,
             "images_per_s": n / best, "mean_valid_points": float(cnt.mean()),
@@ -122,7 +147,7 @@ def main():
     name = wp.get_device(args.device).name
     print(f"{args.hand} + {args.object} ({len(obj.hulls)} hulls), {cfg.width}x{cfg.height} px, N={cfg.num_points}; "
           f"device {name}")
-    print(f"{'worlds':>6s} {'order':>14s} {'render ms':>9s} {'backpr ms':>9s} {'fps ms':>8s} {'eager ms':>8s} "
+    print(f"{'worlds':>6s} {'order':>14s} {'render ms':>9s} {'obj-only':>8s} {'backpr ms':>9s} {'fps ms':>8s} {'eager ms':>8s} "
           f"{'graph ms':>8s} {'images/s':>10s} {'pts/world':>9s} {'obj frac':>8s}")
     rows = []
     for n in args.worlds:
@@ -132,12 +157,13 @@ def main():
         wrist = np.tile([0.1, 0.0, 0.16, *PALM_DOWN], (n, 1))
         fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
         world.reset(np.ones(n, bool), wrist, fq, pose)
+        mesh = hull_mesh(obj, args.device)
         for order in orders:
-            r = bench(world, cfg, order, reps)
+            r = bench(world, cfg, order, reps, mesh)
             r.update(device=args.device, device_name=name, hand=args.hand, object=args.object, reps=reps)
             rows.append(r)
             g = "-" if r["capture_graph_ms"] is None else f"{r['capture_graph_ms']:.2f}"
-            print(f"{n:6d} {order.name:>14s} {r['render_ms']:9.2f} {r['back_project_ms']:9.2f} {r['fps_ms']:8.2f} "
+            print(f"{n:6d} {order.name:>14s} {r['render_ms']:9.2f} {r['own_object_only_ms']:8.2f} {r['back_project_ms']:9.2f} {r['fps_ms']:8.2f} "
                   f"{r['capture_eager_ms']:8.2f} {g:>8s} {r['images_per_s']:10.0f} {r['mean_valid_points']:9.1f} "
                   f"{r['object_point_frac']:8.2f}")
             if args.out:  # after every row, so a call cut short keeps what it measured

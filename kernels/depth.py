@@ -32,7 +32,8 @@ from .checks import check_array, common_device
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["pinhole_rays", "sample_camera_poses", "depth_to_points", "LABEL_EMPTY", "LABEL_OBJECT", "LABEL_HAND"]
+__all__ = ["pinhole_rays", "sample_camera_poses", "depth_to_points", "mesh_depth", "LABEL_EMPTY", "LABEL_OBJECT",
+           "LABEL_HAND"]
 
 LABEL_EMPTY = 0
 LABEL_OBJECT = 1
@@ -195,3 +196,60 @@ def depth_to_points(depth: wp.array, shape_index: wp.array, shape_label: wp.arra
     wp.launch(depth_to_points_kernel, dim=(n, h, wd), inputs=[
         depth, shape_index, shape_label, cam_pose, fx, fy, cx, cy, float(noise), int(seed), frame],
         outputs=[cand_points, cand_label], device=dev)
+
+
+@wp.kernel
+def mesh_depth_kernel(
+    mesh_ids: wp.array(dtype=wp.uint64),
+    obj_index: wp.array(dtype=wp.int32),
+    obj_pose: wp.array(dtype=wp.transform),
+    obj_scale: wp.array(dtype=float),
+    cam_pose: wp.array(dtype=wp.transform),
+    rays: wp.array(dtype=wp.vec3, ndim=4),
+    max_dist: float,
+    # outputs
+    depth: wp.array(dtype=float, ndim=3),
+):
+    """One thread = one pixel of one world: the ray against that world's object mesh only."""
+    w, v, u = wp.tid()
+    d_cam = rays[v, u, 0, 1]
+    X = cam_pose[w]
+    o = wp.transform_point(X, rays[v, u, 0, 0])
+    d = wp.transform_vector(X, d_cam)
+    inv = wp.transform_inverse(obj_pose[w])
+    s = obj_scale[w]
+    # in the unscaled mesh frame the ray is (o_m + t d_m) = X_obj^-1(o + t d) / s: the same t
+    q = wp.mesh_query_ray(mesh_ids[obj_index[w]], wp.transform_point(inv, o) / s, wp.transform_vector(inv, d) / s,
+                          max_dist)
+    out = float(0.0)
+    if q.result:
+        out = q.t * (-d_cam[2]) / wp.length(d_cam)
+    depth[w, v, u] = out
+
+
+def mesh_depth(mesh_ids: wp.array, obj_index: wp.array, obj_pose: wp.array, obj_scale: wp.array,
+               cam_pose: wp.array, rays: wp.array, depth: wp.array, max_dist: float = 10.0) -> None:
+    """Depth along the optical axis [m] of each world's object alone (0 where its mesh is not
+    hit): a ray cast with ``wp.mesh_query_ray`` against one ``wp.Mesh`` per object (unscaled,
+    object frame), posed and scaled per world. The lower bound of a ray caster of our own
+    (no hand, no table) that `experiments/bench_camera.py` times beside Newton's tracer.
+
+    Args:
+        mesh_ids: (O,) uint64 ``wp.Mesh.id`` per object.  obj_index: (W,) int32 object of each world.
+        obj_pose: (W,) transform object -> world.  obj_scale: (W,) float32 uniform scale.
+        cam_pose: (W,) transform camera -> world.  rays: (H, Wd, 1, 2) vec3 (`pinhole_rays`).
+        depth: (W, H, Wd) float32 output.  max_dist: longest ray [m].
+    """
+    check_array("rays", rays, wp.vec3, (None, None, 1, 2))
+    h, wd = rays.shape[0], rays.shape[1]
+    check_array("cam_pose", cam_pose, wp.transform, (None,))
+    n = cam_pose.shape[0]
+    check_array("mesh_ids", mesh_ids, wp.uint64, (None,))
+    check_array("obj_index", obj_index, wp.int32, (n,))
+    check_array("obj_pose", obj_pose, wp.transform, (n,))
+    check_array("obj_scale", obj_scale, wp.float32, (n,))
+    check_array("depth", depth, wp.float32, (n, h, wd))
+    dev = common_device(mesh_ids=mesh_ids, obj_index=obj_index, obj_pose=obj_pose, obj_scale=obj_scale,
+                        cam_pose=cam_pose, rays=rays, depth=depth)
+    wp.launch(mesh_depth_kernel, dim=(n, h, wd), inputs=[mesh_ids, obj_index, obj_pose, obj_scale, cam_pose, rays,
+                                                        float(max_dist)], outputs=[depth], device=dev)

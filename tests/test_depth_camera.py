@@ -285,6 +285,26 @@ def test_bad_camera_config_names_the_field(field, value):
     assert isinstance(e.value, ValueError)
 
 
+def test_bench_camera_cpu_smoke(tmp_path, monkeypatch):
+    import json
+    import sys
+
+    from experiments import bench_camera
+
+    out = tmp_path / "cam.json"
+    monkeypatch.setattr(sys, "argv", ["bench_camera.py", "--device", "cpu", "--worlds", "2", "--size", "16", "12",
+                                      "--points", "16", "--reps", "1", "--orders", "TILED", "--object", "box",
+                                      "--out", str(out)])
+    bench_camera.main()
+    rows = json.loads(out.read_text())
+    assert len(rows) == 1 and rows[0]["worlds"] == 2 and rows[0]["render_order"] == "TILED"
+    assert rows[0]["images_per_s"] > 0 and rows[0]["own_object_only_ms"] > 0
+    monkeypatch.setattr(sys, "argv", ["bench_camera.py", "--device", "cpu", "--size", "0", "12"])
+    with pytest.raises(SystemExit) as e:
+        bench_camera.main()
+    assert str(e.value).startswith("bench_camera.py: CameraConfig.width:") and "\n" not in str(e.value)
+
+
 @pytest.mark.gpu
 def test_capture_replays_from_a_cuda_graph():
     hand = load_hand("inspire")

@@ -90,6 +90,55 @@ def test_straight_down_camera_is_well_defined():
         np.testing.assert_allclose(R[:, 2], [0, 0, 1], atol=1e-5)
 
 
+def _box_mesh(half):
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32) * half
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.int32)
+    return wp.Mesh(points=wp.array(v, dtype=wp.vec3, device=DEV), indices=wp.array(f.ravel(), dtype=wp.int32, device=DEV))
+
+
+def test_mesh_depth_of_a_posed_scaled_box_matches_the_slab_oracle():
+    half = np.array([0.04, 0.03, 0.025])
+    mesh = _box_mesh(half)
+    n = 2
+    yaw = np.array([0.3, -1.1])
+    obj = np.zeros((n, 7), np.float32)
+    obj[:, :3] = [[0.01, -0.02, 0.03], [0.0, 0.01, 0.05]]
+    obj[:, 5], obj[:, 6] = np.sin(yaw / 2), np.cos(yaw / 2)
+    scale = np.array([1.0, 1.3], np.float32)
+    cams = np.stack([_look_at_np((0.15, -0.1, 0.25), obj[0, :3]), _look_at_np((-0.1, 0.2, 0.3), obj[1, :3])])
+    rays = wp.zeros((H, WD, 1, 2), dtype=wp.vec3, device=DEV)
+    fx, fy, cx, cy = 14.0, 14.0, WD / 2, H / 2
+    dkd.pinhole_rays(fx, fy, cx, cy, rays)
+    depth = wp.zeros((n, H, WD), dtype=float, device=DEV)
+    dkd.mesh_depth(wp.array([mesh.id], dtype=wp.uint64, device=DEV), wp.zeros(n, dtype=wp.int32, device=DEV),
+                   wp.array(obj, dtype=wp.transform, device=DEV), wp.array(scale, dtype=float, device=DEV),
+                   wp.array(cams, dtype=wp.transform, device=DEV), rays, depth)
+    got = depth.numpy()
+    d_cam = _pixel_dirs(fx=fx, fy=fy, cx=cx, cy=cy).reshape(-1, 3)
+    for w in range(n):
+        R, Rb = _quat_to_matrix(cams[w, 3:]), _quat_to_matrix(obj[w, 3:])
+        o, d = (cams[w, :3] - obj[w, :3]) @ Rb, (d_cam @ R.T) @ Rb
+        with np.errstate(divide="ignore"):
+            t1, t2 = (-half * scale[w] - o) / d, (half * scale[w] - o) / d
+        tn, tf = np.minimum(t1, t2).max(-1), np.maximum(t1, t2).min(-1)
+        want = np.where((tf >= tn) & (tf > 0), tn, 0.0).reshape(H, WD)  # d_cam.z = -1: t is the depth
+        sure = np.abs(tf - tn).reshape(H, WD) > 1e-4  # not grazing an edge
+        assert (want[sure] > 0).sum() > 10 and (want[sure] == 0).sum() > 10
+        np.testing.assert_allclose(got[w][sure], want[sure], atol=1e-5)
+
+
+def _look_at_np(eye, target):
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    f = (target - eye) / np.linalg.norm(target - eye)
+    r = np.cross(f, [0, 0, 1.0])
+    r /= np.linalg.norm(r)
+    R = np.stack([r, np.cross(r, f), -f], 1)
+    w = np.sqrt(1 + np.trace(R)) / 2
+    q = [(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w]
+    return np.concatenate([eye, q]).astype(np.float32)
+
+
 def _scene(n=2, seed=0):
     rng = np.random.default_rng(seed)
     depth = rng.uniform(0.3, 1.0, (n, H, WD)).astype(np.float32)
