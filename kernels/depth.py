@@ -93,7 +93,7 @@ def sample_camera_poses_kernel(
         return
     k = draws[w]
     draws[w] = k + 1
-    state = wp.rand_init(seed, w * 7919 + k * 104729)
+    state = wp.rand_init(wp.randi(wp.rand_init(seed, k)), w)  # keyed on (seed, draw, world), no overflow
     r = wp.randf(state, radius_lo, radius_hi)
     el = wp.randf(state, elev_lo, elev_hi)
     az = wp.randf(state, azim_lo, azim_hi)
