@@ -137,7 +137,7 @@ def main():
     ap.add_argument("--out", default=None, help="JSON, rewritten after every row")
     args = ap.parse_args()
     reps = args.reps or (3 if args.device == "cpu" else 20)
-    cfg = CameraConfig(width=args.size[0], height=args.size[1], num_points=args.points)
+    cfg = CameraConfig(width=args.size[0], height=args.size[1], num_points=args.points, frame="root")
     try:
         cfg.validate()
         orders = [WorldCamera.RenderOrder[o] for o in args.orders]

@@ -10,9 +10,10 @@ a CUDA graph.
 
 from .checks import KernelArgumentError
 from .contacts import contacts_from_mujoco
-from .depth import LABEL_EMPTY, LABEL_HAND, LABEL_OBJECT, depth_to_points, pinhole_rays, sample_camera_poses
+from .depth import (LABEL_EMPTY, LABEL_HAND, LABEL_OBJECT, depth_to_points, mesh_depth, pinhole_rays,
+                    sample_camera_poses)
 from .frames import body_poses, keypoints_from_bodies, world_bodies
-from .points import farthest_points
+from .points import farthest_points, points_to_root
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
 from .rewards import ERROR_TERMS, REWARD_TERMS, compute_rewards
@@ -32,6 +33,6 @@ __all__ = [
     "TERMINATION_CRITERIA", "compute_terminations",
     "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
     "observation_layout", "obs_dim", "build_observations",
-    "pinhole_rays", "sample_camera_poses", "depth_to_points", "LABEL_EMPTY", "LABEL_OBJECT", "LABEL_HAND",
-    "farthest_points",
+    "pinhole_rays", "sample_camera_poses", "depth_to_points", "mesh_depth", "LABEL_EMPTY", "LABEL_OBJECT", "LABEL_HAND",
+    "farthest_points", "points_to_root",
 ]

@@ -1,4 +1,5 @@
-"""Fixed-size point clouds per world: compaction of labelled candidates and farthest-point sampling.
+"""Fixed-size point clouds per world: compaction of labelled candidates and farthest-point sampling,
+and the change into the observations' root frame.
 
 World w has M candidate slots (one per pixel), of which those with a non-zero label are valid
 (``m`` of them). The output holds N slots:
@@ -23,10 +24,11 @@ from __future__ import annotations
 import warp as wp
 
 from .checks import check_array, common_device
+from .frames import canonical_rotation
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["farthest_points"]
+__all__ = ["farthest_points", "points_to_root"]
 
 
 @wp.kernel
@@ -133,3 +135,41 @@ def farthest_points(cand_points: wp.array, cand_label: wp.array, start: wp.array
                         label=label, count=count)
     wp.launch_tiled(farthest_points_kernel, dim=[n], inputs=[cand_points, cand_label, start, dist],
                     outputs=[points, label, count], block_dim=int(block_dim), device=dev)
+
+
+@wp.kernel
+def points_to_root_kernel(
+    points_world: wp.array(dtype=wp.vec3, ndim=2),
+    label: wp.array(dtype=wp.int32, ndim=2),
+    root_pose: wp.array(dtype=wp.transform),
+    heading_only: int,
+    # outputs
+    points_root: wp.array(dtype=wp.vec3, ndim=2),
+):
+    """One thread = one slot: a filled slot into the root frame, an empty one stays 0."""
+    w, k = wp.tid()
+    if label[w, k] == 0:
+        points_root[w, k] = wp.vec3(0.0)
+        return
+    X = root_pose[w]
+    q = canonical_rotation(wp.transform_get_rotation(X), heading_only)
+    points_root[w, k] = wp.quat_rotate_inv(q, points_world[w, k] - wp.transform_get_translation(X))
+
+
+def points_to_root(points_world: wp.array, label: wp.array, root_pose: wp.array, heading_only: bool,
+                   points_root: wp.array) -> None:
+    """Points [m] into the observations' root frame (`frames.canonical_rotation`: origin at the
+    robot root, rotated by the root's rotation, or its heading with ``heading_only``).
+
+    Args:
+        points_world: (W, N) vec3 world frame.  label: (W, N) int32, 0 = empty slot (written as 0).
+        root_pose: (W,) transform root -> world.  points_root: (W, N) vec3 output.
+    """
+    check_array("points_world", points_world, wp.vec3, (None, None))
+    n, k = points_world.shape
+    check_array("label", label, wp.int32, (n, k))
+    check_array("root_pose", root_pose, wp.transform, (n,))
+    check_array("points_root", points_root, wp.vec3, (n, k))
+    dev = common_device(points_world=points_world, label=label, root_pose=root_pose, points_root=points_root)
+    wp.launch(points_to_root_kernel, dim=(n, k), inputs=[points_world, label, root_pose, int(bool(heading_only))],
+              outputs=[points_root], device=dev)

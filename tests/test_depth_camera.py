@@ -50,10 +50,10 @@ def world():
     return HandObjectWorld.build(hand, [load_object("box")], np.zeros(N, int), cfg)
 
 
-def _place(world, hand_pos, box_xy=(0.02, -0.01), yaw=0.4):
-    """Hand palm-down at hand_pos, the box resting on the table at box_xy turned by yaw about z."""
+def _place(world, hand_pos, box_xy=(0.02, -0.01), yaw=0.4, hand_quat=PALM_DOWN):
+    """Hand at hand_pos (palm-down by default), the box resting on the table at box_xy turned by yaw about z."""
     n, J = world.cfg.world_count, world.finger_count
-    wrist = np.tile([*hand_pos, *PALM_DOWN], (n, 1))
+    wrist = np.tile([*hand_pos, *(np.asarray(hand_quat) / np.linalg.norm(hand_quat))], (n, 1))
     fq = np.tile(np.clip(0.0, world.layout.finger_lower, world.layout.finger_upper), (n, 1))
     obj = world.objects[0]
     z = obj.rest_height * world.randomization.shape_scale
@@ -92,7 +92,7 @@ def _analytic_depth(cam, pose7, box_pose, lo, hi, scale, table_half, margin=0.0)
 
 
 def _camera(world, **kw):
-    cfg = CameraConfig(**{"width": 80, "height": 64, "point_noise": 0.0, "num_points": 64, **kw})
+    cfg = CameraConfig(**{"width": 80, "height": 64, "point_noise": 0.0, "num_points": 64, "frame": "world", **kw})
     return WorldCamera(world, cfg, seed=3)
 
 
@@ -172,6 +172,28 @@ def test_hand_points_are_labelled_hand(world):
         assert np.linalg.norm(hand - palm[w], axis=1).max() < 0.25  # on the hand, not the table
         assert hand[:, 2].min() > 0.05
         assert np.all(lab[w, k:] == 0) and np.all(pts[w, k:] == 0)
+
+
+@pytest.mark.parametrize("frame", ["root", "heading"])
+def test_points_in_the_root_frame(world, frame):
+    # tilted so that the root's +x axis has a heading (palm-down it points straight down)
+    _place(world, (0.12, 0.0, 0.2), hand_quat=(0.2, 0.6, 0.1, 0.75))
+    cam = _camera(world, num_points=128, frame=frame)
+    assert cam.points is not cam.points_world
+    _set_pose(cam, [_look_at((0.35, -0.35, 0.5), (0.06, 0.0, 0.08))] * N)
+    cam.capture()
+    pw, pr, lab = cam.points_world.numpy(), cam.points.numpy(), cam.point_label.numpy()
+    root = world.wrist_pose.numpy()
+    for w in range(N):
+        R = _quat_to_matrix(root[w, 3:])
+        if frame == "heading":
+            yaw = math.atan2(R[1, 0], R[0, 0])  # heading of the root's +x axis
+            R = _quat_to_matrix([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+        keep = lab[w] != 0
+        assert keep.sum() > 20
+        np.testing.assert_allclose(pr[w][keep], (pw[w][keep] - root[w, :3]) @ R, atol=1e-5)
+        assert np.all(pr[w][~keep] == 0)
+    assert np.abs(pr - pw).max() > 0.05  # really another frame
 
 
 def test_point_count_and_noise_follow_the_settings(world):
@@ -261,6 +283,7 @@ def test_torch_views_are_zero_copy(world):
     assert tuple(v["depth"].shape) == (N, 64, 80) and v["depth"].data_ptr() == cam.depth.ptr
     assert tuple(v["cam_pose"].shape) == (N, 7) and v["valid_count"].data_ptr() == cam.valid_count.ptr
     assert v["point_label"].data_ptr() == cam.point_label.ptr
+    assert v["points_world"].data_ptr() == cam.points_world.ptr == cam.points.ptr  # frame="world": one array
 
 
 def test_intrinsics_keep_the_femto_field_of_view():
@@ -276,6 +299,7 @@ def test_intrinsics_keep_the_femto_field_of_view():
     ("width", 0), ("height", 2.5), ("num_points", 0), ("radius_range", (0.8, 0.5)), ("radius_range", (0.0, 0.5)),
     ("elevation_range", (0.0, 1.0)), ("elevation_range", (0.5, 2.0)), ("azimuth_range", (-4.0, 4.0)),
     ("look_at", (0.0, 0.0)), ("point_noise", -0.01), ("point_noise", float("nan")), ("radius_range", (0.5,)),
+    ("frame", "camera"),
 ])
 def test_bad_camera_config_names_the_field(field, value):
     with pytest.raises(CameraConfigError) as e:

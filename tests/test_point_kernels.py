@@ -293,6 +293,30 @@ def test_farthest_points_spread_the_cloud():
     assert cnt[0] == 16 and 4 <= far <= 12
 
 
+@pytest.mark.parametrize("heading_only", [False, True])
+def test_points_to_root_match_the_oracle(heading_only):
+    rng = np.random.default_rng(4)
+    n, k = 3, 20
+    pw = rng.normal(size=(n, k, 3)).astype(np.float32)
+    lab = rng.choice([0, 1, 2], (n, k)).astype(np.int32)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    root = np.concatenate([rng.normal(size=(n, 3)), q], 1).astype(np.float32)
+    out = wp.zeros((n, k), dtype=wp.vec3, device=DEV)
+    out.fill_(wp.vec3(9.0, 9.0, 9.0))
+    dkp.points_to_root(wp.array(pw, dtype=wp.vec3, device=DEV), wp.array(lab, dtype=wp.int32, device=DEV),
+                       wp.array(root, dtype=wp.transform, device=DEV), heading_only, out)
+    got = out.numpy()
+    for w in range(n):
+        R = _quat_to_matrix(root[w, 3:])
+        if heading_only:
+            yaw = np.arctan2(R[1, 0], R[0, 0])
+            R = _quat_to_matrix([0, 0, np.sin(yaw / 2), np.cos(yaw / 2)])
+        want = (pw[w] - root[w, :3]) @ R
+        want[lab[w] == 0] = 0.0
+        np.testing.assert_allclose(got[w], want, atol=1e-5)
+
+
 def test_point_kernels_reject_bad_arrays():
     with pytest.raises(KernelArgumentError, match="dist"):
         dkp.farthest_points(wp.zeros((2, 5), dtype=wp.vec3), wp.zeros((2, 5), dtype=wp.int32),

@@ -16,7 +16,9 @@ on CUDA):
 3. `dexplore_kernels.depth_to_points`: back-projection to the world frame, object/hand labels
    from the hit shape (table and background dropped), U(0, point_noise) along each ray;
 4. `dexplore_kernels.farthest_points`: N points per world (farthest-point sampling from the
-   first valid pixel in row-major order), with the count of filled slots.
+   first valid pixel in row-major order), with the count of filled slots;
+5. `dexplore_kernels.points_to_root`: the points into the env observations' root frame
+   (`CameraConfig.frame`).
 
 Intrinsics: the Orbbec Femto Bolt's NFOV unbinned depth mode as an undistorted pinhole with the
 spec field of view, 640 x 576 px, 75 x 65 deg: fx = 320 / tan(37.5 deg), fy = 288 / tan(32.5 deg),
@@ -69,6 +71,10 @@ class CameraConfig:
     """Each point moves away from the camera along its ray by U(0, point_noise) [m]."""
     num_points: int = 512
     """N points per world after farthest-point sampling."""
+    frame: str = "root"
+    """Frame of `WorldCamera.points`: "root" (the env observations' frame: origin at the palm root,
+    rotated by its rotation), "heading" (the same with the root's heading only, for an env with
+    `heading_only`), or "world". `WorldCamera.points_world` is always the world frame."""
 
     def validate(self) -> "CameraConfig":
         """Raise `CameraConfigError` (a ValueError) with one line naming the bad field."""
@@ -101,6 +107,7 @@ class CameraConfig:
         pn = self.point_noise
         need(isinstance(pn, (int, float)) and math.isfinite(pn) and 0.0 <= pn <= 0.1, "point_noise",
              f"must be in [0, 0.1] m, got {pn!r}")
+        need(self.frame in ("root", "heading", "world"), "frame", f"must be root, heading or world, got {self.frame!r}")
         return self
 
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -128,8 +135,10 @@ class WorldCamera:
 
     - `depth` (W, H, Wd) float32: depth along the optical axis [m], 0 where no ray hit.
     - `shape_index` (W, H, Wd) uint32: the hit model shape, 0xFFFFFFFF where none.
-    - `points` (W, N, 3) float32: world frame [m], as every other read-out of the world; empty
-      slots hold 0.
+    - `points` (W, N, 3) float32 [m] in `cfg.frame` (default the env observations' root frame:
+      origin at the palm root at capture time, rotated by its rotation); empty slots hold 0.
+    - `points_world` (W, N, 3) float32: the same points in the world frame (the same array as
+      `points` when `cfg.frame == "world"`).
     - `point_label` (W, N) int32: 0 = empty slot, 1 = object, 2 = hand.
     - `valid_count` (W,) int32: filled slots (the first ones), 0 when neither is seen.
     - `cam_pose` (W,) transform: camera -> world (camera looks along -Z, +Y up).
@@ -161,10 +170,12 @@ class WorldCamera:
             self._cand_label = wp.zeros((n, h * wd), dtype=wp.int32)
             self._dist = wp.zeros((n, h * wd), dtype=wp.float32)
             self._start = wp.zeros(n, dtype=wp.int32)
-            self.points = wp.zeros((n, pts, 3), dtype=wp.float32)
-            # the kernels' (W, N) vec3 view of the same memory
-            self._points_v = wp.array(ptr=self.points.ptr, dtype=wp.vec3, shape=(n, pts), device=self.device,
-                                      copy=False)
+            self.points_world = wp.zeros((n, pts, 3), dtype=wp.float32)
+            self.points = self.points_world if cfg.frame == "world" else wp.zeros((n, pts, 3), dtype=wp.float32)
+            # the kernels' (W, N) vec3 views of the same memory
+            self._points_v = _view(self.points_world, wp.vec3, (n, pts))
+            self._points_frame_v = _view(self.points, wp.vec3, (n, pts))
+            self._root_pose = _view(world.wrist_pose, wp.transform, (n,))
             self.point_label = wp.zeros((n, pts), dtype=wp.int32)
             self.valid_count = wp.zeros(n, dtype=wp.int32)
             self.cam_pose = wp.zeros(n, dtype=wp.transform)
@@ -229,15 +240,23 @@ class WorldCamera:
                                 c.point_noise, self.seed, self._frame, self._cand_points, self._cand_label)
             dkp.farthest_points(self._cand_points, self._cand_label, self._start, self._dist, self._points_v,
                                 self.point_label, self.valid_count)
+            if c.frame != "world":
+                dkp.points_to_root(self._points_v, self.point_label, self._root_pose, c.frame == "heading",
+                                   self._points_frame_v)
             wp.launch(_advance, dim=1, inputs=[self._frame])
 
     def torch_views(self) -> dict:
-        """Zero-copy torch views (made once): depth (W, H, Wd), points (W, N, 3), point_label
-        (W, N), valid_count (W,), cam_pose (W, 7) (pos + quat xyzw)."""
+        """Zero-copy torch views (made once): depth (W, H, Wd), points and points_world (W, N, 3),
+        point_label (W, N), valid_count (W,), cam_pose (W, 7) (pos + quat xyzw)."""
         if self._torch is None:  # wp.to_torch imports torch itself: only a caller that asks needs it
             self._torch = {name: wp.to_torch(getattr(self, name)) for name in (
-                "depth", "points", "point_label", "valid_count", "cam_pose")}
+                "depth", "points", "points_world", "point_label", "valid_count", "cam_pose")}
         return self._torch
+
+
+def _view(a: wp.array, dtype, shape) -> wp.array:
+    """The same memory seen with another Warp dtype (e.g. (W, N, 3) float32 as (W, N) vec3)."""
+    return wp.array(ptr=a.ptr, dtype=dtype, shape=shape, device=a.device, copy=False)
 
 
 @wp.kernel(enable_backward=False)
