@@ -90,6 +90,55 @@ def test_straight_down_camera_is_well_defined():
         np.testing.assert_allclose(R[:, 2], [0, 0, 1], atol=1e-5)
 
 
+def _box_mesh(half):
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32) * half
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.int32)
+    return wp.Mesh(points=wp.array(v, dtype=wp.vec3, device=DEV), indices=wp.array(f.ravel(), dtype=wp.int32, device=DEV))
+
+
+def test_mesh_depth_of_a_posed_scaled_box_matches_the_slab_oracle():
+    half = np.array([0.04, 0.03, 0.025])
+    mesh = _box_mesh(half)
+    n = 2
+    yaw = np.array([0.3, -1.1])
+    obj = np.zeros((n, 7), np.float32)
+    obj[:, :3] = [[0.01, -0.02, 0.03], [0.0, 0.01, 0.05]]
+    obj[:, 5], obj[:, 6] = np.sin(yaw / 2), np.cos(yaw / 2)
+    scale = np.array([1.0, 1.3], np.float32)
+    cams = np.stack([_look_at_np((0.15, -0.1, 0.25), obj[0, :3]), _look_at_np((-0.1, 0.2, 0.3), obj[1, :3])])
+    rays = wp.zeros((H, WD, 1, 2), dtype=wp.vec3, device=DEV)
+    fx, fy, cx, cy = 14.0, 14.0, WD / 2, H / 2
+    dkd.pinhole_rays(fx, fy, cx, cy, rays)
+    depth = wp.zeros((n, H, WD), dtype=float, device=DEV)
+    dkd.mesh_depth(wp.array([mesh.id], dtype=wp.uint64, device=DEV), wp.zeros(n, dtype=wp.int32, device=DEV),
+                   wp.array(obj, dtype=wp.transform, device=DEV), wp.array(scale, dtype=float, device=DEV),
+                   wp.array(cams, dtype=wp.transform, device=DEV), rays, depth)
+    got = depth.numpy()
+    d_cam = _pixel_dirs(fx=fx, fy=fy, cx=cx, cy=cy).reshape(-1, 3)
+    for w in range(n):
+        R, Rb = _quat_to_matrix(cams[w, 3:]), _quat_to_matrix(obj[w, 3:])
+        o, d = (cams[w, :3] - obj[w, :3]) @ Rb, (d_cam @ R.T) @ Rb
+        with np.errstate(divide="ignore"):
+            t1, t2 = (-half * scale[w] - o) / d, (half * scale[w] - o) / d
+        tn, tf = np.minimum(t1, t2).max(-1), np.maximum(t1, t2).min(-1)
+        want = np.where((tf >= tn) & (tf > 0), tn, 0.0).reshape(H, WD)  # d_cam.z = -1: t is the depth
+        sure = np.abs(tf - tn).reshape(H, WD) > 1e-4  # not grazing an edge
+        assert (want[sure] > 0).sum() > 10 and (want[sure] == 0).sum() > 10
+        np.testing.assert_allclose(got[w][sure], want[sure], atol=1e-5)
+
+
+def _look_at_np(eye, target):
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    f = (target - eye) / np.linalg.norm(target - eye)
+    r = np.cross(f, [0, 0, 1.0])
+    r /= np.linalg.norm(r)
+    R = np.stack([r, np.cross(r, f), -f], 1)
+    w = np.sqrt(1 + np.trace(R)) / 2
+    q = [(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w]
+    return np.concatenate([eye, q]).astype(np.float32)
+
+
 def _scene(n=2, seed=0):
     rng = np.random.default_rng(seed)
     depth = rng.uniform(0.3, 1.0, (n, H, WD)).astype(np.float32)
@@ -176,15 +225,16 @@ def _fps_oracle(cand, lab, start, n_out):
     return out, out_lab, n_out
 
 
-def _run_fps(cand, lab, start, n_out):
+def _run_fps(cand, lab, start, n_out, repeat=1, device=DEV, block_dim=128):
     n, m = lab.shape
-    cp = wp.array(cand, dtype=wp.vec3, device=DEV)
-    cl = wp.array(lab, dtype=wp.int32, device=DEV)
-    pts = wp.zeros((n, n_out), dtype=wp.vec3, device=DEV)
-    pl = wp.zeros((n, n_out), dtype=wp.int32, device=DEV)
-    cnt = wp.zeros(n, dtype=wp.int32, device=DEV)
-    dkp.farthest_points(cp, cl, wp.array(start, dtype=wp.int32, device=DEV),
-                        wp.zeros((n, m), dtype=float, device=DEV), pts, pl, cnt)
+    cp = wp.array(cand, dtype=wp.vec3, device=device)
+    cl = wp.array(lab, dtype=wp.int32, device=device)
+    pts = wp.zeros((n, n_out), dtype=wp.vec3, device=device)
+    pl = wp.zeros((n, n_out), dtype=wp.int32, device=device)
+    cnt = wp.zeros(n, dtype=wp.int32, device=device)
+    for _ in range(repeat):
+        dkp.farthest_points(cp, cl, wp.array(start, dtype=wp.int32, device=device),
+                            wp.zeros((n, m), dtype=float, device=device), pts, pl, cnt, block_dim=block_dim)
     return pts.numpy(), pl.numpy(), cnt.numpy()
 
 
@@ -204,9 +254,32 @@ def test_farthest_points_match_the_oracle():
         np.testing.assert_array_equal(pts[w], ref)
     assert cnt[0] == n_out and cnt[2] == (lab[2] != 0).sum() < n_out and cnt[3] == 0
     assert np.all(pl[3] == 0) and np.all(pts[3] == 0) and np.all(np.isfinite(pts))
+    # in-place compaction: a second call on the same buffers selects the same points
+    again = _run_fps(cand, lab, start, n_out, repeat=2)
+    np.testing.assert_array_equal(again[0], pts)
+    np.testing.assert_array_equal(again[2], cnt)
     # another start gives another selection of the same candidates
     pts5, _, _ = _run_fps(cand, lab, np.array([5, 5, 1, 0], np.int32), n_out)
     assert not np.array_equal(pts5[0], pts[0])
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("block_dim", [32, 128])
+def test_farthest_points_on_cuda_match_the_oracle(block_dim):
+    """The CUDA path splits each world over block_dim lanes (the CPU runs one lane)."""
+    rng = np.random.default_rng(8)
+    n, m, n_out = 6, 1000, 100
+    cand = rng.uniform(-0.1, 0.1, (n, m, 3)).astype(np.float32)
+    lab = rng.choice([0, 0, 0, 1, 2], (n, m)).astype(np.int32)
+    lab[4, 77:] = 0
+    lab[5] = 0
+    start = np.array([0, 3, 17, 400, 2, 0], np.int32)
+    pts, pl, cnt = _run_fps(cand, lab, start, n_out, device="cuda:0", block_dim=block_dim)
+    for w in range(n):
+        ref, ref_lab, ref_cnt = _fps_oracle(cand[w], lab[w], start[w], n_out)
+        assert cnt[w] == ref_cnt
+        np.testing.assert_array_equal(pl[w], ref_lab)
+        np.testing.assert_allclose(pts[w], ref, atol=0)
 
 
 def test_farthest_points_spread_the_cloud():
@@ -218,6 +291,30 @@ def test_farthest_points_spread_the_cloud():
     pts, pl, cnt = _run_fps(cand, np.ones((1, 440), np.int32), np.zeros(1, np.int32), 16)
     far = (pts[0, :, 0] > 0.1).sum()
     assert cnt[0] == 16 and 4 <= far <= 12
+
+
+@pytest.mark.parametrize("heading_only", [False, True])
+def test_points_to_root_match_the_oracle(heading_only):
+    rng = np.random.default_rng(4)
+    n, k = 3, 20
+    pw = rng.normal(size=(n, k, 3)).astype(np.float32)
+    lab = rng.choice([0, 1, 2], (n, k)).astype(np.int32)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    root = np.concatenate([rng.normal(size=(n, 3)), q], 1).astype(np.float32)
+    out = wp.zeros((n, k), dtype=wp.vec3, device=DEV)
+    out.fill_(wp.vec3(9.0, 9.0, 9.0))
+    dkp.points_to_root(wp.array(pw, dtype=wp.vec3, device=DEV), wp.array(lab, dtype=wp.int32, device=DEV),
+                       wp.array(root, dtype=wp.transform, device=DEV), heading_only, out)
+    got = out.numpy()
+    for w in range(n):
+        R = _quat_to_matrix(root[w, 3:])
+        if heading_only:
+            yaw = np.arctan2(R[1, 0], R[0, 0])
+            R = _quat_to_matrix([0, 0, np.sin(yaw / 2), np.cos(yaw / 2)])
+        want = (pw[w] - root[w, :3]) @ R
+        want[lab[w] == 0] = 0.0
+        np.testing.assert_allclose(got[w], want, atol=1e-5)
 
 
 def test_point_kernels_reject_bad_arrays():
