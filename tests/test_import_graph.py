@@ -26,6 +26,7 @@ LAYERS = {
     "dexplore.env": 3,  # the vectorized task
     "dexplore.learn": 4,  # PPO, checkpoints, run folders, the training config
     "dexplore.eval": 4,  # Table 1 metrics and evaluation rollouts
+    "dexplore.baselines": 4,  # Table 1's baselines: retargeting (dex-retargeting) to robot references
     "dexplore.viewer": 5,  # live viewer, rollout recording and export
     "dexplore.sweep": 6,  # experiment sweeps (start dexplore-train as a subprocess)
     "dexplore.cli": 7,  # the commands
