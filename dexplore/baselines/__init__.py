@@ -1,0 +1,1 @@
+"""Table 1 baselines: AnyTeleop retargeting (dex-retargeting) for the strict tracker."""
