@@ -9,6 +9,7 @@ a CUDA graph.
 
 from .checks import KernelArgumentError
 from .contacts import contacts_from_mujoco
+from .joint_tracking import joint_tracking_reward
 from .frames import body_poses, keypoints_from_bodies, world_bodies
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
@@ -25,7 +26,7 @@ __all__ = [
     "contacts_from_mujoco",
     "world_bodies", "keypoints_from_bodies", "body_poses",
     "gather_joints", "check_divergence", "world_flags_to_mask", "world_flags_to_global_mask",
-    "REWARD_TERMS", "ERROR_TERMS", "compute_rewards",
+    "REWARD_TERMS", "ERROR_TERMS", "compute_rewards", "joint_tracking_reward",
     "TERMINATION_CRITERIA", "compute_terminations",
     "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
     "observation_layout", "obs_dim", "build_observations",

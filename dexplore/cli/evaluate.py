@@ -108,7 +108,12 @@ def _main(argv: list[str] | None) -> int:
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
     check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons)  # before the env is built
-    corpus = load_run_corpus(cfg.corpus, cfg.references)
+    if cfg.env.task == "strict":  # the strict tracker's corpus is a folder of robot references
+        from dexplore.env.strict import load_robot_corpus
+
+        corpus = load_robot_corpus(cfg.corpus, hand)
+    else:
+        corpus = load_run_corpus(cfg.corpus, cfg.references)
     perturb = a.perturb if a.repeats > 1 else 0.0
     if a.noise_std is not None:
         noisy_cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, **overrides))

@@ -197,7 +197,12 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
 
         raise LearnConfigError(f"--ppo.init-noise-std-per-action has {len(per_action)} entries; {hand.name} has "
                                f"{num_actions} actions (6 wrist, then {hand.num_actuated} actuated finger joints)")
-    corpus = load_run_corpus(cfg.corpus, cfg.references)
+    if cfg.env.task == "strict":  # the strict tracker's corpus is a folder of robot references
+        from dexplore.env.strict import load_robot_corpus
+
+        corpus = load_robot_corpus(cfg.corpus, hand)
+    else:
+        corpus = load_run_corpus(cfg.corpus, cfg.references)
     train = corpus.subset(cfg.split, cfg.max_sequences)
     if cfg.resume is None:  # after the inputs are checked, before anything is written
         _claim_run_dir(run_dir, cfg.overwrite, rank)

@@ -166,6 +166,22 @@ class EnvConfig:
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
 
+    task: Literal["dexplore", "strict"] = "dexplore"
+    """"dexplore": track a human reference (the paper's method, with or without RSE). "strict": the
+    DexTrack-style strict tracker of Table 1's baselines (``dexplore.env.strict``): track a robot
+    reference (``dexplore/data/ROBOT_FORMAT.md``: the corpus is a folder of them) with joint, wrist
+    and object targets, terminating at the fixed ``strict_thresholds``, without scopes (no RSE
+    envelopes, no start cache, uniform start frames, uniform kinematic weight, no D or C terms)."""
+    strict_thresholds: tuple[float, float, float] = (0.05, 0.05, 0.6)
+    """Strict tracker: fixed termination thresholds on the keypoint RMS error against the robot
+    reference's keypoints [m] (wrist and mapping M: the wrist and finger targets in Cartesian
+    space), the object position [m] and the object rotation [rad]."""
+    strict_joint_weight: float = 0.2
+    """Strict tracker: weight of the joint-angle term ``exp(-lambda * e_q^2)`` added to the reward
+    (e_q: RMS finger-joint error against the robot reference [rad])."""
+    strict_joint_lambda: float = 10.0
+    """Strict tracker: lambda of the joint-angle term (10: exp(-1) at 0.32 rad RMS)."""
+
     def validate(self) -> "EnvConfig":
         def need(ok: bool, msg: str) -> None:
             if not ok:
@@ -203,4 +219,9 @@ class EnvConfig:
         need(0 < self.adr_success_threshold <= 1, f"adr_success_threshold must be in (0, 1], got {self.adr_success_threshold}")
         need(self.adr_min_episodes >= 0, f"adr_min_episodes must be >= 0 (0: world_count), got {self.adr_min_episodes}")
         need(self.surface_max_dist > 0 and self.ref_contact_dist > 0, "distances must be > 0")
+        need(self.task in ("dexplore", "strict"), f"task must be 'dexplore' or 'strict', got {self.task!r}")
+        need(len(self.strict_thresholds) == 3 and all(t > 0 for t in self.strict_thresholds),
+             f"strict_thresholds needs 3 positive values, got {tuple(self.strict_thresholds)}")
+        need(self.strict_joint_weight >= 0 and self.strict_joint_lambda >= 0,
+             "strict_joint_weight and strict_joint_lambda must be >= 0")
         return self

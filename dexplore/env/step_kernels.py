@@ -213,3 +213,20 @@ def add_inplace_3d(src: wp.array(dtype=float, ndim=3),
     """One thread = one element: dst += src."""
     i, j, k = wp.tid()
     dst[i, j, k] = dst[i, j, k] + src[i, j, k]
+
+
+@wp.kernel
+def reference_start_fingers(mask: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32),
+                            frame: wp.array(dtype=wp.int32), ref_q: wp.array(dtype=float, ndim=3),
+                            length: wp.array(dtype=wp.int32),
+                            # outputs
+                            start_fq: wp.array(dtype=float, ndim=2)):
+    """One thread = one world: a reset world's start finger angles are the robot reference's at its
+    start frame (the strict tracker's reference state initialization)."""
+    w = wp.tid()
+    if mask[w] == 0:
+        return
+    s = seq[w]
+    f = wp.clamp(frame[w], 0, length[s] - 1)
+    for j in range(start_fq.shape[1]):
+        start_fq[w, j] = ref_q[s, f, j]

@@ -70,6 +70,11 @@ class DexploreEnv:
         """
         from dexplore.assets.objects import load_object
 
+        self.strict = cfg.task == "strict"
+        if self.strict:  # the strict tracker: DexploreEnv's task with robot targets and fixed thresholds
+            from .strict import strict_env_config
+
+            cfg = strict_env_config(cfg)
         self.cfg = cfg.validate()
         self.hand = hand
         self.device = resolve_device(cfg.device)
@@ -88,6 +93,13 @@ class DexploreEnv:
                             for o in self.objects]
         self.bank = build_reference_bank(refs, names, self._meshes, hand, 1.0 / self.control_dt,
                                          cfg.ref_contact_dist, cfg.surface_max_dist, self.device)
+        if self.strict:
+            from .strict import apply_robot_targets
+
+            if not hasattr(corpus, "robot"):
+                raise ValueError("task 'strict' tracks robot references: give a RobotCorpus "
+                                 "(dexplore.env.strict.load_robot_corpus)")
+            self.ref_joint_q = apply_robot_targets(self.bank, corpus.robot, hand, 1.0 / self.control_dt, self.device)
         S = len(self.bank.names)
         rng = np.random.default_rng(cfg.seed)
         order = rng.permutation(S)
@@ -163,7 +175,13 @@ class DexploreEnv:
             self.done, self.time_out = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
             self.criterion = wp.zeros((n, len(dk.TERMINATION_CRITERIA)), dtype=wp.int32)
             self.mismatch = wp.zeros(n, dtype=wp.int32)
-            self.enabled = i32([1, 1, 1, 1, 1])
+            if self.strict:
+                from .strict import STRICT_ENABLED
+
+                self.enabled = i32(STRICT_ENABLED)
+            else:
+                self.enabled = i32([1, 1, 1, 1, 1])
+            self.joint_error = wp.zeros(n, dtype=float)  # strict tracker: RMS finger-joint error [rad]
             self.all_worlds = i32(np.ones(n))
             self.no_worlds = i32(np.zeros(n))
             self.horizons = i32(cfg.horizons)
@@ -218,6 +236,7 @@ class DexploreEnv:
         self._t_frame = tv(self.frame)
         self._t_from_cache = tv(self.from_cache)
         self._t_ended_start = tv(self.ended_start_frame)
+        self._t_joint_error = tv(self.joint_error)
         self.steps = 0
 
     def _setup_adr(self, sim_cfg: SimConfig) -> None:
@@ -273,6 +292,9 @@ class DexploreEnv:
                            bank.arrays, self.kmap, self.reward_weights, self.reward_lambdas, self.reward_terms,
                            self.reward, self.errors, dist_scale=cfg.dist_scale, energy_floor=cfg.energy_floor,
                            weight_floor=weight_floor)
+        if self.strict:
+            dk.joint_tracking_reward(self.seq, self.frame, w.joint_q, self.ref_joint_q, bank.arrays.length,
+                                     cfg.strict_joint_weight, cfg.strict_joint_lambda, self.reward, self.joint_error)
         dk.compute_terminations(self.errors, self.seq, self.frame, self.scopes.envelope, bank.arrays, w.diverged,
                                 self.enabled, self.mismatch, self.done, self.time_out, self.criterion,
                                 contact_patience=cfg.contact_patience)
@@ -323,6 +345,9 @@ class DexploreEnv:
             self.cache_fqd, self.cache_obj, self.cache_objv, self.cache_action], outputs=[
             self.frame, self.episode_len, self.r_wrist, self.r_wristv, self.r_fq, self.r_fqd, self.r_obj, self.r_objv,
             self.from_cache, self.start_frame, self.r_action])
+        if self.strict:  # the fingers start at the robot reference's joint angles
+            wp.launch(sk.reference_start_fingers, dim=n, inputs=[mask, self.seq, self.frame, self.ref_joint_q,
+                                                                 self.bank.arrays.length], outputs=[self.r_fq])
         if palm_offset is not None:
             wp.to_torch(self.r_wrist)[:, :3] += torch.as_tensor(palm_offset, dtype=torch.float32,
                                                                 device=torch.device(self.device))
@@ -445,6 +470,8 @@ class DexploreEnv:
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
         # resets of this step that started from a cached rollout state
         log["start_from_cache"] = share_of_ended(self._t_from_cache)
+        if self.strict:
+            log["strict_joint_error"] = self._t_joint_error.mean()
         if self.adr_active:
             self._adr_delta += torch.stack((n_done, (self._t_time_out.to(torch.float32) * done).sum()))
             log["adr_level"] = self._t_adr_level

@@ -1,0 +1,93 @@
+"""The strict tracker (EnvConfig.task = "strict"): its terminations fire at its fixed thresholds in a
+hand-computed case, and a tiny strict-tracking run trains on CPU through dexplore-train."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("dex_retargeting")
+
+from conftest import TINY_TRAIN  # noqa: E402
+
+from dexplore.assets import load_hand  # noqa: E402
+from dexplore.baselines.retarget import Retargeter  # noqa: E402
+from dexplore.data.corpus import default_corpus_path, load_corpus  # noqa: E402
+from dexplore.data.processing import trim  # noqa: E402
+from dexplore.data.robot_reference import save_robot_reference  # noqa: E402
+from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
+from dexplore.env.strict import STRICT_ENABLED, robot_corpus  # noqa: E402
+from dexplore.sim.config import SimConfig  # noqa: E402
+
+FRAMES = 12
+
+
+@pytest.fixture(scope="module")
+def retargeted():
+    spec = load_hand("inspire")
+    refs = load_corpus(default_corpus_path()).references
+    r = Retargeter(spec, "inspire")
+    return spec, [r.retarget(trim(ref, 0, FRAMES)) for ref in refs[:2]]
+
+
+def test_terminations_fire_at_the_thresholds(retarget_env):
+    env, shifts = retarget_env
+    env.step(torch.zeros(env.num_envs, env.num_actions))
+    kp_thr, pos_thr, _ = env.cfg.strict_thresholds
+    err, crit = env.errors.numpy(), env.criterion.numpy()
+    # the hand starts on its reference (palm and finger angles): a few mm of keypoint error after a
+    # step; the object at rest moves well under a millimetre. So each world's error is its shift.
+    for w, (dk, dp) in enumerate(shifts):
+        assert abs(err[w, 0] - dk) < 0.012, (w, err[w])
+        assert abs(err[w, 1] - dp) < 0.002, (w, err[w])
+    expect_kp = [dk > kp_thr for dk, _ in shifts]
+    expect_pos = [dp > pos_thr for _, dp in shifts]
+    np.testing.assert_array_equal(crit[:, 0].astype(bool), expect_kp)
+    np.testing.assert_array_equal(crit[:, 1].astype(bool), expect_pos)
+    np.testing.assert_array_equal(crit[:, 3:5], 0)  # D and contacts are off
+    np.testing.assert_array_equal(env.done.numpy().astype(bool), np.array(expect_kp) | np.array(expect_pos))
+    envelope = env.scopes.envelope.numpy()[..., :3].reshape(-1, 3)  # fixed at the thresholds: no scopes
+    np.testing.assert_allclose(envelope, np.broadcast_to(env.cfg.strict_thresholds, envelope.shape), rtol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def retarget_env(retargeted):
+    spec, (rob, _) = retargeted
+    later = (np.arange(FRAMES) >= 1)[:, None]
+    # (keypoint shift, object shift) [m] from frame 1 on, either side of the 5-cm thresholds
+    shifts = [(0.0, 0.04), (0.0, 0.06), (0.065, 0.0), (0.0, 0.0)]
+    robots = []
+    for i, (dk, dp) in enumerate(shifts):
+        up = np.array([0, 0, 1], np.float32)
+        robots.append(rob.replace(name=f"shift{i}", object_pos=rob.object_pos + dp * up * later,
+                                  keypoints=rob.keypoints + (dk * np.array([1, 0, 0], np.float32) * later)[:, None]))
+    corpus = robot_corpus(robots, spec, splits=("train",) * len(robots))
+    n = len(robots)
+    env = DexploreEnv(spec, corpus, EnvConfig(hand="inspire", world_count=n, device="cpu", task="strict"),
+                      SimConfig(world_count=n), world_sequences=np.arange(n))
+    # evaluation's reset starts every world at frame 0 on its own sequence and switches the criteria
+    # off; switch the strict tracker's back on to watch them fire
+    env.reset_for_evaluation(np.arange(n))
+    env.enabled.assign(np.array(STRICT_ENABLED, np.int32))
+    return env, shifts
+
+
+def test_tiny_strict_run_trains(retargeted, tmp_path):
+    from dexplore.cli import train as train_cli
+
+    spec, robots = retargeted
+    folder = tmp_path / "robot_refs"
+    for r in robots:
+        save_robot_reference(r.replace(meta={**r.meta, "split": "train"}), folder / f"{r.name}.npz")
+    run = tmp_path / "run"
+    argv = TINY_TRAIN + ["--task", "strict", "--corpus", str(folder), "--iterations", "2", "--run-dir", str(run),
+                         "--no-evaluate"]
+    assert train_cli.main(argv) == 0
+    lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert len(lines) == 2
+    cfg = json.loads((run / "train_config.json").read_text())
+    assert cfg["env"]["task"] == "strict"
+    assert any("strict_joint_error" in k for k in lines[-1]), sorted(lines[-1])
