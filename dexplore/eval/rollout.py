@@ -78,12 +78,22 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     obj = np.zeros((steps, n, 7), np.float32)
     tip_pos = np.zeros((steps, n, len(tips), 3), np.float32)
     diverged = np.zeros(n, bool)
+    if record:  # the robot's own state per step (frame 0: the start), for the robot-reference export
+        J, K = views["joint_q"].shape[1], views["keypoints"].shape[1]
+        root_q, joint_q, kp_all = (np.zeros((steps + 1, n, 7), np.float32), np.zeros((steps + 1, n, J), np.float32),
+                                   np.zeros((steps + 1, n, K, 3), np.float32))
+        obj0 = obj_pose.cpu().numpy().copy()
+        root_q[0], joint_q[0], kp_all[0] = (views["wrist_pose"].cpu().numpy(), views["joint_q"].cpu().numpy(),
+                                            kps.cpu().numpy())
     for t in range(steps):
         obs, _, _, _ = env.step(policy(obs))
         frames[t] = env.frame_tensor().cpu().numpy()
         obj[t] = obj_pose.cpu().numpy()
         tip_pos[t] = kps[:, tips].cpu().numpy()
         diverged |= views["diverged"].cpu().numpy().astype(bool)
+        if record:
+            root_q[t + 1], joint_q[t + 1] = views["wrist_pose"].cpu().numpy(), views["joint_q"].cpu().numpy()
+            kp_all[t + 1] = kps.cpu().numpy()
     rows, results, errs, rollouts = [], [], [], []
     for col in range(n):
         i, rep = col % m, col // m
@@ -105,14 +115,20 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         if record:
             rollouts.append({"name": ref.name, "frames": f, "object_pose": obj[:played, col],
                              "fingertips": tip_pos[:played, col], "ref_object_pose": ref_obj,
-                             "ref_fingertips": ref_tips})
+                             "ref_fingertips": ref_tips,
+                             # frames 0..played: the start state, then every step's
+                             "root_pose": root_q[:played + 1, col], "joint_q": joint_q[:played + 1, col],
+                             "keypoints": kp_all[:played + 1, col],
+                             "object_pose_from_0": np.concatenate([obj0[None, col], obj[:played, col]]),
+                             "human_fingertips": bank.keypoints[i][:played + 1][:, env.fingertip_mano]})
     overall = aggregate(results, errs)
     overall["sequences"] = m
     if repeats > 1:
         per = [100.0 * float(np.mean([r.success for r in results[k * m:(k + 1) * m]])) for k in range(repeats)]
         overall.update({"rollouts": n, "repeats": repeats, "perturb_m": perturb, "success_rate_per_repeat": per,
                         "success_rate_sem": float(np.std(per, ddof=1) / np.sqrt(repeats))})
-    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria)}
+    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria),
+            "fps": 1.0 / env.control_dt}
 
 
 def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:

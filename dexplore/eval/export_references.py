@@ -1,0 +1,46 @@
+"""Rollouts of a trained policy as robot references (Table 1's "DexTrack w/ Ours" input): the
+robot's own root pose, finger joint angles, keypoints and object pose at every frame of an
+evaluation rollout (``evaluate(..., record=True)``), in the format of ``dexplore/data/ROBOT_FORMAT.md``.
+
+Mimic joints are set to ``multiplier * driver + offset`` (the PD-driven simulation keeps them close to,
+not exactly on, that; the strict tracker targets them so). ``fingertip_error`` is against the human
+reference's fingertips; ``penetration`` checks the tracked keypoints inside the object.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dexplore.data.robot_reference import RobotReference
+
+__all__ = ["rollouts_as_robot_references"]
+
+
+def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, source: str) -> list[RobotReference]:
+    """One robot reference per recorded rollout of ``result`` (from ``evaluate(..., record=True)``
+    on ``corpus``); ``source`` names the policy (its checkpoint)."""
+    from dexplore.baselines.retarget import object_penetration
+
+    refs = {r.name: r for r in corpus.references}
+    splits = dict(zip(corpus.names, corpus.splits))
+    out = []
+    fingers = list(hand.finger_joints)
+    names = [k.name for k in hand.tracked_keypoints]
+    for roll in result["rollouts"]:
+        ref = refs[roll["name"]]
+        q = np.array(roll["joint_q"], np.float64)
+        for m in hand.mimic_joints:
+            q[:, fingers.index(m.joint)] = m.multiplier * q[:, fingers.index(m.driver)].astype(np.float32) + m.offset
+        obj = roll["object_pose_from_0"]
+        kp = roll["keypoints"]
+        tips = [names.index(t.name) for t in hand.fingertips]
+        err = np.linalg.norm(kp[:, tips] - roll["human_fingertips"], axis=-1)
+        pen = object_penetration(kp, obj[:, :3], obj[:, 3:], ref.object_id, ref.source)
+        out.append(RobotReference(
+            name=ref.name, hand=hand_name, fps=result.get("fps", 30.0), joint_names=tuple(fingers),
+            keypoint_names=tuple(names), fingertip_names=tuple(t.name for t in hand.fingertips),
+            mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in hand.mimic_joints),
+            root_pose=roll["root_pose"], joint_q=q, keypoints=kp, object_pos=obj[:, :3], object_quat=obj[:, 3:],
+            object_id=ref.object_id, fingertip_error=err, penetration=pen, source=f"rollout:{source}",
+            meta={"producer": "dexplore-eval rollout export", "split": splits.get(ref.name)}))
+    return out

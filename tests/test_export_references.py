@@ -1,0 +1,35 @@
+"""Evaluation rollouts exported as robot references (the strict tracker's "w/ Ours" input): one per
+sequence, every frame, mimic joints on their drivers, readable back."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from dexplore.assets import load_hand
+from dexplore.data.corpus import Corpus, default_corpus_path, load_corpus
+from dexplore.data.processing import trim
+from dexplore.data.robot_reference import load_robot_reference, save_robot_reference
+from dexplore.env import EnvConfig
+from dexplore.eval.export_references import rollouts_as_robot_references
+from dexplore.eval.rollout import evaluate
+from dexplore.sim.config import SimConfig
+
+
+def test_rollout_export_round_trip(tmp_path):
+    hand = load_hand("inspire")
+    ref = trim(load_corpus(default_corpus_path()).references[0], 0, 6)
+    corpus = Corpus((ref,), ("train",))
+    policy = lambda obs: torch.zeros(obs.shape[0], hand.num_actions)  # noqa: E731
+    result = evaluate(policy, hand, corpus, EnvConfig(hand="inspire", world_count=1, device="cpu"),
+                      SimConfig(world_count=1), record=True)
+    (robot,) = rollouts_as_robot_references(result, hand, "inspire", corpus, "zero-policy")
+    assert robot.num_frames == ref.num_frames and robot.meta["split"] == "train"
+    np.testing.assert_allclose(robot.object_pos[1:], result["rollouts"][0]["object_pose"][:, :3])
+    q = robot.joint_q
+    for m in hand.mimic_joints:
+        np.testing.assert_allclose(q[:, robot.joint_names.index(m.joint)],
+                                   m.multiplier * q[:, robot.joint_names.index(m.driver)] + m.offset, atol=1e-6)
+    back = load_robot_reference(save_robot_reference(robot, tmp_path / "r.npz"))
+    np.testing.assert_array_equal(back.joint_q, robot.joint_q)
+    np.testing.assert_array_equal(back.root_pose, robot.root_pose)
