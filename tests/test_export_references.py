@@ -26,6 +26,7 @@ def test_rollout_export_round_trip(tmp_path):
     (robot,) = rollouts_as_robot_references(result, hand, "inspire", corpus, "zero-policy")
     assert robot.num_frames == ref.num_frames and robot.meta["split"] == "train"
     np.testing.assert_allclose(robot.object_pos[1:], result["rollouts"][0]["object_pose"][:, :3])
+    np.testing.assert_array_equal(robot.human_fingertips, ref.keypoints[:, [t.mano_index for t in hand.fingertips]])
     q = robot.joint_q
     for m in hand.mimic_joints:
         np.testing.assert_allclose(q[:, robot.joint_names.index(m.joint)],

@@ -105,7 +105,8 @@ def test_round_trip_and_refusals(retargeted, tmp_path):
     hand, spec, _, robot = retargeted
     path = save_robot_reference(robot, tmp_path / "r.npz")
     back = load_robot_reference(path)
-    for key in ("root_pose", "joint_q", "keypoints", "object_pos", "object_quat", "fingertip_error", "penetration"):
+    for key in ("root_pose", "joint_q", "keypoints", "object_pos", "object_quat", "human_fingertips", "fingertip_error",
+                "penetration"):
         np.testing.assert_array_equal(getattr(back, key), getattr(robot, key), err_msg=key)
     for key in ("name", "hand", "fps", "joint_names", "keypoint_names", "fingertip_names", "mimic", "object_id",
                 "source", "meta"):

@@ -91,3 +91,13 @@ def test_tiny_strict_run_trains(retargeted, tmp_path):
     cfg = json.loads((run / "train_config.json").read_text())
     assert cfg["env"]["task"] == "strict"
     assert any("strict_joint_error" in k for k in lines[-1]), sorted(lines[-1])
+    # the strict run evaluates on its robot references and exports its rollouts as robot references
+    from dexplore.cli import evaluate as eval_cli
+    from dexplore.data.robot_reference import load_robot_references
+
+    out = tmp_path / "exported"
+    assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu",
+                          "--export-references", str(out)]) == 0
+    assert "strict tracker" in (run / "eval" / "table1.md").read_text()
+    (exported,) = load_robot_references(out)
+    np.testing.assert_array_equal(exported.human_fingertips, robots[0].human_fingertips)

@@ -142,14 +142,15 @@ class Retargeter:
             q[:, fingers.index(m.joint)] = m.multiplier * q[:, fingers.index(m.driver)].astype(np.float32) + m.offset
         names_kp = [k.name for k in tracked]
         tips = [names_kp.index(t.name) for t in spec.fingertips]
-        tip_err = np.linalg.norm(keypoints[:, tips] - ref.keypoints[:, [t.mano_index for t in spec.fingertips]], axis=-1)
+        human_tips = ref.keypoints[:, [t.mano_index for t in spec.fingertips]]
+        tip_err = np.linalg.norm(keypoints[:, tips] - human_tips, axis=-1)
         pen = object_penetration(np.stack(points), ref.object_pos, ref.object_quat, ref.object_id, ref.source)
         return RobotReference(
             name=ref.name, hand=self.hand, fps=ref.fps, joint_names=fingers, keypoint_names=tuple(names_kp),
             fingertip_names=tuple(t.name for t in spec.fingertips),
             mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in spec.mimic_joints),
             root_pose=root, joint_q=q, keypoints=keypoints, object_pos=ref.object_pos, object_quat=ref.object_quat,
-            object_id=_object_id(ref), fingertip_error=tip_err, penetration=pen,
+            object_id=_object_id(ref), human_fingertips=human_tips, fingertip_error=tip_err, penetration=pen,
             source=f"retarget:{ref.source or ref.name}",
             meta={"producer": "dexplore-retarget (dex-retargeting position optimizer)",
                   "retarget_settings": asdict(s), "dex_retargeting": self.config_dict,

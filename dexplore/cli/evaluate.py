@@ -18,7 +18,9 @@ reference the failed rollouts stop (`dexplore.eval.phases`); ``--tracking`` adds
 and object group (`dexplore.eval.tracking`). ``--noise-std S ...`` evaluates with the training's
 action noise instead (`dexplore.eval.noisy`; writes ``<split>_noisy.json`` / ``.txt`` only). The
 analysis subcommands ``dexplore-eval compare|train-replay|envelopes`` are described in
-`dexplore.cli.eval_tools` (``dexplore-eval compare --help``).
+`dexplore.cli.eval_tools` (``dexplore-eval compare --help``). ``--export-references DIR`` writes the
+rollouts as robot references (``dexplore/data/ROBOT_FORMAT.md``), the strict tracker's input of
+Table 1's "DexTrack w/ Ours" row.
 """
 
 from __future__ import annotations
@@ -85,6 +87,9 @@ def _main(argv: list[str] | None) -> int:
                    help="each S scales the policy's learned per-channel std (1: the training's noise)")
     p.add_argument("--noise-channels", choices=["all", "wrist", "fingers"], default="all",
                    help="action channels that get the noise (wrist: the first 6)")
+    p.add_argument("--export-references", type=Path, default=None, metavar="DIR",
+                   help="also write every evaluation rollout as a robot reference to DIR (the strict tracker's "
+                        "'w/ Ours' references; dexplore/data/ROBOT_FORMAT.md)")
     a = p.parse_args(argv)
     if a.repeats < 1 or a.perturb <= 0:
         p.error(f"--repeats must be >= 1 and --perturb > 0, got {a.repeats} and {a.perturb}")
@@ -122,7 +127,8 @@ def _main(argv: list[str] | None) -> int:
                            max_sequences=a.max_sequences, repeats=a.repeats, perturb=perturb, seed=a.seed)
         return 0
     evaluate_run(out, policy, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
-                 repeats=a.repeats, perturb=perturb, sim_overrides=overrides, seed=a.seed, tracking=a.tracking)
+                 repeats=a.repeats, perturb=perturb, sim_overrides=overrides, seed=a.seed, tracking=a.tracking,
+                 export_references=a.export_references, source=str(ckpt))
     return 0
 
 

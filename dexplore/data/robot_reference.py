@@ -14,6 +14,8 @@ Arrays (float32, world frame, metres, radians, quaternions ``(x, y, z, w)``), ``
 - ``keypoints`` (T, K, 3): the hand's tracked keypoints (mapping M, ``keypoint_names``) at
   (root_pose, joint_q), as the producer's forward kinematics placed them.
 - ``object_pos`` (T, 3), ``object_quat`` (T, 4): the object's trajectory.
+- ``human_fingertips`` (T, F, 3): the human's fingertips the reference was made from (NaN: none);
+  evaluation measures E_finger of the strict tracker against them.
 - ``fingertip_error`` (T, F) [m]: distance of each robot fingertip to the human's (quality figure;
   NaN where the producer had no human fingertip).
 - ``penetration`` (T,) [m]: deepest hand point inside the object per frame (0: none).
@@ -40,7 +42,9 @@ QUAT_TOLERANCE = 1e-3
 
 _STR_KEYS = ("kind", "name", "hand", "object_id", "source", "meta", "mimic")
 _NAME_LISTS = ("joint_names", "keypoint_names", "fingertip_names")
-_ARRAYS = ("root_pose", "joint_q", "keypoints", "object_pos", "object_quat", "fingertip_error", "penetration")
+_ARRAYS = ("root_pose", "joint_q", "keypoints", "object_pos", "object_quat", "human_fingertips", "fingertip_error",
+           "penetration")
+_NAN_OK = ("human_fingertips", "fingertip_error")
 _FILE_KEYS = ("version", "fps") + _STR_KEYS + _NAME_LISTS + _ARRAYS
 
 
@@ -68,6 +72,7 @@ class RobotReference:
     object_pos: np.ndarray
     object_quat: np.ndarray
     object_id: str
+    human_fingertips: np.ndarray
     fingertip_error: np.ndarray
     penetration: np.ndarray
     source: str = ""
@@ -104,7 +109,7 @@ class RobotReference:
             fail("fingertip_names", f"{sorted(set(self.fingertip_names) - set(self.keypoint_names))} are not keypoints")
         J, K, F = len(self.joint_names), len(self.keypoint_names), len(self.fingertip_names)
         shapes = {"root_pose": (7,), "joint_q": (J,), "keypoints": (K, 3), "object_pos": (3,), "object_quat": (4,),
-                  "fingertip_error": (F,), "penetration": ()}
+                  "human_fingertips": (F, 3), "fingertip_error": (F,), "penetration": ()}
         arrays = {}
         for key, tail in shapes.items():
             a = np.asarray(getattr(self, key))
@@ -119,9 +124,9 @@ class RobotReference:
         if counts["root_pose"] == 0:
             fail("frames", "empty sequence (0 frames)")
         for key, a in arrays.items():
-            bad = ~np.isfinite(a) if key != "fingertip_error" else np.isinf(a)
+            bad = ~np.isfinite(a) if key not in _NAN_OK else np.isinf(a)
             if bad.any():
-                fail(key, f"holds {'Inf' if key == 'fingertip_error' else 'NaN/Inf'} (first at index "
+                fail(key, f"holds {'Inf' if key in _NAN_OK else 'NaN/Inf'} (first at index "
                           f"{tuple(int(i) for i in np.argwhere(bad)[0])})")
         if (arrays["penetration"] < 0).any():
             fail("penetration", "must be >= 0 [m]")

@@ -41,6 +41,6 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
             keypoint_names=tuple(names), fingertip_names=tuple(t.name for t in hand.fingertips),
             mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in hand.mimic_joints),
             root_pose=roll["root_pose"], joint_q=q, keypoints=kp, object_pos=obj[:, :3], object_quat=obj[:, 3:],
-            object_id=ref.object_id, fingertip_error=err, penetration=pen, source=f"rollout:{source}",
+            object_id=ref.object_id, human_fingertips=roll["human_fingertips"], fingertip_error=err, penetration=pen, source=f"rollout:{source}",
             meta={"producer": "dexplore-eval rollout export", "split": splits.get(ref.name)}))
     return out

@@ -41,7 +41,12 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     past the rollout's first violation): ``frames`` (the reference frame of each step),
     ``object_pose`` (T, 7) and ``fingertips`` (T, F, 3) of the simulation, and the reference's
     ``ref_object_pose`` and ``ref_fingertips`` at those frames (the inputs of
-    :func:`dexplore.eval.metrics.frame_errors`), for the viewer, export and diagnostics.
+    :func:`dexplore.eval.metrics.frame_errors`), for the viewer, export and diagnostics; and from the
+    start state on (frames 0..played), ``root_pose``, ``joint_q``, ``keypoints``, ``object_pose_from_0``
+    and ``human_fingertips`` (:mod:`dexplore.eval.export_references`).
+
+    A strict tracker's corpus (``RobotCorpus``) is judged against the human fingertips its robot
+    references keep (E_finger), and its object trajectory.
     """
     from dexplore.env import DexploreEnv
 
@@ -52,6 +57,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         raise ValueError(f"evaluate: repeats > 1 need a palm perturbation > 0 [m] (identical copies play "
                          f"identical rollouts), got perturb={perturb}")
     refs = list(corpus.references)
+    robots = getattr(corpus, "robot", None)  # a strict tracker's robot references (dexplore.env.strict)
     m = len(refs)
     n = m * repeats
     seqs = np.tile(np.arange(m), repeats)
@@ -101,7 +107,11 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         played = int(lengths[i]) - 1
         f = frames[:played, col]
         ref_obj = bank.obj_pose[i, f]
-        ref_tips = bank.keypoints[i][f][:, env.fingertip_mano]
+        human_tips = bank.keypoints[i][:, env.fingertip_mano]
+        if robots is not None and np.isfinite(robots[i].human_fingertips).all():
+            # the strict tracker's bank holds the robot reference's keypoints; E_finger is the human's
+            human_tips = robots[i].human_fingertips[np.minimum(np.arange(bank.frames_max), robots[i].num_frames - 1)]
+        ref_tips = human_tips[f]
         e = frame_errors(obj[:played, col, :3], obj[:played, col, 3:], ref_obj[:, :3], ref_obj[:, 3:],
                          tip_pos[:played, col], ref_tips)
         r = sequence_result(ref.name, e, played, criteria, diverged=bool(diverged[col]))
@@ -120,7 +130,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
                              "root_pose": root_q[:played + 1, col], "joint_q": joint_q[:played + 1, col],
                              "keypoints": kp_all[:played + 1, col],
                              "object_pose_from_0": np.concatenate([obj0[None, col], obj[:played, col]]),
-                             "human_fingertips": bank.keypoints[i][:played + 1][:, env.fingertip_mano]})
+                             "human_fingertips": human_tips[:played + 1]})
     overall = aggregate(results, errs)
     overall["sequences"] = m
     if repeats > 1:

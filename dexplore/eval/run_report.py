@@ -21,14 +21,15 @@ __all__ = ["evaluate_noisy_run", "evaluate_run"]
 
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
                  repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
-                 tracking: bool = False) -> dict:
+                 tracking: bool = False, export_references: Path | None = None, source: str = "") -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
     ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
     ``perturb`` / ``seed``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
     that replace the run's (validated here), recorded in the summary. A split the corpus has
     no sequence of is skipped, saying so. Beside each split's tables, ``<split>_phases.json`` /
     ``.txt`` (`dexplore.eval.phases`) and, with ``tracking``, ``<split>_tracking.json`` / ``.txt``
-    (`dexplore.eval.tracking`)."""
+    (`dexplore.eval.tracking`). ``export_references``: a folder the rollouts are written to as robot
+    references (`dexplore.eval.export_references`; ``source`` names the policy)."""
     out = Path(run_dir) / "eval"
     splits = splits or cfg.eval_splits
     max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
@@ -46,8 +47,17 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
         result = evaluate(policy, hand, sub, env_cfg, sim_cfg, repeats=repeats, perturb=perturb, seed=seed,
-                          record=tracking)
+                          record=tracking or export_references is not None)
         write_eval(out, split, result)
+        if export_references is not None:
+            from dexplore.data.robot_reference import save_robot_reference
+
+            from .export_references import rollouts_as_robot_references
+
+            for robot in rollouts_as_robot_references(result, hand, str(cfg.env.hand), sub, source):
+                save_robot_reference(robot, Path(export_references) / f"{robot.name}.npz")
+            print(f"dexplore-eval: {split}: {len(result['rollouts'])} rollouts exported as robot references to "
+                  f"{export_references}", flush=True)
         phases = corpus_phases(sub)
         stops = write_failure_phases(out, split, result["sequences"], phases)
         if tracking:
@@ -65,6 +75,8 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
                   + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
         print(format_failure_phases(f"dexplore-eval: {split}", stops).splitlines()[0], flush=True)
     method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
+    if cfg.env.task == "strict":
+        method = "DexTrack-style strict tracker"
     if sim_overrides:
         method += " [sim " + ", ".join(f"{k}={v}" for k, v in sim_overrides.items()) + "]"
     (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
