@@ -1,0 +1,166 @@
+"""``dexplore-table1``: the paper's Table 1, eight rows (four methods x Inspire, Allegro), one command.
+
+    dexplore-table1 --out table1-2026-12-20-h100 --budget-s 1800        # GPU: 30 min of training a row
+    dexplore-table1 --out toy --toy                                      # CPU: every row at toy size
+
+Per hand, the rows run in the order their inputs need: Dexplore (RSE), Dexplore w/o RSE, DexTrack
+w/ AnyTeleop (``dexplore-retarget`` of the corpus, then the strict tracker on it) and DexTrack w/ Ours
+(the Dexplore run's evaluation rollouts exported as robot references, then the strict tracker on
+them). Every training gets the same ``--budget-s`` of wall time (``dexplore-train --time-budget-s``)
+and is evaluated by dexplore-train's own evaluation (train and test splits). A finished row is
+written to ``<out>/rows/<hand>-<row>.json`` (its metrics, card, budget, commit, run folder) and
+skipped when the command runs again, so an interrupted table resumes row by row (an unfinished row
+starts again). ``<out>/table1.md`` is rewritten after every row: ours beside the paper's figures.
+Flags after ``--`` go to every ``dexplore-train`` call (e.g. ``-- --world-count 8192``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+__all__ = ["main", "ROWS", "PAPER", "table_markdown"]
+
+ROWS = ("dextrack-anyteleop", "dextrack-ours", "norse", "dexplore")
+"""Table order."""
+LABELS = {"dextrack-anyteleop": "DexTrack w/ AnyTeleop (strict tracker)", "dextrack-ours": "DexTrack w/ Ours (strict tracker)",
+          "norse": "Dexplore (w/o RSE)", "dexplore": "Dexplore"}
+RUN_ORDER = ("dexplore", "norse", "dextrack-anyteleop", "dextrack-ours")
+"""The order rows run in: w/ Ours plays the Dexplore run's rollouts."""
+HANDS = ("inspire", "allegro")
+PAPER = {  # Table 1 of the paper: R_err [rad], T_err [cm], E_finger [cm] (successful / all frames), success [%]
+    ("inspire", "dextrack-anyteleop"): ("0.475 / 0.216", "4.93 / 2.29", "6.71 / 5.67", "7.4"),
+    ("inspire", "dextrack-ours"): ("0.515 / 0.467", "3.75 / 3.26", "6.43 / 6.28", "69.8"),
+    ("inspire", "norse"): ("0.514 / 0.333", "3.88 / 2.59", "6.12 / 5.71", "29.9"),
+    ("inspire", "dexplore"): ("0.474 / 0.452", "3.77 / 3.65", "6.06 / 6.04", "87.7"),
+    ("allegro", "dextrack-anyteleop"): ("0.595 / 0.471", "4.21 / 3.39", "9.38 / 9.36", "45.9"),
+    ("allegro", "dextrack-ours"): ("0.560 / 0.512", "4.79 / 4.32", "8.00 / 7.91", "77.4"),
+    ("allegro", "norse"): ("0.549 / 0.481", "4.19 / 3.68", "7.98 / 7.92", "29.9"),
+    ("allegro", "dexplore"): ("0.494 / 0.454", "4.48 / 4.06", "8.10 / 8.01", "78.7"),
+}
+TOY_TRAIN = ["--preset", "quickstart", "--world-count", "4", "--max-sequences", "2", "--eval-max-sequences", "1",
+             "--eval-splits", "train", "--runner.no-progress-bar", "--ppo.num-steps-per-env", "8", "--iterations", "1"]
+"""The CPU toy preset: a training of one PPO iteration on two sequences, evaluated on one."""
+TOY_RETARGET = ["--split", "train", "--max-sequences", "2", "--max-frames", "10"]
+TOY_EXPORT = ["--split", "train", "--max-sequences", "1"]
+
+
+def _fmt(v: float, digits: int) -> str:
+    return "-" if v != v else f"{v:.{digits}f}"
+
+
+def table_markdown(rows: dict[tuple[str, str], dict], hands=HANDS) -> str:
+    """Table 1 as markdown: per hand, method and split, ours and (below it) the paper's figures."""
+    head = ("| Embodiment | Method | Split | R_err (rad) | T_err (cm) | E_finger (cm) | Success (%) | Card | Budget (s) | "
+            "Commit |\n|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for hand in hands:
+        for row in ROWS:
+            r = rows.get((hand, row))
+            label = LABELS[row]
+            if r is None:
+                lines.append(f"| {hand} | {label} | - | not run | | | | | | |")
+            else:
+                commit = (r.get("commit") or {}).get("commit", "?")[:10] + ("+dirty" if (r.get("commit") or {}).get("dirty") else "")
+                for split, o in r["splits"].items():
+                    lines.append(f"| {hand} | {label} | {split} | {_fmt(o['R_err_success'], 3)} / {_fmt(o['R_err_all'], 3)} | "
+                                 f"{_fmt(o['T_err_success'], 2)} / {_fmt(o['T_err_all'], 2)} | "
+                                 f"{_fmt(o['E_finger_success'], 2)} / {_fmt(o['E_finger_all'], 2)} | "
+                                 f"{o['success_rate']:.1f} | {r['card']} | {r['budget_s']:g} | {commit} |")
+            p = PAPER[(hand, row)]
+            lines.append(f"| {hand} | {label} | paper (GRAB) | {p[0]} | {p[1]} | {p[2]} | {p[3]} | IsaacGym | - | - |")
+    return "\n".join(lines) + ("\n\nErrors over successful rollouts / over all frames. The paper trains on GRAB; "
+                               "ours on the corpus named in each row's JSON (rows/).\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .errors import run_cli
+
+    return run_cli("dexplore-table1", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
+    import sys
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    extra = argv[argv.index("--") + 1:] if "--" in argv else []
+    own = argv[:argv.index("--")] if "--" in argv else argv
+    p = argparse.ArgumentParser(prog="dexplore-table1", description=(__doc__ or "").splitlines()[0])
+    p.add_argument("--out", type=Path, required=True, help="output folder (runs/, refs/, rows/, table1.md)")
+    p.add_argument("--hands", nargs="+", default=list(HANDS), choices=list(HANDS))
+    p.add_argument("--budget-s", type=float, default=1800.0, help="training wall time of every row [s]")
+    p.add_argument("--corpus", default=None, help="human corpus folder (default: the bundled one)")
+    p.add_argument("--toy", action="store_true", help="the CPU toy preset: every row at toy size")
+    a = p.parse_args(own)
+    if a.budget_s <= 0:
+        p.error(f"--budget-s must be > 0, got {a.budget_s}")
+    out = a.out
+    (out / "rows").mkdir(parents=True, exist_ok=True)
+    rows = _load_rows(out)
+    for hand in a.hands:
+        for row in RUN_ORDER:
+            done = out / "rows" / f"{hand}-{row}.json"
+            if done.is_file():
+                print(f"dexplore-table1: {hand} {row}: done ({done}), skipping", flush=True)
+                continue
+            t0 = time.time()
+            run = _run_row(out, hand, row, a, extra)
+            summary = json.loads((run / "eval" / "summary.json").read_text())
+            prov = json.loads((run / "provenance.json").read_text())
+            record = {"hand": hand, "row": row, "label": LABELS[row], "budget_s": a.budget_s,
+                      "card": prov.get("device_name"), "device": prov.get("device"), "commit": prov.get("source"),
+                      "run_dir": str(run), "corpus_sequences": prov.get("corpus_sequences"),
+                      "splits": summary["splits"], "wall_s": time.time() - t0, "toy": a.toy}
+            done.write_text(json.dumps(record, indent=1))
+            rows[(hand, row)] = record
+            (out / "table1.md").write_text(table_markdown(rows))
+            print(f"dexplore-table1: {hand} {row}: {json.dumps({s: o['success_rate'] for s, o in summary['splits'].items()})} "
+                  f"% success ({time.time() - t0:.0f} s)", flush=True)
+    (out / "table1.md").write_text(table_markdown(rows))
+    print(f"dexplore-table1: wrote {out / 'table1.md'}", flush=True)
+    return 0
+
+
+def _load_rows(out: Path) -> dict:
+    rows = {}
+    for f in sorted((out / "rows").glob("*.json")):
+        r = json.loads(f.read_text())
+        rows[(r["hand"], r["row"])] = r
+    return rows
+
+
+def _check(rc: int, what: str) -> None:
+    if rc != 0:
+        raise SystemExit(f"dexplore-table1: {what} failed (exit status {rc})")
+
+
+def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
+    """Train (and evaluate) one row; returns its run folder."""
+    from . import evaluate as eval_cli
+    from . import retarget as retarget_cli
+    from . import train as train_cli
+
+    run = out / "runs" / f"{hand}-{row}"
+    train = (TOY_TRAIN if a.toy else ["--iterations", "100000000"]) + [
+        "--hand", hand, "--time-budget-s", f"{a.budget_s:g}", "--run-dir", str(run), "--overwrite"]
+    corpus = ["--corpus", str(a.corpus)] if a.corpus else []
+    if row == "dexplore":
+        argv = train + corpus
+    elif row == "norse":
+        argv = train + corpus + ["--no-rse"]
+    elif row == "dextrack-anyteleop":
+        refs = out / "refs" / f"{hand}-anyteleop"
+        _check(retarget_cli.main(["--hand", hand, "--out", str(refs)] + corpus + (TOY_RETARGET if a.toy else [])),
+               f"{hand}: dexplore-retarget")
+        argv = train + ["--task", "strict", "--corpus", str(refs)]
+    else:
+        refs = out / "refs" / f"{hand}-ours"
+        source = out / "runs" / f"{hand}-dexplore"
+        _check(eval_cli.main([str(source), "--export-references", str(refs), "--out", str(out / "runs" / f"{hand}-export")]
+                             + corpus + (TOY_EXPORT if a.toy else ["--split", "train", "test"])),
+               f"{hand}: dexplore-eval --export-references")
+        argv = train + ["--task", "strict", "--corpus", str(refs)]
+    _check(train_cli.main(argv + extra), f"{hand} {row}: dexplore-train")
+    return run
