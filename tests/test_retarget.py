@@ -145,3 +145,13 @@ def test_cli_writes_references_and_refuses_an_unretargetable_hand(tmp_path, caps
     assert main(["--hand", str(spec), "--out", str(tmp_path / "o2")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "wrist_only.toml" in err[0] and "cannot be retargeted" in err[0], err
+
+
+def test_one_retargeter_retargets_sequence_after_sequence(retargeted, human):
+    """Every sequence gets a fresh optimizer: the third retargeting of the same reference by one
+    Retargeter is the first's (dex-retargeting's build() would otherwise pile up its dummy joints)."""
+    _, _, r, robot = retargeted
+    r.retarget(human)
+    third = r.retarget(human)
+    np.testing.assert_array_equal(third.joint_q, robot.joint_q)
+    np.testing.assert_array_equal(third.root_pose, robot.root_pose)

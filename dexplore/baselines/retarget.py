@@ -75,13 +75,15 @@ class Retargeter:
         self.targets = retarget_targets(spec)
         self._tmp = tempfile.TemporaryDirectory(prefix="dexplore-urdf-")
         urdf = write_urdf_view(spec, Path(self._tmp.name) / f"{spec.name}.urdf")
-        self.config = RetargetingConfig(
+        self._config_args = dict(
             type="position", urdf_path=str(urdf), add_dummy_free_joint=True,
             target_link_names=[keypoint_link(spec, k.name) for k in self.targets],
             target_link_human_indices=np.array([k.mano_index for k in self.targets]),
             target_joint_names=list(spec.actuated_joints), normal_delta=settings.normal_delta,
             huber_delta=settings.huber_delta, low_pass_alpha=settings.low_pass_alpha, has_joint_limits=True,
             ignore_mimic_joint=False)
+        self._config_class = RetargetingConfig
+        self.config = RetargetingConfig(**self._config_args)
         self.config_dict = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.config.__dict__.items()
                             if k != "urdf_path"}
         self.robot = None  # the pinocchio model dex-retargeting builds, set by each retarget()
@@ -104,7 +106,9 @@ class Retargeter:
             raise HandSpecError(f"{spec.spec_path or spec.model_path}: reference {ref.name!r} is a {ref.side} hand, "
                                 f"hand {spec.name!r} a {spec.side} one")
         ref = ref if abs(ref.fps - s.fps) < 1e-6 else resample(ref, s.fps)
-        seq = self.config.build()
+        # a fresh config per sequence: build() prepends the dummy joints to the config's own
+        # target_joint_names, so a second build() of one config would list them twice
+        seq = self._config_class(**{**self._config_args, "target_joint_names": list(self.spec.actuated_joints)}).build()
         self.robot = robot = seq.optimizer.robot
         names = list(robot.dof_joint_names)
         links = set(robot.model.names) | {f.name for f in robot.model.frames}
