@@ -46,7 +46,7 @@ def strict_env_config(cfg: EnvConfig) -> EnvConfig:
     w[4] = w[5] = 0.0  # surface vectors, contacts: the robot reference has neither
     kp, pos, rot = cfg.strict_thresholds
     return replace(cfg, rse=False, kappa_fixed=(kp, pos, rot, _OFF, _OFF), start_cache=False, prioritized=False,
-                   reward_weights=tuple(w), adr=cfg.adr)
+                   reward_weights=tuple(w))
 
 
 @dataclass(frozen=True, eq=False)
