@@ -22,7 +22,7 @@ from conftest import TINY_TRAIN as TINY
 
 @pytest.mark.parametrize("module", ["dexplore.cli.train", "dexplore.cli.evaluate", "dexplore.cli.plot",
                                     "dexplore.cli.sweep", "dexplore.cli.info", "dexplore.cli.view",
-                                    "dexplore.cli.corpus"])
+                                    "dexplore.cli.corpus", "dexplore.cli.retarget", "dexplore.cli.table1"])
 def test_help(module):
     out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

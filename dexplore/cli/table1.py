@@ -164,3 +164,7 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
         argv = train + ["--task", "strict", "--corpus", str(refs)]
     _check(train_cli.main(argv + extra), f"{hand} {row}: dexplore-train")
     return run
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
