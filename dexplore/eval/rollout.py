@@ -41,7 +41,12 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     past the rollout's first violation): ``frames`` (the reference frame of each step),
     ``object_pose`` (T, 7) and ``fingertips`` (T, F, 3) of the simulation, and the reference's
     ``ref_object_pose`` and ``ref_fingertips`` at those frames (the inputs of
-    :func:`dexplore.eval.metrics.frame_errors`), for the viewer, export and diagnostics.
+    :func:`dexplore.eval.metrics.frame_errors`), for the viewer, export and diagnostics; and from the
+    start state on (frames 0..played), ``root_pose``, ``joint_q``, ``keypoints``, ``object_pose_from_0``
+    and ``human_fingertips`` (:mod:`dexplore.eval.export_references`).
+
+    A strict tracker's corpus (``RobotCorpus``) is judged against the human fingertips its robot
+    references keep (E_finger), and its object trajectory.
     """
     from dexplore.env import DexploreEnv
 
@@ -52,6 +57,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         raise ValueError(f"evaluate: repeats > 1 need a palm perturbation > 0 [m] (identical copies play "
                          f"identical rollouts), got perturb={perturb}")
     refs = list(corpus.references)
+    robots = getattr(corpus, "robot", None)  # a strict tracker's robot references (dexplore.env.strict)
     m = len(refs)
     n = m * repeats
     seqs = np.tile(np.arange(m), repeats)
@@ -78,12 +84,22 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     obj = np.zeros((steps, n, 7), np.float32)
     tip_pos = np.zeros((steps, n, len(tips), 3), np.float32)
     diverged = np.zeros(n, bool)
+    if record:  # the robot's own state per step (frame 0: the start), for the robot-reference export
+        J, K = views["joint_q"].shape[1], views["keypoints"].shape[1]
+        root_q, joint_q, kp_all = (np.zeros((steps + 1, n, 7), np.float32), np.zeros((steps + 1, n, J), np.float32),
+                                   np.zeros((steps + 1, n, K, 3), np.float32))
+        obj0 = obj_pose.cpu().numpy().copy()
+        root_q[0], joint_q[0], kp_all[0] = (views["wrist_pose"].cpu().numpy(), views["joint_q"].cpu().numpy(),
+                                            kps.cpu().numpy())
     for t in range(steps):
         obs, _, _, _ = env.step(policy(obs))
         frames[t] = env.frame_tensor().cpu().numpy()
         obj[t] = obj_pose.cpu().numpy()
         tip_pos[t] = kps[:, tips].cpu().numpy()
         diverged |= views["diverged"].cpu().numpy().astype(bool)
+        if record:
+            root_q[t + 1], joint_q[t + 1] = views["wrist_pose"].cpu().numpy(), views["joint_q"].cpu().numpy()
+            kp_all[t + 1] = kps.cpu().numpy()
     rows, results, errs, rollouts = [], [], [], []
     for col in range(n):
         i, rep = col % m, col // m
@@ -91,7 +107,11 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         played = int(lengths[i]) - 1
         f = frames[:played, col]
         ref_obj = bank.obj_pose[i, f]
-        ref_tips = bank.keypoints[i][f][:, env.fingertip_mano]
+        human_tips = bank.keypoints[i][:, env.fingertip_mano]
+        if robots is not None and np.isfinite(robots[i].human_fingertips).all():
+            # the strict tracker's bank holds the robot reference's keypoints; E_finger is the human's
+            human_tips = robots[i].human_fingertips[np.minimum(np.arange(bank.frames_max), robots[i].num_frames - 1)]
+        ref_tips = human_tips[f]
         e = frame_errors(obj[:played, col, :3], obj[:played, col, 3:], ref_obj[:, :3], ref_obj[:, 3:],
                          tip_pos[:played, col], ref_tips)
         r = sequence_result(ref.name, e, played, criteria, diverged=bool(diverged[col]))
@@ -105,14 +125,20 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         if record:
             rollouts.append({"name": ref.name, "frames": f, "object_pose": obj[:played, col],
                              "fingertips": tip_pos[:played, col], "ref_object_pose": ref_obj,
-                             "ref_fingertips": ref_tips})
+                             "ref_fingertips": ref_tips,
+                             # frames 0..played: the start state, then every step's
+                             "root_pose": root_q[:played + 1, col], "joint_q": joint_q[:played + 1, col],
+                             "keypoints": kp_all[:played + 1, col],
+                             "object_pose_from_0": np.concatenate([obj0[None, col], obj[:played, col]]),
+                             "human_fingertips": human_tips[:played + 1]})
     overall = aggregate(results, errs)
     overall["sequences"] = m
     if repeats > 1:
         per = [100.0 * float(np.mean([r.success for r in results[k * m:(k + 1) * m]])) for k in range(repeats)]
         overall.update({"rollouts": n, "repeats": repeats, "perturb_m": perturb, "success_rate_per_repeat": per,
                         "success_rate_sem": float(np.std(per, ddof=1) / np.sqrt(repeats))})
-    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria)}
+    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria),
+            "fps": 1.0 / env.control_dt}
 
 
 def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
