@@ -1,5 +1,5 @@
 """dexplore_kernels: pure Warp kernels for Dexplore (surface vectors, contacts, frames, per-world
-joint state and masks, rewards, terminations, reference scopes, observations). No torch, no
+joint state and masks, rewards, terminations, reference scopes, observations, the vision student's observation). No torch, no
 newton import. These are the kernels the dexplore env and its world run every step.
 
 Every public function is a thin wrapper that checks shapes, dtypes and device of preallocated
@@ -13,6 +13,7 @@ from .frames import body_poses, keypoints_from_bodies, world_bodies
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
 from .rewards import ERROR_TERMS, REWARD_TERMS, compute_rewards
+from .student_obs import draw_goal_mask, gather_columns, student_layout, student_proprio
 from .scopes import (draw_uniforms, sample_start_frames, scope_record, scope_record_rollouts, scope_reset, scope_update,
                      start_weights)
 from .surface import surface_vectors, surface_vectors_frames
@@ -29,4 +30,5 @@ __all__ = [
     "TERMINATION_CRITERIA", "compute_terminations",
     "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
     "observation_layout", "obs_dim", "build_observations",
+    "student_layout", "student_proprio", "gather_columns", "draw_goal_mask",
 ]

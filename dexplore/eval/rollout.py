@@ -16,13 +16,15 @@ import numpy as np
 import torch
 
 from .metrics import SuccessCriteria, aggregate, frame_errors, sequence_result
+from .vision import VisionCriteria, vision_result, vision_summary
 
-__all__ = ["evaluate", "write_eval", "table1_markdown"]
+__all__ = ["evaluate", "write_eval", "table1_markdown", "table2_markdown", "repeat_spread"]
 
 
 @torch.no_grad()
 def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria = SuccessCriteria(),
-             record: bool = False, repeats: int = 1, perturb: float = 0.0, seed: int = 0) -> dict:
+             record: bool = False, repeats: int = 1, perturb: float = 0.0, seed: int = 0,
+             vision: VisionCriteria = VisionCriteria()) -> dict:
     """Roll ``policy`` (raw obs -> action) out on every sequence of ``corpus``.
 
     A ``policy`` with a ``bind(env)`` method is given the evaluation env before the first step
@@ -34,7 +36,16 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     (drawn from ``seed``). Contact-rich rollouts are chaotic (the same policy succeeds on a few
     sequences more or fewer when only the batch or the device changes), so the mean over repeats
     is a steadier figure than one rollout per sequence. The overall row then pools every rollout
-    and adds ``success_rate_per_repeat`` and its standard error ``success_rate_sem``.
+    and adds ``success_rate_per_repeat`` and its standard error ``success_rate_sem``, and the
+    spread of the repeats' hands: ``fingertip_spread_cm``, the fingertips' distance from their mean
+    over the repeats of a sequence (root mean square over repeats, mean over fingertips, steps and
+    sequences). A policy with ``stochastic_per_world`` set (a student drawing a latent per world)
+    plays different rollouts from identical starts, so its repeats may go without a palm offset:
+    they are then its latent samples.
+
+    Every rollout also gets the vision metrics of :mod:`dexplore.eval.vision` (``contact_ratio``
+    [%], ``vision_success``), pooled in the overall row as ``contact_ratio`` and
+    ``vision_success_rate`` [%].
 
     Returns ``{"overall": Table-1 row, "sequences": [per-rollout dicts], "rollouts": ...}``;
     with ``record``, ``rollouts`` holds per-rollout arrays over every step of the sequence (also
@@ -48,7 +59,8 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     criteria.validate()
     if repeats < 1:
         raise ValueError(f"evaluate: repeats must be >= 1, got {repeats}")
-    if perturb < 0 or (repeats > 1 and perturb == 0):
+    stochastic = bool(getattr(policy, "stochastic_per_world", False))
+    if perturb < 0 or (repeats > 1 and perturb == 0 and not stochastic):
         raise ValueError(f"evaluate: repeats > 1 need a palm perturbation > 0 [m] (identical copies play "
                          f"identical rollouts), got perturb={perturb}")
     refs = list(corpus.references)
@@ -77,13 +89,20 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     frames = np.zeros((steps, n), np.int64)
     obj = np.zeros((steps, n, 7), np.float32)
     tip_pos = np.zeros((steps, n, len(tips), 3), np.float32)
+    touch = np.zeros((steps, n), bool)
+    obj_speed = np.zeros((steps, n), np.float32)
+    start_z = obj_pose[:, 2].cpu().numpy().copy()
     diverged = np.zeros(n, bool)
     for t in range(steps):
         obs, _, _, _ = env.step(policy(obs))
         frames[t] = env.frame_tensor().cpu().numpy()
         obj[t] = obj_pose.cpu().numpy()
         tip_pos[t] = kps[:, tips].cpu().numpy()
+        touch[t] = (views["contacts"] > 0).any(dim=1).cpu().numpy()
+        obj_speed[t] = views["object_vel"][:, :3].norm(dim=1).cpu().numpy()
         diverged |= views["diverged"].cpu().numpy().astype(bool)
+    vision.validate()
+    visions = []
     rows, results, errs, rollouts = [], [], [], []
     for col in range(n):
         i, rep = col % m, col // m
@@ -95,8 +114,13 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         e = frame_errors(obj[:played, col, :3], obj[:played, col, 3:], ref_obj[:, :3], ref_obj[:, 3:],
                          tip_pos[:played, col], ref_tips)
         r = sequence_result(ref.name, e, played, criteria, diverged=bool(diverged[col]))
+        v = vision_result(touch[:played, col], obj[:played, col, 2], obj_speed[:played, col], float(start_z[col]),
+                          env.control_dt, vision, diverged=bool(diverged[col]))
+        visions.append(v)
         row = {**asdict(r), "object": ref.object_id, "rotation_err_rad": r.rotation_err,
-               "translation_err_cm": 100 * r.translation_err, "finger_err_cm": 100 * r.finger_err}
+               "translation_err_cm": 100 * r.translation_err, "finger_err_cm": 100 * r.finger_err,
+               "contact_ratio": 100 * v.contact_ratio, "contact_hold_s": v.longest_hold_s,
+               "vision_success": v.success}
         if repeats > 1:
             row["repeat"] = rep
         rows.append(row)
@@ -107,12 +131,29 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
                              "fingertips": tip_pos[:played, col], "ref_object_pose": ref_obj,
                              "ref_fingertips": ref_tips})
     overall = aggregate(results, errs)
+    overall.update(vision_summary(visions))
     overall["sequences"] = m
     if repeats > 1:
         per = [100.0 * float(np.mean([r.success for r in results[k * m:(k + 1) * m]])) for k in range(repeats)]
         overall.update({"rollouts": n, "repeats": repeats, "perturb_m": perturb, "success_rate_per_repeat": per,
-                        "success_rate_sem": float(np.std(per, ddof=1) / np.sqrt(repeats))})
-    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria)}
+                        "success_rate_sem": float(np.std(per, ddof=1) / np.sqrt(repeats)),
+                        "fingertip_spread_cm": 100.0 * repeat_spread(tip_pos, lengths[:m] - 1, repeats)})
+    return {"overall": overall, "sequences": rows, "rollouts": rollouts, "criteria": asdict(criteria),
+            "vision_criteria": asdict(vision)}
+
+
+def repeat_spread(tips: np.ndarray, played: np.ndarray, repeats: int) -> float:
+    """How far the repeats of a sequence spread [m]: ``tips`` (T, R * M, F, 3) fingertip positions
+    (rollout r of sequence i in column r * M + i), ``played`` (M,) steps of each sequence. Per
+    sequence, step and fingertip: the root mean square distance of the R repeats from their mean;
+    averaged over fingertips and played steps, then over sequences."""
+    m = len(played)
+    per_seq = []
+    for i in range(m):
+        x = tips[:int(played[i]), i::m][:, :repeats].astype(np.float64)  # (T, R, F, 3)
+        dev = x - x.mean(axis=1, keepdims=True)
+        per_seq.append(float(np.sqrt((dev ** 2).sum(-1).mean(axis=1)).mean()))
+    return float(np.mean(per_seq))
 
 
 def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
@@ -130,12 +171,21 @@ def table1_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
     return "\n".join(lines)
 
 
+def table2_markdown(splits: dict[str, dict], hand: str, method: str) -> str:
+    """The paper's Table 2 layout: vision success and contact ratio (:mod:`dexplore.eval.vision`)."""
+    lines = ["| Embodiment | Split | Method | Success (%) | Contact Ratio (%) |", "|---|---|---|---|---|"]
+    for split, o in splits.items():
+        lines.append(f"| {hand} | {split} | {method} | {o['vision_success_rate']:.1f} | {o['contact_ratio']:.1f} |")
+    return "\n".join(lines)
+
+
 def write_eval(out_dir: Path, split: str, result: dict) -> None:
     """``<out>/<split>.json`` (overall + per sequence) and ``<out>/<split>.csv`` (per sequence)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / f"{split}.json").write_text(json.dumps(
-        {"overall": result["overall"], "sequences": result["sequences"], "criteria": result["criteria"]}, indent=1))
+        {"overall": result["overall"], "sequences": result["sequences"], "criteria": result["criteria"],
+         "vision_criteria": result.get("vision_criteria")}, indent=1))
     with open(out_dir / f"{split}.csv", "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(result["sequences"][0]))
         wr.writeheader()

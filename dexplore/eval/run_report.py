@@ -13,7 +13,7 @@ from dexplore.data.reference import ReferenceError
 
 from .noisy import evaluate_noisy, format_noisy, write_noisy
 from .phases import corpus_phases, format_failure_phases, write_failure_phases
-from .rollout import evaluate, table1_markdown, write_eval
+from .rollout import evaluate, table1_markdown, table2_markdown, write_eval
 from .tracking import hand_tracking, write_tracking
 
 __all__ = ["evaluate_noisy_run", "evaluate_run"]
@@ -21,14 +21,15 @@ __all__ = ["evaluate_noisy_run", "evaluate_run"]
 
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
                  repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
-                 tracking: bool = False) -> dict:
+                 tracking: bool = False, method: str | None = None) -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
     ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
     ``perturb`` / ``seed``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
     that replace the run's (validated here), recorded in the summary. A split the corpus has
     no sequence of is skipped, saying so. Beside each split's tables, ``<split>_phases.json`` /
-    ``.txt`` (`dexplore.eval.phases`) and, with ``tracking``, ``<split>_tracking.json`` / ``.txt``
-    (`dexplore.eval.tracking`)."""
+    ``.txt`` (`dexplore.eval.phases`), ``table2.md`` (the vision metrics) and, with ``tracking``, ``<split>_tracking.json`` / ``.txt``
+    (`dexplore.eval.tracking`). ``method``: the tables' method name (default: the teacher's,
+    from ``cfg.env.rse``)."""
     out = Path(run_dir) / "eval"
     splits = splits or cfg.eval_splits
     max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
@@ -57,17 +58,20 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         spread = (f" (+- {o['success_rate_sem']:.1f} standard error over {o['repeats']} rollouts each, palm moved "
                   f"up to {1000 * o['perturb_m']:.0f} mm)" if repeats > 1 else "")
         print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}%{spread} over {o['sequences']} sequences, "
-              f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm",
-              flush=True)
+              f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm; "
+              f"vision success {o['vision_success_rate']:.1f}%, contact ratio {o['contact_ratio']:.1f}%"
+              + (f"; fingertip spread over repeats {o['fingertip_spread_cm']:.2f} cm" if "fingertip_spread_cm" in o
+                 else ""), flush=True)
         ended = collections.Counter(r["ended_by"] for r in result["sequences"] if not r["success"])
         if ended:
             print(f"dexplore-eval: {split}: failed rollouts ended by "
                   + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
         print(format_failure_phases(f"dexplore-eval: {split}", stops).splitlines()[0], flush=True)
-    method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
+    method = method or ("Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)")
     if sim_overrides:
         method += " [sim " + ", ".join(f"{k}={v}" for k, v in sim_overrides.items()) + "]"
     (out / "table1.md").write_text(table1_markdown(summary["splits"], hand.name, method) + "\n")
+    (out / "table2.md").write_text(table2_markdown(summary["splits"], hand.name, method) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
