@@ -19,6 +19,12 @@ and object group (`dexplore.eval.tracking`). ``--noise-std S ...`` evaluates wit
 action noise instead (`dexplore.eval.noisy`; writes ``<split>_noisy.json`` / ``.txt`` only). The
 analysis subcommands ``dexplore-eval compare|train-replay|envelopes`` are described in
 `dexplore.cli.eval_tools` (``dexplore-eval compare --help``).
+
+Every evaluation also reports the vision metrics (`dexplore.eval.vision`: contact ratio and the
+vision success) and writes ``table2.md``. A ``dexplore-distill`` run (a vision student) is
+evaluated the same way, from its own camera and point cloud, with the goal groups of ``--goal``
+(default all); ``--latent-samples K`` plays K prior samples per sequence (different latent eps,
+the same start) and reports their spread (``fingertip_spread_cm``) beside the pooled metrics.
 """
 
 from __future__ import annotations
@@ -85,7 +91,17 @@ def _main(argv: list[str] | None) -> int:
                    help="each S scales the policy's learned per-channel std (1: the training's noise)")
     p.add_argument("--noise-channels", choices=["all", "wrist", "fingers"], default="all",
                    help="action channels that get the noise (wrist: the first 6)")
+    p.add_argument("--goal", default="all",
+                   help="a student's goal groups: all, none, or a comma list of wrist, fingertips, object")
+    p.add_argument("--latent-samples", type=int, default=1, metavar="K",
+                   help="a student: play K prior samples per sequence and report their spread")
     a = p.parse_args(argv)
+    from dexplore.learn.student_actor import student_run
+
+    if student_run(a.run) is not None:
+        return _evaluate_student(a, p)
+    if a.latent_samples != 1 or a.goal != "all":
+        p.error(f"--latent-samples and --goal are for a dexplore-distill student; {a.run} is a dexplore-train run")
     if a.repeats < 1 or a.perturb <= 0:
         p.error(f"--repeats must be >= 1 and --perturb > 0, got {a.repeats} and {a.perturb}")
     if a.noise_std is not None and (min(a.noise_std) < 0 or a.tracking):
@@ -118,6 +134,39 @@ def _main(argv: list[str] | None) -> int:
         return 0
     evaluate_run(out, policy, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
                  repeats=a.repeats, perturb=perturb, sim_overrides=overrides, seed=a.seed, tracking=a.tracking)
+    return 0
+
+
+def _evaluate_student(a, p) -> int:
+    """``dexplore-eval STUDENT_RUN``: the student's rollouts with its own observation."""
+    from dexplore.assets import load_hand
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.env import resolve_device
+    from dexplore.env.student_obs import parse_goals
+    from dexplore.eval.run_report import evaluate_run
+    from dexplore.learn.student_actor import StudentActor, load_student, resolve_student_run
+
+    if a.latent_samples < 1:
+        p.error(f"--latent-samples must be >= 1, got {a.latent_samples}")
+    if a.repeats != 1 or a.sim or a.noise_std is not None or a.tracking:
+        p.error("a student takes --latent-samples K instead of --repeats, and no --sim, --noise-std or --tracking")
+    goals = parse_goals(a.goal)  # a bad group fails here, before anything is built
+    run_dir, ckpt, cfg = resolve_student_run(a.run, "dexplore-eval")
+    if a.corpus:
+        cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
+    device = resolve_device(a.device)
+    student, ck = load_student(ckpt, device)
+    hand = load_hand(cfg.env.hand)
+    if ck["dims"].get("hand") != hand.name:
+        from dexplore.learn.errors import CheckpointError
+
+        raise CheckpointError(f"{ckpt}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
+                              f"{hand.name!r}")
+    corpus = load_run_corpus(cfg.corpus, cfg.references)
+    actor = StudentActor(student, ck, goals=goals, seed=a.seed, source=ckpt)
+    out = a.out or run_dir
+    evaluate_run(out, actor, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
+                 repeats=a.latent_samples, perturb=0.0, seed=a.seed, method=f"Dexplore (vision, goals {a.goal})")
     return 0
 
 
