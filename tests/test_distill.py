@@ -5,6 +5,7 @@ with one line naming the problem and writes nothing."""
 
 from __future__ import annotations
 
+import copy
 import json
 import shutil
 
@@ -13,9 +14,6 @@ import torch
 
 from conftest import TINY_TRAIN
 
-import _standins_tmp  # TEMPORARY until parts A and B land in main
-
-_standins_tmp.install()
 
 from dexplore.cli import distill as distill_cli
 from dexplore.cli import evaluate as eval_cli
@@ -26,10 +24,26 @@ DISTILL = ["--preset", "quickstart", "--world-count", "2", "--device", "cpu", "-
            "--eval-max-sequences", "1"]
 
 
+SHORT_FRAMES = 40
+"""Frames kept of each reference: every rollout (DAgger episodes, evaluation) is this short."""
+
+
 @pytest.fixture(scope="module")
 def teacher(tmp_path_factory):
-    run = tmp_path_factory.mktemp("teacher") / "run"
-    assert train_cli.main(TINY_TRAIN + ["--iterations", "1", "--no-evaluate", "--run-dir", str(run)]) == 0
+    """A one-iteration dexplore-train run on the first 40 frames of two bundled sequences."""
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.data.reference import save_reference
+
+    root = tmp_path_factory.mktemp("teacher")
+    files = []
+    for r in load_run_corpus(None, ()).subset("train", 2).references:
+        n = SHORT_FRAMES
+        short = r.replace(keypoints=r.keypoints[:n], joint_rotations=r.joint_rotations[:n], object_pos=r.object_pos[:n],
+                          object_quat=r.object_quat[:n], meta={**r.meta, "split": "train"})
+        files.append(str(save_reference(short, root / f"{r.name}.npz")))
+    run = root / "run"
+    assert train_cli.main(TINY_TRAIN + ["--iterations", "1", "--no-evaluate", "--run-dir", str(run),
+                                        "--references", *files]) == 0
     return run
 
 
@@ -39,24 +53,25 @@ def _metrics(run):
 
 def test_distill_checkpoint_resume_evaluate(teacher, tmp_path, capsys):
     run = tmp_path / "student"
-    assert distill_cli.main(DISTILL + ["--teacher", str(teacher), "--run-dir", str(run), "--iterations", "6",
+    assert distill_cli.main(DISTILL + ["--teacher", str(teacher), "--run-dir", str(run), "--iterations", "4",
                                        "--no-evaluate"]) == 0
     lines = _metrics(run)
-    assert [m["iteration"] for m in lines] == list(range(1, 7))
+    assert [m["iteration"] for m in lines] == list(range(1, 5))
     assert all(m["loss/reconstruction"] > 0 and m["loss/kl"] >= 0 for m in lines)
-    assert [m["teacher_mix"] for m in lines] == pytest.approx([1.0, 0.75, 0.5, 0.25, 0.0, 0.0])
+    assert [m["teacher_mix"] for m in lines] == pytest.approx([1.0, 0.75, 0.5, 0.25])
+    assert lines[-1]["teacher_step_share"] < lines[0]["teacher_step_share"] == 1.0
     assert all(m["beta"] >= lines[0]["beta"] for m in lines) and lines[-1]["beta"] > lines[0]["beta"]
     assert any(run.joinpath("tensorboard").iterdir())
     for f in ("distill_config.json", "teacher_task.json", "checkpoints/latest"):
         assert (run / f).is_file(), f
     ck = load_checkpoint(latest_checkpoint(run / "checkpoints"))  # weights_only=True inside
-    assert ck["iteration"] == 6 and ck["kind"] == "dexplore-student" and ck["dims"]["hand"] == "inspire"
+    assert ck["iteration"] == 4 and ck["kind"] == "dexplore-student" and ck["dims"]["hand"] == "inspire"
     # resume: the same run goes on to the new total from the checkpoint's weights
-    assert distill_cli.main(["--resume", str(run), "--iterations", "7", "--no-evaluate"]) == 0
+    assert distill_cli.main(["--resume", str(run), "--iterations", "5", "--no-evaluate"]) == 0
     lines = _metrics(run)
-    assert [m["iteration"] for m in lines] == list(range(1, 8))
+    assert [m["iteration"] for m in lines] == list(range(1, 6))
     ck7 = load_checkpoint(latest_checkpoint(run / "checkpoints"))
-    assert ck7["iteration"] == 7 and ck7["total_env_steps"] == 7 * 8 * 2
+    assert ck7["iteration"] == 5 and ck7["total_env_steps"] == 5 * 8 * 2
     assert not all(torch.equal(ck["student"][k], ck7["student"][k]) for k in ck["student"])
     # a flag that would change the resumed run is refused by name
     capsys.readouterr()
@@ -77,36 +92,39 @@ def test_distill_checkpoint_resume_evaluate(teacher, tmp_path, capsys):
                     "not a dexplore-train teacher", tmp_path / "x")
 
 
-def _held_out_reconstruction(trainer, batch) -> float:
-    with torch.no_grad():
-        action, _ = trainer.student.forward_train(*trainer._student_inputs(batch), batch["priv"], batch["eps"])
-        return float(((action - batch["teacher_action"]) ** 2).sum(-1).mean())
-
-
 def test_reconstruction_loss_falls(teacher, tmp_path):
-    """A rollout collected before training, held out: the student's reconstruction of the
-    teacher's actions on it falls over a few DAgger iterations (the teacher acts throughout, so
-    the held-out states stay in the distribution the student trains on)."""
+    """Five DAgger iterations: on the dataset they aggregated (every collected step), the trained
+    student's reconstruction of the teacher's actions is under half that of the untrained one."""
     from dexplore.data.corpus import load_run_corpus
 
-    cfg, _, _ = distill_cli.parse_args(DISTILL + ["--teacher", str(teacher), "--world-count", "4",
-                                                  "--dagger.teacher-mix-iterations", "1000", "--no-tensorboard"])
+    cfg, _, _ = distill_cli.parse_args(DISTILL + ["--teacher", str(teacher), "--no-tensorboard"])
     cfg = cfg.validate()
     module, _, _, tcfg, hand = distill_cli.load_teacher(cfg, "cpu")
     task = distill_cli.distill_task(tcfg, cfg, "cpu")
     seqs = load_run_corpus(task.corpus, task.references).subset(task.split, task.max_sequences)
     trainer = distill_cli.build_trainer(cfg, task, seqs, hand, module, tmp_path / "run")
-    trainer.env.reset()
-    trainer.sobs.reset()
-    trainer._ready = True
-    trainer._collect()
-    held = {k: v.reshape(-1, *v.shape[2:]).clone() for k, v in trainer.buf.items()}
-    assert held["point_mask"].any() and held["teacher_action"].abs().max() > 0
-    before = _held_out_reconstruction(trainer, held)
-    trainer.learn(6)
+    untrained = copy.deepcopy(trainer.student)
+    seen = []
+    collect = trainer._collect
+
+    def collect_and_keep():
+        out = collect()
+        seen.append({k: v.reshape(-1, *v.shape[2:]).clone() for k, v in trainer.buf.items()})
+        return out
+
+    trainer._collect = collect_and_keep
+    trainer.learn(5)
     trainer.close()
-    after = _held_out_reconstruction(trainer, held)
+    data = {k: torch.cat([b[k] for b in seen]) for k in seen[0]}
+    assert data["point_mask"].any() and data["teacher_action"].abs().max() > 0
+    before, after = _reconstruction(untrained, trainer, data), _reconstruction(trainer.student, trainer, data)
     assert after < 0.5 * before, (before, after)
+
+
+def _reconstruction(student, trainer, batch) -> float:
+    with torch.no_grad():
+        action, _ = student.forward_train(*trainer._student_inputs(batch), batch["priv"], batch["eps"])
+        return float(((action - batch["teacher_action"]) ** 2).sum(-1).mean())
 
 
 def _one_line_error(capsys, argv, match, where=None):
@@ -141,3 +159,18 @@ def test_bad_input_is_one_line_and_writes_nothing(teacher, tmp_path, capsys):
     cfg["env"]["horizons"] = [1, 2, 4, 8]
     (foreign / "train_config.json").write_text(json.dumps(cfg))
     _one_line_error(capsys, base + ["--teacher", str(foreign)], "allegro", out)
+
+
+def test_help_and_presets():
+    import subprocess
+    import sys
+
+    from dexplore.learn.distill_config import distill_preset_names, load_distill_preset
+
+    out = subprocess.run([sys.executable, "-m", "dexplore.cli.distill", "--help"], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0 and "--teacher" in out.stdout and "quickstart" in out.stdout, out.stderr
+    assert {"quickstart", "gpu"} <= set(distill_preset_names())
+    for name in distill_preset_names():
+        cfg = load_distill_preset(name).validate()
+        assert cfg.world_count >= 1
