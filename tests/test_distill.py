@@ -73,6 +73,24 @@ def test_distill_checkpoint_resume_evaluate(teacher, tmp_path, capsys):
     ck7 = load_checkpoint(latest_checkpoint(run / "checkpoints"))
     assert ck7["iteration"] == 5 and ck7["total_env_steps"] == 5 * 8 * 2
     assert not all(torch.equal(ck["student"][k], ck7["student"][k]) for k in ck["student"])
+    # what a resume restores is the checkpoint's learner state, bit for bit
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.learn.distill_config import distill_config_from_json
+
+    cfg = distill_config_from_json((run / "distill_config.json").read_text(), "distill_config.json").validate()
+    module, _, _, tcfg, hand = distill_cli.load_teacher(cfg, "cpu")
+    task = distill_cli.distill_task(tcfg, cfg, "cpu")
+    seqs = load_run_corpus(task.corpus, task.references).subset(task.split, task.max_sequences)
+    trainer = distill_cli.build_trainer(cfg, task, seqs, hand, module, run)
+    assert trainer.resume() == 5
+    for k, v in trainer.student.state_dict().items():
+        assert torch.equal(v, ck7["student"][k]), k
+    opt = trainer.optimizer.state_dict()["state"]
+    for i, st in ck7["optimizer"]["state"].items():
+        assert all(torch.equal(opt[i][k], st[k]) for k in st)
+    assert torch.equal(trainer.eps, ck7["eps"]) and torch.equal(trainer.generator.get_state(), ck7["generator"])
+    trainer.close()
+    assert [m["iteration"] for m in _metrics(run)] == list(range(1, 6))
     # a flag that would change the resumed run is refused by name
     capsys.readouterr()
     with pytest.raises(SystemExit, match=r"--goal would change it"):
