@@ -49,9 +49,9 @@ class StudentConfig:
     """Ball-query radius per set-abstraction layer, m."""
     sa_nsample: tuple[int, ...] = (16, 16)
     """Neighbours per ball per set-abstraction layer."""
-    sa_mlps: tuple[tuple[int, ...], ...] = ((64, 64, 128), (128, 128, 256))
+    sa_mlps: tuple[tuple[int, ...], ...] = ((32, 32, 64), (64, 64, 128))
     """Shared-MLP widths per set-abstraction layer."""
-    global_mlp: tuple[int, ...] = (256, 512)
+    global_mlp: tuple[int, ...] = (128, 256)
     """Widths of the global PointNet layer before its max pool."""
     point_channels: int = 0
     """Per-point features beside xyz (e.g. a one-hot object/hand label); 0: xyz only."""
@@ -181,11 +181,12 @@ class StudentPolicy(nn.Module):
         """The decoder's goal input (B, sum goal_dims + len(goal_dims)): each group normalized
         where given, its mask token where not, then the mask bits as 0/1."""
         mask = goal_mask.bool()
+        dtype = next(iter(goals.values())).dtype if goals else torch.float32
         parts = []
         for i, name in enumerate(self.goal_names):
             g = self.goal_norms[name](goals[name])
             parts.append(torch.where(mask[:, i:i + 1], g, self.goal_tokens[name].to(g.dtype).expand_as(g)))
-        parts.append(mask.to(torch.float32))
+        parts.append(mask.to(dtype))
         return torch.cat(parts, -1)
 
     def observe(self, proprio: torch.Tensor, points: torch.Tensor, point_mask: torch.Tensor,
