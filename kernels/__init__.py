@@ -1,6 +1,6 @@
 """dexplore_kernels: pure Warp kernels for Dexplore (surface vectors, contacts, frames, per-world
 joint state and masks, rewards, terminations, reference scopes, observations, depth cameras and
-point clouds). No torch, no
+point clouds, the vision student's observation). No torch, no
 newton import. These are the kernels the dexplore env and its world run every step.
 
 Every public function is a thin wrapper that checks shapes, dtypes and device of preallocated
@@ -18,6 +18,7 @@ from .points import farthest_points, points_to_root
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
 from .rewards import ERROR_TERMS, REWARD_TERMS, compute_rewards
+from .student_obs import draw_goal_mask, gather_columns, student_layout, student_proprio
 from .scopes import (draw_uniforms, sample_start_frames, scope_record, scope_record_rollouts, scope_reset, scope_update,
                      start_weights)
 from .surface import surface_vectors, surface_vectors_frames
@@ -36,4 +37,5 @@ __all__ = [
     "observation_layout", "obs_dim", "build_observations",
     "pinhole_rays", "sample_camera_poses", "depth_to_points", "mesh_depth", "LABEL_EMPTY", "LABEL_OBJECT", "LABEL_HAND",
     "farthest_points", "points_to_root",
+    "student_layout", "student_proprio", "gather_columns", "draw_goal_mask",
 ]
