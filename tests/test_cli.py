@@ -20,9 +20,16 @@ from dexplore.learn.train_config import PresetError, load_preset, preset_names
 from conftest import TINY_TRAIN as TINY
 
 
-@pytest.mark.parametrize("module", ["dexplore.cli.train", "dexplore.cli.evaluate", "dexplore.cli.plot",
-                                    "dexplore.cli.sweep", "dexplore.cli.info", "dexplore.cli.view",
-                                    "dexplore.cli.corpus", "dexplore.cli.retarget", "dexplore.cli.table1"])
+def _console_modules() -> list[str]:
+    """The module of every console script pyproject.toml declares, so a new command is covered."""
+    import tomllib
+    from pathlib import Path
+
+    scripts = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
+    return sorted({target.split(":")[0] for target in scripts.values()})
+
+
+@pytest.mark.parametrize("module", _console_modules())
 def test_help(module):
     out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
