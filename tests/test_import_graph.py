@@ -26,6 +26,7 @@ LAYERS = {
     "dexplore.env": 3,  # the vectorized task
     "dexplore.learn": 4,  # PPO, checkpoints, run folders, the training config
     "dexplore.eval": 4,  # Table 1 metrics and evaluation rollouts
+    "dexplore.deploy": 4,  # exported policies, the control loop, the simulated robot
     "dexplore.viewer": 5,  # live viewer, rollout recording and export
     "dexplore.sweep": 6,  # experiment sweeps (start dexplore-train as a subprocess)
     "dexplore.cli": 7,  # the commands
@@ -36,7 +37,7 @@ RESTRICTED = {
     # the viewer draws the shapes of a built Newton model (viewer.geometry.shape_mesh)
     "newton": ("dexplore.sim", "dexplore.viewer"),
     "mujoco_warp": ("dexplore.sim",),
-    "torch": ("dexplore.learn", "dexplore.eval", "dexplore.viewer", "dexplore.sweep", "dexplore.cli",
+    "torch": ("dexplore.learn", "dexplore.eval", "dexplore.deploy", "dexplore.viewer", "dexplore.sweep", "dexplore.cli",
               # the env hands the learner zero-copy torch views of its arrays (obs, reward, done,
               # the scope counters), the world those of its read-outs
               "dexplore.env.task", "dexplore.env.scopes", "dexplore.sim.world",

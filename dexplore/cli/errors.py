@@ -13,6 +13,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from dexplore.assets.hand_errors import HandSpecError
     from dexplore.assets.meshes import MeshError
     from dexplore.data.reference import ReferenceError
+    from dexplore.deploy.errors import DeployError
     from dexplore.env.config import EnvConfigError
     from dexplore.eval.errors import EvalInputError
     from dexplore.learn.errors import CheckpointError, LearnConfigError
@@ -22,7 +23,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from dexplore.viewer.errors import RolloutError
 
     return (HandSpecError, MeshError, ReferenceError, EnvConfigError, CheckpointError, LearnConfigError,
-            SimConfigError, PresetError, SweepError, RolloutError, EvalInputError)
+            SimConfigError, PresetError, SweepError, RolloutError, EvalInputError, DeployError)
 
 
 def run_cli(prog: str, fn: Callable[[], int]) -> int:

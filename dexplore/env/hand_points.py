@@ -16,7 +16,7 @@ import dexplore_kernels as dk
 
 from .config import EnvConfigError
 
-__all__ = ["SurfacePoint", "surface_points", "contact_pairs", "observation_layout", "check_policy_inputs"]
+__all__ = ["SurfacePoint", "surface_points", "contact_pairs", "keypoint_map", "observation_layout", "check_policy_inputs"]
 
 REF_KEYPOINTS = 21
 """MANO keypoints of the reference."""
@@ -45,6 +45,22 @@ def contact_pairs(hand) -> list[tuple[int, int]]:
     wrist (MANO 0) excepted: the pairs the contact term and criterion V compare."""
     col = {b: i for i, b in enumerate(hand.contact_bodies)}
     return [(col[k.body], k.mano_index) for k in hand.keypoints if k.body in col and k.mano_index != 0]
+
+
+def keypoint_map(hand, device) -> dk.KeypointMap:
+    """The mapping M on ``device``: every tracked keypoint against its MANO keypoint, and the
+    contact pairs (`contact_pairs`); robot indices follow ``hand.tracked_keypoints``."""
+    import numpy as np
+    import warp as wp
+
+    i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)
+    pairs = contact_pairs(hand)
+    kps = hand.tracked_keypoints
+    kmap = dk.KeypointMap(robot=i32(np.arange(len(kps))), ref=i32([k.mano_index for k in kps]),
+                          contact_robot=i32([p[0] for p in pairs]), contact_ref=i32([p[1] for p in pairs]),
+                          wrist_align=tuple(float(x) for x in hand.mano_wrist_to_root[3:]))
+    kmap.validate(len(kps), len(hand.contact_bodies), REF_KEYPOINTS)
+    return kmap
 
 
 def observation_layout(hand, horizons) -> list[tuple[str, int, int]]:

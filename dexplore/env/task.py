@@ -122,15 +122,10 @@ class DexploreEnv:
             f32 = lambda x: wp.array(np.asarray(x, np.float32), dtype=float)
             self.seq, self.frame = i32(world_seq), wp.zeros(n, dtype=wp.int32)
             self.episode_len = wp.zeros(n, dtype=wp.int32)
-            # mapping M: every spec keypoint against its MANO keypoint; contact pairs for the
-            # keypoints that sit on contact bodies (the wrist excepted)
             kp_specs = {k.name: k for k in hand.tracked_keypoints}
-            mano = [kp_specs[nm].mano_index for nm in w.keypoint_names]
-            pairs = hp.contact_pairs(hand)
-            self.kmap = dk.KeypointMap(robot=i32(np.arange(K)), ref=i32(mano),
-                                       contact_robot=i32([p[0] for p in pairs]), contact_ref=i32([p[1] for p in pairs]),
-                                       wrist_align=tuple(float(x) for x in hand.mano_wrist_to_root[3:]))
-            self.kmap.validate(K, B, 21)
+            if list(w.keypoint_names) != list(kp_specs):  # the mapping's robot indices follow the spec's order
+                raise ValueError(f"{hand.name}: the world reads keypoints {w.keypoint_names}, the spec tracks {list(kp_specs)}")
+            self.kmap = hp.keypoint_map(hand, self.device)
             self.fingertip_cols = [w.keypoint_names.index(k.name) for k in hand.fingertips]
             self.fingertip_mano = [k.mano_index for k in hand.fingertips]
             # views of the world's read-outs with the kernels' dtypes

@@ -57,7 +57,8 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     try:
         return torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises UnpicklingError, RuntimeError, EOFError ...
-        raise CheckpointError(f"{path}: cannot load checkpoint ({type(e).__name__}: {e})") from e
+        # torch's unpickling errors span many lines: one line, as every bad-input message
+        raise CheckpointError(f"{path}: cannot load checkpoint ({type(e).__name__}: {' '.join(str(e).split())[:300]})") from e
 
 
 def write_latest(checkpoint_dir: str | Path, filename: str) -> None:

@@ -180,6 +180,14 @@ def hand_layout(hand, hb: newton.ModelBuilder, n_hand_bodies: int) -> HandLayout
     )
 
 
+def hand_only_layout(hand, cfg: SimConfig) -> HandLayout:
+    """The hand's index tables and joint data (finger ranges, mimic map, wrist parent frame)
+    from its model file alone, without building worlds: what an exported policy needs to turn
+    actions into joint targets."""
+    hb = build_hand_builder(hand, cfg)
+    return hand_layout(hand, hb, hb.body_count)
+
+
 def _hull_meshes(obj) -> list[newton.Mesh]:
     return [newton.Mesh(np.asarray(v, np.float32), np.asarray(f, np.int32).flatten()) for v, f in obj.hulls]
 

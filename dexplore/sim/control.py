@@ -145,3 +145,35 @@ def finger_q_to_actions(
         span = finger_upper[s] - finger_lower[s]
         x = joint_q[w * nq + finger_q[s]]
         actions[w, 6 + ch] = wp.clamp(2.0 * (x - finger_lower[s]) / span - 1.0, -1.0, 1.0)
+
+
+@wp.kernel(enable_backward=False)
+def pose_targets_to_joint_targets(
+    wrist_target: wp.array2d[float],  # (N, 7) palm target pose, pos [m] + quat xyzw, world
+    finger_target: wp.array2d[float],  # (N, J) finger joint targets [rad], model order
+    joint_q: wp.array[float],  # state.joint_q, world-major, nq per world
+    nq: int,
+    wrist_q: int,
+    wrist_X_p: wp.transform,
+    finger_q: wp.array[wp.int32],
+    finger_lower: wp.array[float],
+    finger_upper: wp.array[float],
+    # outputs
+    joint_target_q: wp.array[float],
+):
+    """One thread = one world: the PD targets of a palm pose target and finger targets (what a
+    deployed controller commands): slides at the target position in the wrist's parent frame,
+    hinge angles of the target rotation nearest the current ones (as `actions_to_targets` picks
+    them), fingers clamped to their ranges."""
+    w = wp.tid()
+    base = w * nq + wrist_q
+    p = wp.vec3(wrist_target[w, 0], wrist_target[w, 1], wrist_target[w, 2])
+    q = wp.normalize(wp.quat(wrist_target[w, 3], wrist_target[w, 4], wrist_target[w, 5], wrist_target[w, 6]))
+    lin = wp.transform_point(wp.transform_inverse(wrist_X_p), p)
+    cur = wp.vec3(joint_q[base + 3], joint_q[base + 4], joint_q[base + 5])
+    ang = wrist_hinge_angles(wp.transform_get_rotation(wrist_X_p), q, cur)
+    for i in range(3):
+        joint_target_q[base + i] = lin[i]
+        joint_target_q[base + 3 + i] = ang[i]
+    for j in range(finger_q.shape[0]):
+        joint_target_q[w * nq + finger_q[j]] = wp.clamp(finger_target[w, j], finger_lower[j], finger_upper[j])

@@ -185,6 +185,25 @@ class HandObjectWorld:
             self._finger_q, self._finger_lo, self._finger_hi, self._actuated, self._driver, self._mult,
             self._offset, cfg.wrist_pos_scale, cfg.wrist_rot_scale, int(cfg.wrist_frame == "root")],
             outputs=[self.control.joint_target_q])
+        self._advance()
+
+    def step_targets(self, wrist_target, finger_target) -> None:
+        """Advance every world by one control step toward PD targets given directly (a deployed
+        controller's output, `dexplore.deploy`) instead of `actions`: ``wrist_target`` (N, 7) palm
+        pose [m, quat xyzw, world], ``finger_target`` (N, J) [rad] (numpy, Warp or torch).
+        Runs eagerly (no graph): it is the simulated robot's path, not training's."""
+        L, n, J = self.layout, self.cfg.world_count, self.finger_count
+        with wp.ScopedDevice(self.cfg.device):
+            wrist = self._as_wp(wrist_target, (n, 7), "wrist_target")
+            fingers = self._as_wp(finger_target, (n, J), "finger_target")
+            wp.launch(ck.pose_targets_to_joint_targets, dim=n, inputs=[
+                wrist, fingers, self.state.joint_q, L.coords_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
+                self._finger_lo, self._finger_hi], outputs=[self.control.joint_target_q])
+            self._advance()
+
+    def _advance(self) -> None:
+        """The substeps toward the current PD targets, the divergence guard and the read-outs."""
+        cfg = self.cfg
         s0, s1 = self.state, self._state_1
         for _ in range(cfg.substeps):
             self.solver.step(s0, s1, self.control, None, cfg.physics_dt)
@@ -283,13 +302,13 @@ class HandObjectWorld:
             arr = wp.array(np.asarray(x, dtype=np.int32 if dtype is wp.int32 else np.float32), dtype=dtype,
                            device=self.cfg.device)
         if tuple(arr.shape) != tuple(shape):
-            raise ValueError(f"HandObjectWorld.reset: {name} has shape {tuple(arr.shape)}, expected {shape}")
+            raise ValueError(f"HandObjectWorld: {name} has shape {tuple(arr.shape)}, expected {shape}")
         if arr.dtype == wp.bool and dtype is wp.int32:
             out = wp.empty(shape, dtype=wp.int32, device=self.cfg.device)
             wp.launch(_bool_to_int, dim=shape[0], inputs=[arr], outputs=[out], device=self.cfg.device)
             return out
         if arr.dtype != (wp.float32 if dtype is float else dtype):
-            raise ValueError(f"HandObjectWorld.reset: {name} has dtype {arr.dtype}, expected {dtype}")
+            raise ValueError(f"HandObjectWorld: {name} has dtype {arr.dtype}, expected {dtype}")
         return arr
 
     # ------------------------------------------------------------------ randomization

@@ -1,0 +1,134 @@
+"""Export a run's state teacher: one model file (ONNX or TorchScript) holding the observation
+normalizer, the actor and the action post-processing (`graph.TeacherGraph`), and the manifest
+(`manifest`). The folder appears whole or not at all: it is written beside ``out`` and renamed."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import warnings
+from pathlib import Path
+
+import torch
+
+from .errors import DeployError
+from .graph import INPUTS, OUTPUTS, TeacherGraph
+from .manifest import FORMAT_VERSION, MANIFEST, MODEL_FILES, action_layout, observation_units
+
+__all__ = ["export_run", "FORMATS"]
+
+FORMATS = tuple(MODEL_FILES)
+ONNX_OPSET = 17
+
+
+def _goals(cfg) -> dict:
+    """The references the export can track (the run's corpus), and those it trained on."""
+    from dexplore.data.corpus import load_run_corpus
+
+    corpus = load_run_corpus(cfg.corpus, cfg.references)
+    trained = set(corpus.subset(cfg.split, cfg.max_sequences).names)
+    seqs = [{"name": r.name, "object": r.object_id, "frames": int(r.num_frames), "fps": float(r.fps),
+             "split": split, "trained_on": r.name in trained}
+            for r, split in zip(corpus.references, corpus.splits)]
+    return {"corpus": cfg.corpus, "references": list(cfg.references), "sequences": seqs}
+
+
+def build_manifest(cfg, hand, layout, num_obs: int, fmt: str, source: dict) -> dict:
+    """The manifest of a teacher export (see `docs/deploy.md`)."""
+    from dexplore.env.hand_points import observation_layout, surface_points
+
+    sim, env = cfg.sim, cfg.env
+    blocks = [{"name": n, "start": s, "size": k, "units": observation_units(n)}
+              for n, s, k in observation_layout(hand, env.horizons)]
+    C, J = hand.num_actions, len(layout.finger_names)
+    return {
+        "format_version": FORMAT_VERSION, "kind": "teacher", "format": fmt, "model_file": MODEL_FILES[fmt],
+        "source": source,
+        "io": {"inputs": {"obs": [num_obs], "prev_applied": [C], "wrist_pose": [7]},
+               "outputs": {"action": [C], "applied": [C], "wrist_target": [7], "finger_target": [J]},
+               "batch_axis": 0, "dtype": "float32"},
+        "hand": {"name": hand.name, "spec": str(env.hand), "finger_joints": list(layout.finger_names),
+                 "finger_lower": [float(x) for x in layout.finger_lower],
+                 "finger_upper": [float(x) for x in layout.finger_upper],
+                 "actuated_joints": list(hand.actuated_joints),
+                 "actuated_slots": [int(x) for x in layout.actuated_finger],
+                 "mimic": [{"joint": m.joint, "driver": m.driver, "multiplier": float(m.multiplier),
+                            "offset": float(m.offset)} for m in hand.mimic_joints],
+                 "keypoints": list(layout.keypoint_names), "contact_bodies": list(layout.contact_body_names),
+                 "surface_points": [{"name": p.name, "body": p.body, "offset": list(p.offset)}
+                                    for p in surface_points(hand)],
+                 "wrist_parent_frame": [float(x) for x in layout.wrist_X_p]},
+        "control": {"rate_hz": 1.0 / sim.control_dt, "dt_s": sim.control_dt, "action_smoothing": env.action_smoothing,
+                    "wrist_pos_scale_m": sim.wrist_pos_scale, "wrist_rot_scale_rad": sim.wrist_rot_scale,
+                    "wrist_frame": sim.wrist_frame},
+        "observation": {"size": num_obs, "horizons": list(env.horizons), "heading_only": env.heading_only,
+                        "surface_max_dist_m": env.surface_max_dist, "ref_contact_dist_m": env.ref_contact_dist,
+                        "blocks": blocks},
+        "action": {"size": C, "blocks": action_layout(hand, sim.wrist_pos_scale, sim.wrist_rot_scale, sim.wrist_frame)},
+        "goals": _goals(cfg),
+    }
+
+
+def _write_model(graph: torch.nn.Module, fmt: str, path: Path, num_obs: int, channels: int) -> None:
+    with warnings.catch_warnings():  # torch marks both writers deprecated; both are what the runtimes read
+        warnings.simplefilter("ignore", DeprecationWarning)
+        _write(graph, fmt, path, num_obs, channels)
+
+
+def _write(graph: torch.nn.Module, fmt: str, path: Path, num_obs: int, channels: int) -> None:
+    example = (torch.zeros(1, num_obs), torch.zeros(1, channels), torch.tensor([[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0]]))
+    if fmt == "torchscript":
+        traced = torch.jit.trace(graph, example, check_trace=False)
+        torch.jit.save(traced, str(path))
+        return
+    batch = {name: {0: "batch"} for name in INPUTS + OUTPUTS}
+    torch.onnx.export(graph, example, str(path), input_names=list(INPUTS), output_names=list(OUTPUTS),
+                      dynamic_axes=batch, opset_version=ONNX_OPSET, dynamo=False)
+
+
+def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None = None,
+               prog: str = "dexplore-export") -> Path:
+    """Export the teacher of ``run`` (a run folder, its latest checkpoint, or a checkpoint file;
+    ``config``: the train_config.json of a checkpoint kept outside its run) as ``fmt`` ("onnx" or
+    "torchscript") into ``out`` (default RUN/export-FMT). Returns the folder. A bad run,
+    checkpoint or folder fails before anything is written (DeployError, CheckpointError,
+    SystemExit from `resolve_run`, each one line)."""
+    from dexplore.assets import load_hand
+    from dexplore.env.hand_points import check_policy_inputs
+    from dexplore.learn.policy_file import load_policy
+    from dexplore.learn.run_folder import resolve_run
+    from dexplore.sim.builder import hand_only_layout
+
+    if fmt not in FORMATS:
+        raise DeployError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    run_dir, ckpt, cfg = resolve_run(Path(run), prog, config)
+    out = Path(out) if out is not None else run_dir / f"export-{fmt}"
+    if out.exists() and not (out.is_dir() and not any(out.iterdir())):
+        raise DeployError(f"{out}: already exists (remove it or pass another --out)")
+    policy, ck = load_policy(ckpt, "cpu")
+    policy = getattr(policy, "__wrapped__", policy)
+    hand = load_hand(cfg.env.hand)
+    num_obs = int(ck["model"]["actor.0.weight"].shape[1])
+    check_policy_inputs(ckpt, num_obs, hand, cfg.env.horizons)
+    if ck["model"]["log_std"].shape[0] != hand.num_actions:
+        raise DeployError(f"{ckpt}: the policy has {ck['model']['log_std'].shape[0]} actions, the {hand.name} hand "
+                          f"takes {hand.num_actions}")
+    layout = hand_only_layout(hand, cfg.sim)
+    graph = TeacherGraph(policy, layout, cfg.env.action_smoothing, cfg.sim.wrist_pos_scale, cfg.sim.wrist_rot_scale,
+                         cfg.sim.wrist_frame).eval()
+    source = {"run": str(run_dir.resolve()), "checkpoint": str(Path(ckpt).resolve()),
+              "iteration": ck.get("iteration"), "policy_only": bool(ck.get("policy_only", False))}
+    manifest = build_manifest(cfg, hand, layout, num_obs, fmt, source)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        _write_model(graph, fmt, tmp / MODEL_FILES[fmt], num_obs, hand.num_actions)
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
+        if out.exists():
+            out.rmdir()
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
