@@ -38,9 +38,10 @@ def eval_env(cfg, sequences):
     return env, corpus
 
 
-def make_run(run_dir, seed: int = 0):
-    """Write a run folder whose policy is random but large enough to reach the action bounds
-    (the clamp and the filter matter), with its normalizer fitted to real observations."""
+def make_run(run_dir, seed: int = 0, gain: float = 150.0):
+    """Write a run folder whose policy is random, its last layer scaled by ``gain`` (the default
+    reaches the action bounds, so the clamp and the filter matter), with its normalizer fitted to
+    real observations."""
     cfg = tiny_config()
     hand = load_hand(cfg.env.hand)
     layout = observation_layout(hand, cfg.env.horizons)
@@ -48,7 +49,7 @@ def make_run(run_dir, seed: int = 0):
     torch.manual_seed(seed)
     ac = ActorCritic(num_obs, num_actions, cfg.ppo.actor_hidden_dims, cfg.ppo.critic_hidden_dims, cfg.ppo.activation)
     with torch.no_grad():
-        ac.actor[-1].weight.mul_(150.0)
+        ac.actor[-1].weight.mul_(gain)
     norm = EmpiricalNormalizer(num_obs)
     env, _ = eval_env(cfg, [0, 1])
     obs = env._t_obs.clone()

@@ -24,8 +24,9 @@ from .runtime import load_runtime
 
 __all__ = ["Controller", "TeacherSensing", "Targets"]
 
-JOINT_MARGIN = 0.05
-"""Readings may leave a joint's range by this much [rad] (sensor noise, calibration)."""
+JOINT_MARGIN = 0.35
+"""Readings may leave a joint's range by this much [rad]: calibration, and MuJoCo's soft limits let a hand
+pushed hard (a saturating policy in the tests) past them by up to ~0.3 rad; degrees are still caught."""
 HAND_REACH = 0.5
 """Keypoints and bodies lie within this distance [m] of the palm (a larger one is in mm, or wrong)."""
 WORKSPACE = 5.0
