@@ -163,6 +163,17 @@ class EnvConfig:
     ADR widens the ranges."""
     adr_min_episodes: int = 0
     """Ended episodes an ADR decision needs (0: ``world_count``)."""
+    obs_noise: tuple[str, ...] = ()
+    """Sim-to-real: Gaussian noise added to the observations the policy (and critic) sees, every
+    step, as ``BLOCK=STD`` items in the block's units (``dexplore_kernels.observation_layout``
+    names, e.g. ``joint_pos=0.01`` [rad], ``obj_pos=0.005`` [m]; a goal block name without its
+    ``goal{j}/`` prefix, e.g. ``kp_delta=0.005``, sets it for every horizon). Empty (the default):
+    no noise."""
+    action_latency: int = 0
+    """Sim-to-real: the most control steps (0-2) by which the world receives the applied action
+    late; each world's latency is drawn uniformly from 0..action_latency when the env is built
+    (from the seed). The policy still observes and is filtered on the action it chose; the world
+    runs the one from ``latency`` steps before. 0 (the default): none."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
 
@@ -202,5 +213,13 @@ class EnvConfig:
         need(0 < self.adr_step <= 1, f"adr_step must be in (0, 1], got {self.adr_step}")
         need(0 < self.adr_success_threshold <= 1, f"adr_success_threshold must be in (0, 1], got {self.adr_success_threshold}")
         need(self.adr_min_episodes >= 0, f"adr_min_episodes must be >= 0 (0: world_count), got {self.adr_min_episodes}")
+        need(0 <= self.action_latency <= 2, f"action_latency must be 0, 1 or 2 control steps, got {self.action_latency}")
+        for item in self.obs_noise:
+            name, _, std = str(item).partition("=")
+            try:
+                ok = bool(name) and float(std) >= 0
+            except ValueError:
+                ok = False
+            need(ok, f"obs_noise items are BLOCK=STD with STD >= 0, got {item!r}")
         need(self.surface_max_dist > 0 and self.ref_contact_dist > 0, "distances must be > 0")
         return self

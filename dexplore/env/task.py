@@ -19,6 +19,7 @@ views of Warp arrays (zero-copy), overwritten by the next step.
 
 from __future__ import annotations
 
+import logging
 from contextlib import contextmanager
 from dataclasses import replace
 
@@ -31,12 +32,16 @@ from dexplore.sim.config import SimConfig
 from dexplore.sim.world import HandObjectWorld
 
 from . import hand_points as hp
+from . import sim2real_kernels as s2r
 from . import step_kernels as sk
 from .config import EnvConfig
 from .reference_bank import build_reference_bank
 from .scopes import ReferenceScopes
+from .sim2real import draw_latency, obs_noise_std
 
 __all__ = ["DexploreEnv", "resolve_device"]
+
+_log = logging.getLogger(__name__)
 
 _CACHE_FIELDS = ("valid", "scale", "wrist", "wristv", "fq", "fqd", "obj", "objv", "action")
 """The start cache's arrays (``cache_<name>``), as checkpoints keep them."""
@@ -103,6 +108,9 @@ class DexploreEnv:
         self.world = HandObjectWorld.build(hand, self.objects, world_obj, sim_cfg)
         self._setup_buffers(world_seq, world_obj)
         self.scopes = ReferenceScopes(self.bank, cfg, self.device)
+        if self.obs_noise_on or cfg.action_latency:
+            _log.info(f"sim-to-real: observation noise {list(cfg.obs_noise) or 'off'}; action latency "
+                      f"{np.bincount(self.latency_np, minlength=cfg.action_latency + 1).tolist()} worlds at 0..{cfg.action_latency} steps")
         self._setup_adr(sim_cfg)
         self._graph = None
         self.auto_reset = True
@@ -169,6 +177,16 @@ class DexploreEnv:
             self.obs_layout = hp.observation_layout(hand, cfg.horizons)
             self.num_obs = self.obs_layout[-1][1] + self.obs_layout[-1][2]
             self.obs = wp.zeros((n, self.num_obs), dtype=float)
+            # sim-to-real options (off: none of this runs, the step is what it was without them)
+            std = obs_noise_std(self.obs_layout, cfg.obs_noise)
+            self.obs_noise_on = bool(std.any())
+            self.obs_noise_std, self.noise_counter = f32(std), wp.zeros(1, dtype=wp.int32)
+            self.latency_np = draw_latency(n, cfg.action_latency, cfg.seed)
+            self.latency = i32(self.latency_np)
+            self.action_history = wp.zeros((n, cfg.action_latency + 1, A), dtype=float)
+            # the applied action (the filter's state, what the policy observes and the action-rate
+            # reward compares); with a latency the world runs an older one from action_history
+            self.applied = wp.zeros((n, A), dtype=float) if cfg.action_latency else w.actions
             # resets: sequence groups (worlds draw among their object's sequences), uniforms
             groups = [np.flatnonzero(bank.object_of_seq == o) for o in range(len(self.objects))]
             self.group_start = i32(np.cumsum([0] + [len(g) for g in groups])[:-1])
@@ -264,7 +282,7 @@ class DexploreEnv:
         self._sense()
         weight_floor = cfg.kinematic_weight_floor if cfg.rse else 1.0  # w/o RSE: uniform kinematic weight
         dk.compute_rewards(self.seq, self.frame, w.keypoints, self.root_pose, self.obj_pose, self.surf_vec,
-                           self.contact, w.actions, self.prev_action, w.joint_qd, self.prev_qd, self.control_dt,
+                           self.contact, self.applied, self.prev_action, w.joint_qd, self.prev_qd, self.control_dt,
                            bank.arrays, self.kmap, self.reward_weights, self.reward_lambdas, self.reward_terms,
                            self.reward, self.errors, dist_scale=cfg.dist_scale, energy_floor=cfg.energy_floor,
                            weight_floor=weight_floor)
@@ -277,10 +295,10 @@ class DexploreEnv:
             wp.launch(sk.cache_good_states, dim=n, inputs=[
                 self.done, self.seq, self.frame, self.errors, self.scopes.envelope, cfg.cache_error_fraction,
                 self.kappa_cache, w.wrist_pose, w.wrist_vel, w.joint_q, w.joint_qd, w.object_pose, w.object_vel,
-                w.object_scale, self.cache_bin, self.cache_bins, w.actions], outputs=[
+                w.object_scale, self.cache_bin, self.cache_bins, self.applied], outputs=[
                 self.cache_claim, self.cache_valid, self.cache_scale, self.cache_wrist, self.cache_wristv, self.cache_fq, self.cache_fqd, self.cache_obj,
                 self.cache_objv, self.cache_action])
-        wp.copy(self.prev_action, w.actions)
+        wp.copy(self.prev_action, self.applied)
         wp.copy(self.prev_qd, w.joint_qd)
         wp.copy(self.ended_start_frame, self.start_frame)
         if self.auto_reset:
@@ -325,6 +343,9 @@ class DexploreEnv:
                 wrist_vel=self.r_wristv)
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd, self.from_cache, self.r_action],
                   outputs=[self.prev_action, self.prev_qd])
+        if cfg.action_latency:
+            wp.launch(s2r.fill_history, dim=(n, self.num_actions), inputs=[mask, self.prev_action],
+                      outputs=[self.action_history])
 
     def _observe(self, changed: wp.array | None = None) -> None:
         w = self.world
@@ -332,11 +353,18 @@ class DexploreEnv:
         dk.build_observations(w.joint_q, w.joint_qd, self.prev_action, w.keypoints, self.root_pose, self.root_vel,
                               self.obj_pose, self.obj_vel, self.surf_vec, self.contact, self.seq, self.frame,
                               self.bank.arrays, self.kmap, self.horizons, self.obs, heading_only=self.cfg.heading_only)
+        if self.obs_noise_on:
+            wp.launch(s2r.add_obs_noise, dim=self.obs.shape, inputs=[self.obs_noise_std, self.noise_counter,
+                                                                     self.cfg.seed + 3], outputs=[self.obs])
+            wp.launch(s2r.advance_counter, dim=1, inputs=[self.noise_counter])
 
     def _simulate_step(self) -> None:
         w = self.world
         wp.launch(sk.smooth_actions, dim=w.actions.shape, inputs=[self.policy_action, self.prev_action,
-                  float(self.cfg.action_smoothing)], outputs=[w.actions])
+                  float(self.cfg.action_smoothing)], outputs=[self.applied])
+        if self.cfg.action_latency:
+            wp.launch(s2r.delay_actions, dim=w.actions.shape, inputs=[self.applied, self.latency],
+                      outputs=[self.action_history, w.actions])
         w._simulate()
         self._post_physics()
 

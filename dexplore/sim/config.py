@@ -108,6 +108,17 @@ class SimConfig:
     distinct (object, scale) is one set of MuJoCo meshes, so unbinned scales at 16384 worlds
     would compile 16384 x 20 meshes."""
 
+    # --- sim-to-real randomization of the hand (off by default) ----------------------------
+    pd_gain_scale: tuple[float, float] = (1.0, 1.0)
+    """Each world's hand PD gains (stiffness and damping of every wrist and finger DOF) times one
+    factor drawn uniformly from this range when the world is built (its own random stream, so
+    it changes no other draw); (1, 1), the default: the hand's own gains. Independent of
+    ``randomize`` (evaluation turns that off and keeps this)."""
+    effort_limit_scale: tuple[float, float] = (1.0, 1.0)
+    """Each world's hand torque/force limits (every hand DOF's ``joint_effort_limit``, MuJoCo's
+    actuator force range) times one factor drawn uniformly from this range at build; (1, 1), the
+    default: off."""
+
     # --- action scaling -------------------------------------------------------------------
     wrist_pos_scale: float = 0.02
     """Wrist position residual [m] per control step at |action| = 1."""
@@ -153,6 +164,9 @@ class SimConfig:
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
         need(self.density > 0.0, "density must be > 0")
         need(self.wrist_armature >= 0.0, "wrist_armature must be >= 0")
+        for name in ("pd_gain_scale", "effort_limit_scale"):
+            lo, hi = getattr(self, name)
+            need(0.0 < lo <= hi, f"{name} must be a range 0 < lo <= hi, got {getattr(self, name)}")
         for name in ("friction_scale", "restitution_scale", "density_scale", "shape_scale"):
             lo, hi = getattr(self, name)
             need(0.0 < lo <= hi, f"{name} must satisfy 0 < lo <= hi, got {(lo, hi)}")

@@ -110,3 +110,26 @@ def solref_to_ke_kd(timeconst: np.ndarray, dampratio: np.ndarray) -> tuple[np.nd
     tc = np.asarray(timeconst, dtype=np.float64)
     z = np.asarray(dampratio, dtype=np.float64)
     return 1.0 / (tc**2 * z**2), 2.0 / tc
+
+
+def sample_drive_scales(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(PD-gain scale, effort-limit scale), each float64 (N,), of the hand in every world
+    (`SimConfig.pd_gain_scale`, `effort_limit_scale`), from a stream of their own seeded by
+    ``cfg.seed``: ones, without drawing, when both ranges are (1, 1)."""
+    n = cfg.world_count
+    if tuple(cfg.pd_gain_scale) == (1.0, 1.0) and tuple(cfg.effort_limit_scale) == (1.0, 1.0):
+        return np.ones(n), np.ones(n)
+    rng = np.random.default_rng([cfg.seed, 0xD51])
+    return rng.uniform(*cfg.pd_gain_scale, size=n), rng.uniform(*cfg.effort_limit_scale, size=n)
+
+
+def scale_hand_drives(ke: np.ndarray, kd: np.ndarray, effort: np.ndarray, hand_dofs: np.ndarray, dofs_per_world: int,
+                      gain_scale: np.ndarray, effort_scale: np.ndarray) -> None:
+    """Scale in place the per-DOF gains ``ke``, ``kd`` and limits ``effort`` (world-major, all
+    worlds) of the DOFs ``hand_dofs`` (local to a world) of world w by ``gain_scale[w]`` and
+    ``effort_scale[w]``."""
+    idx = (np.arange(len(gain_scale))[:, None] * dofs_per_world + np.asarray(hand_dofs)[None]).ravel()
+    g = np.repeat(gain_scale, len(hand_dofs))
+    ke[idx] *= g
+    kd[idx] *= g
+    effort[idx] *= np.repeat(effort_scale, len(hand_dofs))

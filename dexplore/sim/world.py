@@ -27,7 +27,8 @@ from . import control as ck
 from . import readout as rk
 from .builder import apply_material, build_model
 from .config import SimConfig
-from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
+from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
+                        scale_hand_drives)
 from .reset import write_reset_state
 
 _log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
@@ -96,6 +97,10 @@ class HandObjectWorld:
             # iteration limits are expected to bind during contact-rich exploration, so the
             # overflow bits (solver.observables) are the way to watch them, not the console.
             self.solver.mjw_model.opt.warn_overflow = 0
+            self.drive_scale = sample_drive_scales(cfg)
+            """(PD-gain scale, effort-limit scale) of the hand per world, float64 (N,) each."""
+            if not (np.all(self.drive_scale[0] == 1.0) and np.all(self.drive_scale[1] == 1.0)):
+                self._scale_drives()
             t2 = time.perf_counter()
             self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
             self._allocate()
@@ -106,6 +111,17 @@ class HandObjectWorld:
         self.build_times["total_s"] = time.perf_counter() - t0
         _log.info(f"built {n} worlds in {self.build_times['total_s']:.1f} s")
         return self
+
+    def _scale_drives(self) -> None:
+        """Write the sampled drive scales into the model's hand DOFs and push them into the solver."""
+        m, L = self.model, self.layout
+        hand_dofs = np.concatenate([np.arange(L.wrist_q, L.wrist_q + 6), L.finger_q])  # coords == DOFs on the hand
+        ke, kd, effort = m.joint_target_ke.numpy(), m.joint_target_kd.numpy(), m.joint_effort_limit.numpy()
+        scale_hand_drives(ke, kd, effort, hand_dofs, L.dofs_per_world, *self.drive_scale)
+        m.joint_target_ke.assign(ke)
+        m.joint_target_kd.assign(kd)
+        m.joint_effort_limit.assign(effort)
+        self.solver.notify_model_changed(newton.ModelFlags.JOINT_DOF_PROPERTIES)
 
     def set_substeps(self, substeps: int) -> None:
         """Change the number of physics steps per control step (the next `step()` re-captures)."""
