@@ -86,6 +86,9 @@ def test_manifest_describes_the_layouts(recorded, tmp_path):
     assert m["control"]["action_smoothing"] == 0.5
     trained = [s["name"] for s in m["goals"]["sequences"] if s["trained_on"]]
     assert len(trained) == 2
+    before = sorted(p.name for p in out.iterdir())
+    assert export_cli.main([str(run), "--out", str(out)]) == 2  # refused: the folder exists, left as it was
+    assert sorted(p.name for p in out.iterdir()) == before
 
 
 def test_bad_run_or_checkpoint_writes_nothing(recorded, tmp_path, capsys):

@@ -99,10 +99,15 @@ def envs():
     return make
 
 
-def test_env_options_have_their_effect_and_off_is_the_old_step(envs):
+@pytest.fixture(scope="module")
+def plain_env(envs):
+    return envs()
+
+
+def test_env_options_have_their_effect_and_off_is_the_old_step(envs, plain_env):
     import torch
 
-    plain = envs()
+    plain = plain_env
     assert plain.applied is plain.world.actions and not plain.obs_noise_on  # off: no extra array, no kernel
     noisy = envs(obs_noise=("joint_pos=0.02",), action_latency=2)
     cols = [i for n, s, k in noisy.obs_layout if n == "joint_pos" for i in range(s, s + k)]
@@ -125,16 +130,12 @@ def test_env_options_have_their_effect_and_off_is_the_old_step(envs):
             torch.testing.assert_close(sent[w], want, atol=0, rtol=0)
 
 
-def test_world_drive_scales_reach_the_solver():
-    from dexplore.assets import load_hand
-    from dexplore.assets.objects import load_object
+def test_world_drive_scales_reach_the_solver(plain_env):
     from dexplore.sim import HandObjectWorld
 
-    hand, obj = load_hand("inspire"), load_object("box")
-    base = SimConfig(world_count=2, device="cpu", randomize=False, substeps=2, iterations=5, ls_iterations=3)
-    plain = HandObjectWorld.build(hand, [obj], np.zeros(2, int), base)
-    cfg = dataclasses.replace(base, pd_gain_scale=(0.5, 2.0), effort_limit_scale=(0.5, 1.0))
-    scaled = HandObjectWorld.build(hand, [obj], np.zeros(2, int), cfg)
+    plain = plain_env.world  # every world of it has the hand's own gains
+    cfg = dataclasses.replace(plain.cfg, world_count=2, pd_gain_scale=(0.5, 2.0), effort_limit_scale=(0.5, 1.0))
+    scaled = HandObjectWorld.build(plain_env.hand, plain_env.objects[:1], np.zeros(2, int), cfg)
     g, e = scaled.drive_scale
     assert np.all(plain.drive_scale[0] == 1) and not np.allclose(g, 1)
     gain0 = plain.solver.mjw_model.actuator_gainprm.numpy()[..., 0]
@@ -142,13 +143,13 @@ def test_world_drive_scales_reach_the_solver():
     bias0 = plain.solver.mjw_model.actuator_biasprm.numpy()[..., 2]  # -kd of a position actuator
     bias1 = scaled.solver.mjw_model.actuator_biasprm.numpy()[..., 2]
     nworld = gain1.shape[0]
+    assert nworld == 2 and g[0] != g[1]  # one row per world
     for w in range(2):
-        row = w if nworld > 1 else 0
-        np.testing.assert_allclose(gain1[row], np.broadcast_to(gain0, gain1.shape)[row] * g[w], rtol=1e-5)
-        np.testing.assert_allclose(bias1[row], np.broadcast_to(bias0, bias1.shape)[row] * g[w], rtol=1e-5)
+        np.testing.assert_allclose(gain1[w], gain0[0] * g[w], rtol=1e-5)
+        np.testing.assert_allclose(bias1[w], bias0[0] * g[w], rtol=1e-5)
     f0 = plain.solver.mjw_model.jnt_actfrcrange.numpy()
     f1 = scaled.solver.mjw_model.jnt_actfrcrange.numpy()
-    limited = np.abs(np.broadcast_to(f0, f1.shape)[0, :, 1]) < 1e5
+    limited = np.abs(f0[0, :, 1]) < 1e5
     assert limited.any()  # the Inspire's fingers have torque limits
     for w in range(2):
-        np.testing.assert_allclose(f1[w, limited], np.broadcast_to(f0, f1.shape)[w, limited] * e[w], rtol=1e-5)
+        np.testing.assert_allclose(f1[w, limited], f0[0, limited] * e[w], rtol=1e-5)

@@ -102,6 +102,11 @@ def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None
 
     if fmt not in FORMATS:
         raise DeployError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if fmt == "onnx":
+        try:
+            import onnx  # noqa: F401  (torch's ONNX writer needs it)
+        except ImportError:
+            raise DeployError("--format onnx needs the onnx package (pip install 'dexplore[deploy]')") from None
     run_dir, ckpt, cfg = resolve_run(Path(run), prog, config)
     out = Path(out) if out is not None else run_dir / f"export-{fmt}"
     if out.exists() and not (out.is_dir() and not any(out.iterdir())):

@@ -15,7 +15,10 @@ __all__ = ["load_runtime"]
 
 class OnnxRuntime:
     def __init__(self, path: Path, threads: int = 0):
-        import onnxruntime as ort
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise DeployError(f"{path}: running an ONNX export needs onnxruntime (pip install 'dexplore[deploy]')") from None
 
         opts = ort.SessionOptions()
         if threads:
@@ -33,8 +36,12 @@ class TorchScriptRuntime:
     def __init__(self, path: Path, device: str = "cpu"):
         import torch
 
+        import warnings
+
         try:
-            self.module = torch.jit.load(str(path), map_location=device).eval()
+            with warnings.catch_warnings():  # torch marks TorchScript deprecated; the file is one
+                warnings.simplefilter("ignore", DeprecationWarning)
+                self.module = torch.jit.load(str(path), map_location=device).eval()
         except Exception as e:
             raise DeployError(f"{path}: torch.jit cannot load it ({type(e).__name__}: {str(e).splitlines()[0]})") from None
         self.torch, self.device = torch, torch.device(device)
