@@ -117,6 +117,8 @@ class Controller:
         self.frame = 0
         self._last = None  # (t, joint_q, wrist_pose, object_pose) of the previous step
         self._prev_applied = np.zeros((1, 6 + self.A), np.float32)
+        self.last_observation: np.ndarray | None = None
+        """The last step's observation row (1, O) float32, as the model saw it."""
 
     # ------------------------------------------------------------------ goals
     @property

@@ -33,6 +33,7 @@ class SimulatedRobot:
         with wp.ScopedDevice("cpu"):
             mesh = wp.Mesh(points=wp.array(np.asarray(obj.mesh.vertices, np.float32), dtype=wp.vec3),
                            indices=wp.array(np.asarray(obj.mesh.faces, np.int32).ravel(), dtype=wp.int32))
+            # the reference at the control rate, palm-aligned (only its first frame is read here)
             bank = build_reference_bank([reference], [reference.object_id], [mesh], hand, 1.0 / self.dt, 0.015, 0.5,
                                         "cpu")
         self._start_wrist = bank.root_pose[0, 0].astype(np.float32)
