@@ -14,6 +14,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from dexplore.assets.meshes import MeshError
     from dexplore.data.reference import ReferenceError
     from dexplore.data.robot_reference import RobotReferenceError
+    from dexplore.deploy.errors import DeployError
     from dexplore.env.config import EnvConfigError
     from dexplore.eval.errors import EvalInputError
     from dexplore.learn.errors import CheckpointError, LearnConfigError
@@ -23,7 +24,8 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from dexplore.viewer.errors import RolloutError
 
     return (HandSpecError, MeshError, ReferenceError, EnvConfigError, CheckpointError, LearnConfigError,
-            SimConfigError, PresetError, SweepError, RolloutError, EvalInputError, RobotReferenceError)
+            SimConfigError, PresetError, SweepError, RolloutError, EvalInputError, RobotReferenceError,
+            DeployError)
 
 
 def run_cli(prog: str, fn: Callable[[], int]) -> int:

@@ -27,7 +27,8 @@ from . import control as ck
 from . import readout as rk
 from .builder import apply_material, build_model
 from .config import SimConfig
-from .randomize import Randomization, group_shape_bins, sample_material, sample_randomization
+from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
+                        scale_hand_drives)
 from .reset import write_reset_state
 
 _log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
@@ -96,6 +97,10 @@ class HandObjectWorld:
             # iteration limits are expected to bind during contact-rich exploration, so the
             # overflow bits (solver.observables) are the way to watch them, not the console.
             self.solver.mjw_model.opt.warn_overflow = 0
+            self.drive_scale = sample_drive_scales(cfg)
+            """(PD-gain scale, effort-limit scale) of the hand per world, float64 (N,) each."""
+            if not (np.all(self.drive_scale[0] == 1.0) and np.all(self.drive_scale[1] == 1.0)):
+                self._scale_drives()
             t2 = time.perf_counter()
             self.build_times = {**times, "material_s": t1 - t0 - sum(times.values()), "solver_s": t2 - t1}
             self._allocate()
@@ -106,6 +111,17 @@ class HandObjectWorld:
         self.build_times["total_s"] = time.perf_counter() - t0
         _log.info(f"built {n} worlds in {self.build_times['total_s']:.1f} s")
         return self
+
+    def _scale_drives(self) -> None:
+        """Write the sampled drive scales into the model's hand DOFs and push them into the solver."""
+        m, L = self.model, self.layout
+        hand_dofs = np.concatenate([np.arange(L.wrist_q, L.wrist_q + 6), L.finger_q])  # coords == DOFs on the hand
+        ke, kd, effort = m.joint_target_ke.numpy(), m.joint_target_kd.numpy(), m.joint_effort_limit.numpy()
+        scale_hand_drives(ke, kd, effort, hand_dofs, L.dofs_per_world, *self.drive_scale)
+        m.joint_target_ke.assign(ke)
+        m.joint_target_kd.assign(kd)
+        m.joint_effort_limit.assign(effort)
+        self.solver.notify_model_changed(newton.ModelFlags.JOINT_DOF_PROPERTIES)
 
     def set_substeps(self, substeps: int) -> None:
         """Change the number of physics steps per control step (the next `step()` re-captures)."""
@@ -185,6 +201,25 @@ class HandObjectWorld:
             self._finger_q, self._finger_lo, self._finger_hi, self._actuated, self._driver, self._mult,
             self._offset, cfg.wrist_pos_scale, cfg.wrist_rot_scale, int(cfg.wrist_frame == "root")],
             outputs=[self.control.joint_target_q])
+        self._advance()
+
+    def step_targets(self, wrist_target, finger_target) -> None:
+        """Advance every world by one control step toward PD targets given directly (a deployed
+        controller's output, `dexplore.deploy`) instead of `actions`: ``wrist_target`` (N, 7) palm
+        pose [m, quat xyzw, world], ``finger_target`` (N, J) [rad] (numpy, Warp or torch).
+        Runs eagerly (no graph): it is the simulated robot's path, not training's."""
+        L, n, J = self.layout, self.cfg.world_count, self.finger_count
+        with wp.ScopedDevice(self.cfg.device):
+            wrist = self._as_wp(wrist_target, (n, 7), "wrist_target")
+            fingers = self._as_wp(finger_target, (n, J), "finger_target")
+            wp.launch(ck.pose_targets_to_joint_targets, dim=n, inputs=[
+                wrist, fingers, self.state.joint_q, L.coords_per_world, L.wrist_q, self._wrist_X_p, self._finger_q,
+                self._finger_lo, self._finger_hi], outputs=[self.control.joint_target_q])
+            self._advance()
+
+    def _advance(self) -> None:
+        """The substeps toward the current PD targets, the divergence guard and the read-outs."""
+        cfg = self.cfg
         s0, s1 = self.state, self._state_1
         for _ in range(cfg.substeps):
             self.solver.step(s0, s1, self.control, None, cfg.physics_dt)
@@ -283,13 +318,13 @@ class HandObjectWorld:
             arr = wp.array(np.asarray(x, dtype=np.int32 if dtype is wp.int32 else np.float32), dtype=dtype,
                            device=self.cfg.device)
         if tuple(arr.shape) != tuple(shape):
-            raise ValueError(f"HandObjectWorld.reset: {name} has shape {tuple(arr.shape)}, expected {shape}")
+            raise ValueError(f"HandObjectWorld: {name} has shape {tuple(arr.shape)}, expected {shape}")
         if arr.dtype == wp.bool and dtype is wp.int32:
             out = wp.empty(shape, dtype=wp.int32, device=self.cfg.device)
             wp.launch(_bool_to_int, dim=shape[0], inputs=[arr], outputs=[out], device=self.cfg.device)
             return out
         if arr.dtype != (wp.float32 if dtype is float else dtype):
-            raise ValueError(f"HandObjectWorld.reset: {name} has dtype {arr.dtype}, expected {dtype}")
+            raise ValueError(f"HandObjectWorld: {name} has dtype {arr.dtype}, expected {dtype}")
         return arr
 
     # ------------------------------------------------------------------ randomization
