@@ -31,6 +31,8 @@ class ModelInfo:
     """Per joint: "hinge" | "slide" | "fixed" | "free" | "ball" | "other"."""
     mass: float | None
     """Sum of the explicit masses [kg]; None when the file gives none."""
+    mimics: tuple[tuple[str, str, float, float], ...] = ()
+    """URDF ``<mimic>`` tags: (joint, driver, multiplier, offset) [rad or m], file order."""
 
     @property
     def movable_joints(self) -> tuple[str, ...]:
@@ -86,6 +88,12 @@ def _mjcf(path: Path) -> ModelInfo:
                 walk(child)
 
     walk(world)
+    compiler = root.find("compiler")
+    meshdir = path.parent / (compiler.get("meshdir", "") if compiler is not None else "")
+    for mesh in root.findall("asset/mesh"):
+        f = mesh.get("file")
+        if f is not None and not (Path(f) if Path(f).is_absolute() else meshdir / f).is_file():
+            raise HandSpecError(f"{path}: mesh {mesh.get('name', f)!r}: mesh file {f!r} not found")
     return ModelInfo(path, "mjcf", tuple(bodies), tuple(joints), tuple(types), mass if has_mass else None)
 
 
@@ -99,6 +107,7 @@ def _urdf(path: Path) -> ModelInfo:
     bodies = [link.get("name") for link in root.findall("link")]
     joints, types = [], []
     masses = [float(m.get("value")) for m in root.findall("link/inertial/mass") if m.get("value") is not None]
+    mimics = []
     for j in root.findall("joint"):
         name = j.get("name")
         if name is None:
@@ -109,7 +118,47 @@ def _urdf(path: Path) -> ModelInfo:
             el = j.find(tag)
             if el is None or el.get("link") not in bodies:
                 raise HandSpecError(f"{path}: joint {name!r} has a missing or unknown <{tag}> link")
-    return ModelInfo(path, "urdf", tuple(bodies), tuple(joints), tuple(types), sum(masses) if masses else None)
+        m = j.find("mimic")
+        if m is not None:
+            try:
+                mimics.append((name, m.get("joint"), float(m.get("multiplier", 1.0)), float(m.get("offset", 0.0))))
+            except ValueError:
+                raise HandSpecError(f"{path}: joint {name!r}: <mimic> multiplier/offset are not numbers") from None
+            if m.get("joint") is None:
+                raise HandSpecError(f"{path}: joint {name!r}: <mimic> names no joint")
+    for link in root.findall("link"):
+        for mesh in link.findall("collision/geometry/mesh"):
+            _check_mesh_file(path, link.get("name"), mesh.get("filename"))
+    return ModelInfo(path, "urdf", tuple(bodies), tuple(joints), tuple(types), sum(masses) if masses else None,
+                     tuple(mimics))
+
+
+def resolve_urdf_mesh(urdf: Path, filename: str) -> Path | None:
+    """The file a URDF mesh ``filename`` names: a plain path (relative to the URDF's folder),
+    ``file://`` (absolute), or ``package://<pkg>/<rest>``, looked up as ``<dir>/<pkg>/<rest>`` and
+    ``<dir>/<rest>`` for every folder ``<dir>`` above the URDF (ROS packages and the usual
+    copies beside them). None when no such file exists."""
+    if filename.startswith("file://"):
+        p = Path(filename[len("file://"):])
+        return p if p.is_file() else None
+    if filename.startswith("package://"):
+        pkg, _, rest = filename[len("package://"):].partition("/")
+        for d in urdf.resolve().parents:
+            for cand in (d / pkg / rest, d / rest):
+                if cand.is_file():
+                    return cand
+        return None
+    p = Path(filename)
+    p = p if p.is_absolute() else urdf.parent / p
+    return p if p.is_file() else None
+
+
+def _check_mesh_file(path: Path, link: str | None, filename: str | None) -> None:
+    """A collision mesh that is not there would drop the link's colliders: refuse it."""
+    if not filename:
+        raise HandSpecError(f"{path}: link {link!r}: a collision <mesh> has no filename")
+    if resolve_urdf_mesh(path, filename) is None:
+        raise HandSpecError(f"{path}: link {link!r}: collision mesh file {filename!r} not found")
 
 
 def _usd(path: Path) -> ModelInfo:

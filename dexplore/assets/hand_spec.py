@@ -86,6 +86,13 @@ class HandSpec:
     finger_effort_limit: float | None = None
     """Largest actuator torque of every finger joint [N m] (the PD force is clamped to it), as
     a real hand's motors are; None: unlimited (only kp x error bounds it)."""
+    wrist_rest_quat: tuple[float, float, float, float] | None = None
+    """Only for specs without ``wrist_joints``: the world orientation (quat xyzw) of the root
+    body at zero wrist coordinates, i.e. the frame the added wrist hinges turn in (palm pose
+    = rest * Rx(rx) Ry(ry) Rz(rz), singular at ry = +-pi/2). None: the model's own root
+    orientation (a URDF's: identity). A hand whose fingers point along the root's +z (most
+    URDFs) is far from the singularity over human grasps with ``[0, 0.7071068, 0, 0.7071068]``
+    (Ry(+90 deg): fingers along world +x), the built-in hands' rest frame."""
 
     # ------------------------------------------------------------------ tracked keypoints
     @property
@@ -207,6 +214,14 @@ class HandSpec:
             f(f"mano_wrist_to_root must be 7 finite floats (pos xyz, quat xyzw); got {pose}")
         if abs(math.sqrt(sum(v * v for v in pose[3:])) - 1.0) > 1e-4:
             f("mano_wrist_to_root quaternion is not unit length")
+        rest = self.wrist_rest_quat
+        if rest is not None:
+            if self.wrist_joints is not None:
+                f("wrist_rest_quat is only for specs without wrist_joints (the model's wrist joints place the rest frame)")
+            if len(rest) != 4 or not all(math.isfinite(v) for v in rest):
+                f(f"wrist_rest_quat must be 4 finite floats (quat xyzw); got {rest}")
+            if abs(math.sqrt(sum(v * v for v in rest)) - 1.0) > 1e-4:
+                f(f"wrist_rest_quat {rest} is not a unit quaternion")
         if check_model:
             self._validate_against_model()
 
@@ -232,9 +247,27 @@ class HandSpec:
         loose = [j for j in info.movable_joints if j not in covered]
         if loose:
             f(f"joints {loose} of {where} are neither wrist, actuated nor mimic joints")
+        self._check_model_mimics(info.mimics, where)
         for k in self.keypoints:
             if k.body not in bodies:
                 f(f"keypoint {k.name!r}: body {k.body!r} is not in {where}")
         for b in self.contact_bodies:
             if b not in bodies:
                 f(f"contact body {b!r} is not in {where}")
+
+    def _check_model_mimics(self, mimics: tuple[tuple[str, str, float, float], ...], where: str) -> None:
+        """The model's own mimic tags (URDF ``<mimic>``) and the spec's must describe the same
+        couplings: same joints, drivers, multipliers and offsets (to 1e-4)."""
+        ours = {m.joint: m for m in self.mimic_joints}
+        for joint, driver, mult, off in mimics:
+            m = ours.get(joint)
+            if m is None:
+                self._fail(f"joint {joint!r} is a mimic of {driver!r} in {where} (<mimic multiplier={mult:g} "
+                           f"offset={off:g}>) but not a mimic joint of the spec")
+            if m.driver != driver or abs(m.multiplier - mult) > 1e-4 or abs(m.offset - off) > 1e-4:
+                self._fail(f"mimic joint {joint!r}: the spec has {m.driver!r} x {m.multiplier:g} + {m.offset:g}, "
+                           f"{where} has {driver!r} x {mult:g} + {off:g}")
+        if mimics:
+            extra = sorted(set(ours) - {j for j, *_ in mimics})
+            if extra:
+                self._fail(f"mimic joints {extra} of the spec have no <mimic> tag in {where}")

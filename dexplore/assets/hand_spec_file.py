@@ -8,6 +8,8 @@ Schema (TOML shown; YAML uses the same keys)::
     side = "right"
     root_body = "base_link"
     wrist_joints = ["wx", "wy", "wz", "wrx", "wry", "wrz"]   # optional; omit => the sim adds them
+    wrist_rest_quat = [0, 0.7071068, 0, 0.7071068]  # optional, only without wrist_joints: root
+                                   # orientation (xyzw) at zero wrist coordinates (default: the model's)
     actuated_joints = ["j1", "j2"]   # action order
     wrist_gains = [1000.0, 30.0, 20.0, 1.0]   # kp_lin [N/m], kd_lin [N s/m], kp_ang [N m/rad], kd_ang
     finger_gains = [100.0, 10.0]              # kp [N m/rad], kd [N m s/rad]
@@ -16,7 +18,8 @@ Schema (TOML shown; YAML uses the same keys)::
     contact_bodies = ["base_link", "l1", "l2"]
     mano_wrist_to_root = [0, 0, 0, 0, 0, 0, 1]  # root pose in the MANO wrist frame (pos, quat xyzw)
 
-    [[mimic]]                                  # zero or more (``mimic = []`` for none)
+    [[mimic]]                                  # zero or more (``mimic = []`` for none); left out:
+                                               # the URDF's own <mimic> tags (none for MJCF / USD)
     joint = "j3"
     driver = "j2"
     multiplier = 1.0
@@ -27,6 +30,12 @@ Schema (TOML shown; YAML uses the same keys)::
     body = "base_link"
     offset = [0.0, 0.0, 0.0]
     mano_index = 0
+
+Without ``wrist_joints`` (a stock URDF / MJCF / USD hand with a fixed or free root) the
+simulation adds the wrist itself: 3 slides then 3 hinges about x, y, z of the rest frame
+(``wrist_rest_quat``), carrying ``root_body``. A URDF's ``<mimic>`` tags are read and must match
+the spec's ``mimic`` entries (joint, driver, multiplier, offset); every collision mesh file
+the model names must exist.
 
 Every problem (unreadable file, missing field, unknown joint or body, bad mimic
 target...) raises :class:`HandSpecError` with the spec file's path in the message.
@@ -42,9 +51,9 @@ from dexplore.assets.hand_model_file import format_from_suffix, read_model_info
 from dexplore.assets.hand_errors import HandSpecError
 from dexplore.assets.hand_spec import HandSpec, Keypoint, MimicJoint
 
-REQUIRED = ("name", "model", "side", "root_body", "actuated_joints", "mimic", "wrist_gains", "finger_gains",
+REQUIRED = ("name", "model", "side", "root_body", "actuated_joints", "wrist_gains", "finger_gains",
             "fingertips", "keypoints", "contact_bodies", "mano_wrist_to_root")
-OPTIONAL = ("format", "wrist_joints", "description", "notes", "finger_effort_limit")
+OPTIONAL = ("format", "wrist_joints", "description", "notes", "finger_effort_limit", "mimic", "wrist_rest_quat")
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -126,6 +135,12 @@ def parse_hand_spec(path: str | Path) -> HandSpec:
             raise HandSpecError(f"{path}: fingertip {t!r} is not the name of a keypoint")
         tips.append(by_name[t])
     mimic = []
+    if "mimic" not in data:  # the model's own mimic tags (URDF), none for other formats
+        try:
+            info = read_model_info(model, str(fmt)) if fmt in ("mjcf", "urdf", "usd") else None
+        except HandSpecError as e:
+            raise HandSpecError(f"{path}: {e}") from None
+        data["mimic"] = [{"joint": j, "driver": d, "multiplier": m, "offset": o} for j, d, m, o in (info.mimics if info else ())]
     for e in data["mimic"] if isinstance(data["mimic"], list) else [None]:
         e = _table(path, e, "mimic", ("joint", "driver", "multiplier"))
         mimic.append(MimicJoint(str(e["joint"]), str(e["driver"]), *_floats(path, [e["multiplier"], e.get("offset", 0.0)],
@@ -148,6 +163,8 @@ def parse_hand_spec(path: str | Path) -> HandSpec:
         mano_wrist_to_root=_floats(path, data["mano_wrist_to_root"], "mano_wrist_to_root", 7),
         spec_path=path,
         finger_effort_limit=_effort(path, data.get("finger_effort_limit")),
+        wrist_rest_quat=(_floats(path, data["wrist_rest_quat"], "wrist_rest_quat", 4)
+                         if data.get("wrist_rest_quat") is not None else None),
     )
 
 

@@ -11,6 +11,7 @@ worlds of one object are contiguous in `object_index`. All worlds share one join
 from __future__ import annotations
 
 import logging
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -88,25 +89,38 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
     newton.solvers.SolverMuJoCo.register_custom_attributes(hb)
     hb.rigid_gap = cfg.contact_gap
     path = str(hand.model_path)
+    kw = {}
     if hand.wrist_joints is None:
-        # A 6-DoF base joint: 3 prismatic + 3 revolute about x, y, z in this order, as in our MJCFs.
+        # The wrist the env needs, added to a model without one (a stock hand's fixed or free
+        # root): 3 prismatic + 3 revolute about x, y, z in this order, as in our MJCFs.
         base = newton.ModelBuilder.JointDofConfig
-        base_joint = {
+        kw["base_joint"] = {
             "joint_type": newton.JointType.D6,
             "linear_axes": [base(axis=(1, 0, 0)), base(axis=(0, 1, 0)), base(axis=(0, 0, 1))],
             "angular_axes": [base(axis=(1, 0, 0)), base(axis=(0, 1, 0)), base(axis=(0, 0, 1))],
         }
-        kw = {"floating": False, "base_joint": base_joint}
-    else:
-        kw = {}
-    if hand.model_format == "mjcf":
-        hb.add_mjcf(path, enable_self_collisions=False, **kw)
-    elif hand.model_format == "urdf":
-        hb.add_urdf(path, enable_self_collisions=False, **kw)
-    elif hand.model_format == "usd":
-        hb.add_usd(path, enable_self_collisions=False)
-    else:
-        raise SimBuildError(f"{path}: unknown model_format {hand.model_format!r}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if hand.model_format == "mjcf":
+            hb.add_mjcf(path, enable_self_collisions=False, **kw)
+        elif hand.model_format == "urdf":
+            hb.add_urdf(path, enable_self_collisions=False, **kw)
+        elif hand.model_format == "usd":
+            hb.add_usd(path, enable_self_collisions=False, **kw)
+        else:
+            raise SimBuildError(f"{path}: unknown model_format {hand.model_format!r}")
+    for w in caught:
+        # a collider Newton cannot find would be dropped silently: the hand would train without it
+        if "does not exist" in str(w.message):
+            raise SimBuildError(f"{path}: {w.message}")
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if hand.wrist_joints is None:
+        _place_added_wrist(hb, hand, path)
+    # Mimic joints follow their drivers through the PD targets (HandSpec), as in our MJCFs; the
+    # importer's mimic equality constraints (URDF <mimic>) would fight the finger PD.
+    for j in range(hb.joint_count):
+        if hb.joint_mimic_joint[j] >= 0:
+            hb.set_joint_mimic(j, None)
 
     kp_lin, kd_lin, kp_ang, kd_ang = (float(v) for v in hand.wrist_gains)
     kp_f, kd_f = (float(v) for v in hand.finger_gains)
@@ -127,6 +141,20 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
             # MuJoCo clamps the joint's total actuator force (P + D) to this (actfrcrange)
             hb.joint_effort_limit[d] = float(hand.finger_effort_limit)
     return hb
+
+
+def _place_added_wrist(hb: newton.ModelBuilder, hand, path: str) -> None:
+    """Put the added wrist's parent frame at the root body's rest pose: its position as the
+    model places the root, its rotation ``hand.wrist_rest_quat`` (default: the model's), so the
+    slides and hinges turn about the rest frame's axes (``HandLayout.wrist_X_p``)."""
+    X_p, X_c = hb.joint_X_p[0], hb.joint_X_c[0]
+    if not np.allclose(np.asarray(X_c.p), 0.0, atol=1e-9):
+        raise SimBuildError(f"{path}: the imported root has an offset child frame; cannot add the wrist")
+    rest = wp.mul(X_p.q, wp.quat_inverse(X_c.q))  # the root body's orientation at zero coordinates
+    if hand.wrist_rest_quat is not None:
+        rest = wp.normalize(wp.quat(*(float(v) for v in hand.wrist_rest_quat)))
+    hb.joint_X_p[0] = wp.transform(X_p.p, rest)
+    hb.joint_X_c[0] = wp.transform_identity()
 
 
 def hand_layout(hand, hb: newton.ModelBuilder, n_hand_bodies: int) -> HandLayout:
