@@ -140,3 +140,33 @@ def test_dexplore_train_runs_on_the_urdf_spec(urdf_dir, tmp_path):
     assert train_cli.main(TINY_TRAIN + ["--hand", str(urdf_dir / "spec.toml"), "--iterations", "1", "--no-evaluate",
                                         "--run-dir", str(run)]) == 0
     assert list(run.rglob("*.pt"))
+
+
+def test_many_shape_hand_on_two_objects(tmp_path):
+    """A hand with more collision shapes than ours (every box cut into 4 slabs: 44 shapes instead
+    of 20, as many as a vendor's hand) builds on two objects (MuJoCo's collision-mask compiler used to give up)
+    and steps; the compiled masks still give hand-object and hand-table contacts and no
+    hand-hand ones (the hand's one negative collision group)."""
+    urdf_from_mjcf(spec_file_of("inspire").parent / "inspire_right.xml", tmp_path / "inspire.urdf",
+                   mimic=_inspire_mimic(), split=4)
+    (tmp_path / "spec.toml").write_text(_spec_text("inspire.urdf"))
+    c = load_corpus()
+    corpus = Corpus(tuple(c.get(n) for n in ("box_000", "cylinder_000")))
+    env = DexploreEnv(load_hand(tmp_path / "spec.toml"), corpus, EnvConfig(world_count=2, device="cpu"), SIM)
+    world = env.world
+    body = world.model.shape_body.numpy()
+    hand_shapes = (body >= 0) & (body % world.layout.bodies_per_world < world.layout.object_body)
+    assert hand_shapes.sum() == 2 * 44  # per world: 32 palm slabs + 12 finger capsules
+    for _ in range(2):
+        obs, *_ = env.step(torch.zeros(2, env.num_actions))
+    assert torch.isfinite(obs).all()
+    mj = world.solver.mj_model
+    geom_shape = world.solver.mjc_geom_to_newton_shape.numpy()[0]
+    labels = world.model.shape_label
+    role = np.array(["hand" if hand_shapes[s] else labels[s].split("_")[0] for s in geom_shape])
+    ct, ca = mj.geom_contype.astype(np.int64), mj.geom_conaffinity.astype(np.int64)
+    touch = ((ct[:, None] & ca[None, :]) | (ct[None, :] & ca[:, None])) != 0
+    h, o, t = role == "hand", role == "object", role == "table"
+    assert h.sum() == 44 and o.any() and t.any()
+    assert not touch[np.ix_(h, h)].any()
+    assert touch[np.ix_(h, o)].all() and touch[np.ix_(h, t)].all() and touch[np.ix_(o, t)].all()

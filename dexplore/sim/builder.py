@@ -102,11 +102,11 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if hand.model_format == "mjcf":
-            hb.add_mjcf(path, enable_self_collisions=False, **kw)
+            hb.add_mjcf(path, enable_self_collisions=True, **kw)
         elif hand.model_format == "urdf":
-            hb.add_urdf(path, enable_self_collisions=False, **kw)
+            hb.add_urdf(path, enable_self_collisions=True, **kw)
         elif hand.model_format == "usd":
-            hb.add_usd(path, enable_self_collisions=False, **kw)
+            hb.add_usd(path, enable_self_collisions=True, **kw)
         else:
             raise SimBuildError(f"{path}: unknown model_format {hand.model_format!r}")
     for w in caught:
@@ -116,6 +116,7 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if hand.wrist_joints is None:
         _place_added_wrist(hb, hand, path)
+    _no_self_collisions(hb)
     # Mimic joints follow their drivers through the PD targets (HandSpec), as in our MJCFs; the
     # importer's mimic equality constraints (URDF <mimic>) would fight the finger PD.
     for j in range(hb.joint_count):
@@ -141,6 +142,22 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
             # MuJoCo clamps the joint's total actuator force (P + D) to this (actfrcrange)
             hb.joint_effort_limit[d] = float(hand.finger_effort_limit)
     return hb
+
+
+HAND_COLLISION_GROUP = -1
+"""Newton collision group of every hand shape: a negative group collides with every other group
+(object, table) and never within itself, so the hand has no self-contacts."""
+
+
+def _no_self_collisions(hb: newton.ModelBuilder) -> None:
+    """Turn the hand's self-contacts off with one collision group instead of a filter pair per
+    shape pair. With pairs, MuJoCo's collision-mask compiler must encode every excluded pair in
+    32 contype/conaffinity bits and gives up on a many-shape hand once the worlds hold different
+    objects; one group is two bits, for any shape count."""
+    for i in range(hb.shape_count):
+        if hb.shape_flags[i] & int(newton.ShapeFlags.COLLIDE_SHAPES):
+            hb.shape_collision_group[i] = HAND_COLLISION_GROUP
+    hb.shape_collision_filter_pairs = []  # all hand-internal, covered by the group
 
 
 def _place_added_wrist(hb: newton.ModelBuilder, hand, path: str) -> None:
