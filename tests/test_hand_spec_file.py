@@ -235,3 +235,24 @@ def test_mjcf_wrist_joint_types_checked(tmp_path):
     (tmp_path / "spec.toml").write_text(text)
     with pytest.raises(HandSpecError, match=r"spec\.toml: wrist_joints must be 3 slide then 3 hinge"):
         load_hand(tmp_path / "spec.toml")
+
+
+@pytest.mark.parametrize("case", ["missing_field", "mujoco_rejects_model"])
+def test_dexplore_info_reports_a_bad_spec_in_one_line(tmp_path, capsys, case):
+    """dexplore-info, like dexplore-train: one line naming the spec file, exit status 2 (no traceback)."""
+    from dexplore.cli import info as info_cli
+
+    src = spec_file_of("inspire").parent
+    text = (src / "spec.toml").read_text()
+    xml = (src / "inspire_right.xml").read_text()
+    if case == "missing_field":
+        text = text.replace('side = "right"\n', "")
+    else:  # our reader accepts it, MuJoCo's compiler (hand mass) does not: a box with a negative size
+        xml = xml.replace('size="0.0248 0.0248 0.0139"', 'size="-0.0248 0.0248 0.0139"', 1)
+    (tmp_path / "inspire_right.xml").write_text(xml)
+    (tmp_path / "spec.toml").write_text(text)
+    assert info_cli.main(["--hands", str(tmp_path / "spec.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(f"dexplore-info: error: {(tmp_path / 'spec.toml').resolve()}: ")
+    assert ("missing required field" if case == "missing_field" else "MuJoCo cannot compile inspire_right.xml") in err

@@ -48,7 +48,12 @@ def hand_mass(spec: HandSpec) -> float | None:
     if spec.model_format == "mjcf":
         import mujoco
 
-        return float(mujoco.MjModel.from_xml_path(str(spec.model_path)).body_mass.sum())
+        try:
+            return float(mujoco.MjModel.from_xml_path(str(spec.model_path)).body_mass.sum())
+        except ValueError as e:  # MuJoCo's compiler: "XML Error: ..." / "Error: ..." over several lines
+            problem = " ".join(str(e).split())
+            raise HandSpecError(f"{spec.spec_path or spec.model_path}: MuJoCo cannot compile {spec.model_path.name}: "
+                                f"{problem}") from None
     return read_model_info(spec.model_path, spec.model_format).mass
 
 

@@ -41,9 +41,9 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.assets import hand_names, hand_summary, load_hand
     from dexplore.data.corpus import corpus_summary, load_corpus
 
+    hands = [hand_summary(load_hand(h)) for h in (a.hands or hand_names())]  # first: a bad spec fails fast
     corpus = load_corpus(a.corpus)
     rows = corpus_summary(corpus)
-    hands = [hand_summary(load_hand(h)) for h in (a.hands or hand_names())]
     objs = sorted({r["object"] for r in rows})
     per_split = {s: [r for r in rows if r["split"] == s] for s in ("train", "test")}
     overview = []
