@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import trimesh
 
 from dexplore.assets.convex import Hull, convex_decompose
@@ -23,6 +24,9 @@ from dexplore.assets.meshes import MeshError, load_mesh
 
 LIBRARY_SOURCE = "library"
 """``ObjectAsset.source`` of a bundled procedural object."""
+
+MIRRORED_SUFFIX = " (mirrored)"
+"""Name suffix of an object reflected for a mirrored reference (:func:`mirrored_object`)."""
 
 
 def object_names() -> list[str]:
@@ -116,3 +120,16 @@ def object_summary(asset: ObjectAsset) -> dict:
         "hull_vertex_count": int(sum(len(v) for v, _ in asset.hulls)),
         "rest_height": asset.rest_height,
     }
+
+
+def mirrored_object(asset: ObjectAsset) -> ObjectAsset:
+    """``asset`` reflected across its own x-z plane (y -> -y), as a mirrored reference shows it
+    (:func:`dexplore.data.processing.mirror`): mesh and hulls reflected with their triangles
+    turned back outward, the same rest height. The hulls are the reflection of the original's
+    (a convex piece reflects to a convex piece), so no decomposition runs again."""
+    flip = np.array([1.0, -1.0, 1.0])
+    mesh = trimesh.Trimesh(np.asarray(asset.mesh.vertices) * flip, np.asarray(asset.mesh.faces)[:, ::-1], process=False)
+    hulls = tuple((np.asarray(v * flip.astype(np.float32), np.float32), np.ascontiguousarray(np.asarray(f)[:, ::-1], np.int32))
+                  for v, f in asset.hulls)
+    return ObjectAsset(name=asset.name + MIRRORED_SUFFIX, mesh=mesh, hulls=hulls, rest_height=asset.rest_height,
+                       source=asset.source)

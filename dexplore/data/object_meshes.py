@@ -9,7 +9,7 @@ import trimesh
 
 from dexplore.data.reference import Reference, ReferenceError
 
-__all__ = ["resolve_object_mesh", "reference_object_mesh", "library_object_names"]
+__all__ = ["resolve_object_mesh", "reference_object_mesh", "reference_object_path", "library_object_names"]
 
 
 def library_object_names() -> list[str]:
@@ -54,3 +54,12 @@ def reference_object_mesh(ref: Reference) -> trimesh.Trimesh:
     """The mesh of ``ref.object_id`` (relative paths resolved against ``ref.source``)."""
     base = Path(ref.source).parent if ref.source else None
     return resolve_object_mesh(ref.object_id, base)
+
+
+def reference_object_path(ref: Reference) -> str:
+    """``ref.object_id`` as a consumer loads it, whatever its working directory: a library name
+    as is, a relative mesh path joined to the reference file's folder (``ref.source``; FORMAT.md).
+    The reference itself keeps the path as stored, so it saves back unchanged."""
+    if ref.object_id in library_object_names() or Path(ref.object_id).is_absolute() or not ref.source:
+        return ref.object_id
+    return str(Path(ref.source).parent.resolve() / ref.object_id)

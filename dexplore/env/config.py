@@ -165,6 +165,9 @@ class EnvConfig:
     """Ended episodes an ADR decision needs (0: ``world_count``)."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
+    mirror_references: bool = False
+    """Mirror references of the other hand onto the robot hand's side (keypoints, rotations, object
+    pose and mesh; ``dexplore.env.handedness``). Off: such a reference is refused."""
 
     def validate(self) -> "EnvConfig":
         def need(ok: bool, msg: str) -> None:

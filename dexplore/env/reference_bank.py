@@ -27,6 +27,8 @@ from dexplore.assets import mano_wrist_frame
 from dexplore.data.processing import resample
 from dexplore.data.rotations import quat_mul, quat_rotate
 
+from .handedness import object_key
+
 __all__ = ["ReferenceBank", "build_reference_bank"]
 
 _TIPS = (4, 8, 12, 16, 20)
@@ -91,7 +93,7 @@ def build_reference_bank(references, object_names: list[str], meshes: list[wp.Me
     root_pos = wpos + quat_rotate(wquat, np.broadcast_to(align[:3], wpos.shape))
     root_quat = quat_mul(wquat, np.broadcast_to(align[3:], wquat.shape))
     root = np.concatenate([root_pos, root_quat], -1).astype(np.float32)
-    obj_of_seq = np.array([object_names.index(r.object_id) for r in refs])
+    obj_of_seq = np.array([object_names.index(object_key(r)) for r in refs])
     lengths = np.array([r.num_frames for r in refs], np.int32)
 
     # D_hat per sequence with its object's mesh (one launch per sequence, at build only)

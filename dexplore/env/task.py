@@ -68,17 +68,17 @@ class DexploreEnv:
             world_sequences: optional (world_count,) sequence index of each world (evaluation:
                 one world per sequence); default: a seeded round-robin deal.
         """
-        from dexplore.assets.objects import load_object
+        from .handedness import load_env_object, match_hand_side, object_key
 
         self.cfg = cfg.validate()
         self.hand = hand
         self.device = resolve_device(cfg.device)
         self._cuda = self.device.startswith("cuda")
         n = cfg.world_count
-        refs = list(corpus.references)
-        names = sorted({r.object_id for r in refs})
+        refs = match_hand_side(list(corpus.references), hand.side, cfg.mirror_references)
+        names = sorted({object_key(r) for r in refs})
         objects = objects or {}
-        self.objects = [objects[nm] if nm in objects else load_object(nm) for nm in names]
+        self.objects = [objects[nm] if nm in objects else load_env_object(nm) for nm in names]
         self.object_names = names
         sim_cfg = replace(sim_cfg or SimConfig(world_count=n), world_count=n, device=self.device, seed=cfg.seed)
         self.control_dt = sim_cfg.control_dt

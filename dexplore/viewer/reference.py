@@ -21,8 +21,9 @@ def rollout_from_reference(ref, object_mesh=None) -> Rollout:
     """
     if object_mesh is None:
         from dexplore.assets.objects import load_object
+        from dexplore.data.object_meshes import reference_object_path
 
-        tm = load_object(ref.object_id).mesh
+        tm = load_object(reference_object_path(ref)).mesh
         object_mesh = (np.asarray(tm.vertices), np.asarray(tm.faces))
     pose = np.concatenate([ref.object_pos, ref.object_quat], axis=1).astype(np.float32)
     T = pose.shape[0]

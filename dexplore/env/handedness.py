@@ -1,0 +1,45 @@
+"""References against the robot hand's side.
+
+A reference of the other hand (``Reference.side`` != ``HandSpec.side``) is refused unless
+``EnvConfig.mirror_references`` asks for it to be mirrored (:func:`dexplore.data.mirror`:
+keypoints, joint rotations, object pose). A mirrored reference (``meta["mirrored"]`` true,
+whether mirrored here or in the file) shows its object reflected across the object's own x-z
+plane, so the env loads that object mirrored (:func:`dexplore.assets.objects.mirrored_object`)
+under the key :func:`object_key` gives it.
+"""
+
+from __future__ import annotations
+
+from dexplore.assets.objects import MIRRORED_SUFFIX, load_object, mirrored_object
+from dexplore.data.object_meshes import reference_object_path
+from dexplore.data.processing import mirror
+
+from .config import EnvConfigError
+
+__all__ = ["object_key", "match_hand_side", "load_env_object"]
+
+
+def object_key(ref) -> str:
+    """The env's name of a reference's object: its ``object_id`` (a relative mesh path joined to
+    the reference file's folder), marked when the reference is mirrored."""
+    return reference_object_path(ref) + (MIRRORED_SUFFIX if ref.meta.get("mirrored", False) else "")
+
+
+def match_hand_side(refs: list, side: str, mirror_references: bool) -> list:
+    """``refs`` with every other-side reference mirrored onto ``side`` when
+    ``mirror_references``; otherwise an :class:`EnvConfigError` naming the first of them."""
+    other = [r for r in refs if r.side != side]
+    if other and not mirror_references:
+        r = other[0]
+        raise EnvConfigError(
+            f"{r.source or r.name}: a {r.side}-hand reference ({len(other)} of {len(refs)} in the corpus) cannot drive a "
+            f"{side} robot hand; mirror them with --env.mirror-references (EnvConfig.mirror_references: keypoints, "
+            f"rotations, object pose and mesh reflected) or use a {r.side} hand")
+    return [mirror(r) if r.side != side else r for r in refs]
+
+
+def load_env_object(key: str):
+    """The ``ObjectAsset`` of an :func:`object_key`: the object, reflected for a mirrored key."""
+    if key.endswith(MIRRORED_SUFFIX):
+        return mirrored_object(load_object(key[: -len(MIRRORED_SUFFIX)]))
+    return load_object(key)

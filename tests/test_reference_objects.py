@@ -1,0 +1,80 @@
+"""A reference's object as the env sees it: relative mesh paths against the reference file's
+folder, and handedness checked against the hand (mirrored on request, the object mirrored too)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from dexplore.assets import load_hand, load_object
+from dexplore.assets.objects import mirrored_object
+from dexplore.data import load_corpus, mirror
+from dexplore.data.corpus import Corpus
+from dexplore.data.object_meshes import reference_object_path
+from dexplore.data.reference import load_reference, save_reference
+from dexplore.env import DexploreEnv, EnvConfig
+from dexplore.env.config import EnvConfigError
+from dexplore.env.handedness import object_key
+from dexplore.sim.config import SimConfig
+
+SIM = SimConfig(world_count=1, substeps=2, iterations=8, ls_iterations=4, randomize=False)
+
+
+def _wedge(path):
+    """A triangular prism without y symmetry, centred on its volume centroid [m], written to ``path``."""
+    tri = np.array([[0.0, 0.0], [0.06, 0.0], [0.0, 0.03]])
+    mesh = trimesh.convex.convex_hull(np.array([[x, y, z] for x, y in tri for z in (0.0, 0.04)]))
+    mesh.apply_translation(-mesh.center_mass)
+    mesh.export(path)
+    return path
+
+
+def test_relative_mesh_path_resolves_against_the_reference_folder(tmp_path, monkeypatch):
+    sub = tmp_path / "refs"
+    sub.mkdir()
+    _wedge(sub / "wedge.obj")
+    ref = load_corpus().get("box_000").replace(object_id="wedge.obj")
+    save_reference(ref, sub / "seq.npz")
+    monkeypatch.chdir(tmp_path)  # not the reference's folder: "wedge.obj" is not here
+    loaded = load_reference(sub / "seq.npz")
+    assert loaded.object_id == "wedge.obj"  # kept as stored (saves back unchanged)
+    assert reference_object_path(loaded) == str((sub / "wedge.obj").resolve())
+    assert object_key(loaded) == str((sub / "wedge.obj").resolve())  # what the env loads
+    assert load_object(object_key(loaded)).name == "wedge"
+    assert reference_object_path(load_corpus().get("box_000")) == "box"  # a library name as is
+
+
+def test_mirrored_object_reflects_mesh_and_hulls(tmp_path):
+    a = load_object(_wedge(tmp_path / "wedge.obj"))
+    m = mirrored_object(a)
+    flip = np.array([1.0, -1.0, 1.0])
+    assert np.allclose(m.mesh.vertices, a.mesh.vertices * flip)
+    assert m.mesh.is_watertight and m.mesh.volume == pytest.approx(a.mesh.volume)  # outward again
+    for (v0, f0), (v1, f1) in zip(a.hulls, m.hulls):
+        assert np.allclose(v1, v0 * flip) and trimesh.Trimesh(v1, f1).volume > 0
+    assert m.rest_height == a.rest_height and m.name == "wedge (mirrored)"
+
+
+def _left_capture():
+    """A left-hand recording: the mirror of a right-hand one, stored as the file it would be."""
+    ref = mirror(load_corpus().get("box_000"))
+    return ref.replace(meta={**ref.meta, "mirrored": False}, name="box_000_left")
+
+
+def test_left_reference_on_a_right_hand_is_refused_unless_mirrored():
+    corpus = Corpus((_left_capture(),))
+    with pytest.raises(EnvConfigError, match=r"box_000\.npz: a left-hand reference \(1 of 1 in the corpus\) cannot "
+                                             r"drive a right robot hand; mirror them with --env.mirror-references"):
+        DexploreEnv(load_hand("inspire"), corpus, EnvConfig(world_count=1, device="cpu"), SIM)
+
+
+def test_mirrored_reference_tracks_the_mirrored_scene_and_object():
+    left = _left_capture()
+    env = DexploreEnv(load_hand("inspire"), Corpus((left,)),
+                      EnvConfig(world_count=1, device="cpu", mirror_references=True), SIM)
+    assert env.object_names == ["box (mirrored)"]
+    assert np.allclose(env.objects[0].mesh.vertices, load_object("box").mesh.vertices * [1, -1, 1])
+    want = mirror(left)
+    assert want.side == "right" and want.meta["mirrored"] is True
+    assert np.allclose(env.bank.keypoints[0, :want.num_frames], want.keypoints, atol=1e-6)
