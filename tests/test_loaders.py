@@ -15,7 +15,8 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from dexplore.data import ReferenceError
-from dexplore.data.loaders import ManoUnavailableError, load_grab, load_taco, read_grab, read_taco_object
+from dexplore.data.loaders import ManoUnavailableError, load_grab, load_taco, read_grab, read_taco_hand, read_taco_object
+from dexplore.data.loaders.taco import mesh_unit_scale
 from dexplore.data.loaders.mano import MANO_TIP_VERTICES, MANO_TO_21
 
 T = 13  # 120 Hz frames -> 4 frames at 30 Hz (0, 4, 8, 12)
@@ -171,3 +172,60 @@ def test_taco_needs_mano_and_runs_with_stand_in(tmp_path):
     exp = exp - exp[:, :1] + trans[:, None] - [0, 0, 0.1]
     np.testing.assert_allclose(ref.keypoints, exp, atol=1e-5)
     np.testing.assert_allclose(ref.object_pos, poses[:, :3, 3] - [0, 0, 0.1], atol=1e-6)
+
+
+def _taco_hand_file(tmp_path, frames):
+    trip, seq, *_ = write_taco(tmp_path)
+    with open(tmp_path / "Hand_Poses" / trip / seq / "right_hand.pkl", "wb") as f:
+        pickle.dump(frames, f)
+    return trip, seq
+
+
+def test_taco_hand_layouts_read_alike(tmp_path):
+    """A dict of frames keyed by digit strings (sorted as numbers), a list of frames and one dict of
+    (T, 48) / (T, 3) arrays give the same poses, in time order."""
+    rng = np.random.default_rng(4)
+    pose, trans = rng.normal(size=(12, 48)), rng.normal(size=(12, 3))
+    layouts = {"ids": {str(i): {"hand_pose": pose[i], "hand_trans": trans[i][None]} for i in range(12)},
+               "list": [{"hand_pose": list(pose[i]), "hand_trans": trans[i]} for i in range(12)],
+               "arrays": {"hand_pose": pose, "hand_trans": trans}}
+    for name, frames in layouts.items():
+        trip, seq = _taco_hand_file(tmp_path / name, frames)
+        p, t, b = read_taco_hand(tmp_path / name, trip, seq)
+        np.testing.assert_array_equal(p, pose, err_msg=name)
+        np.testing.assert_array_equal(t, trans, err_msg=name)
+        assert b.shape == (10,)
+
+
+@pytest.mark.parametrize("frames,problem", [
+    ({0: {"pose": np.zeros(48), "trans": np.zeros(3)}}, r"frame 0 must be a dict with 'hand_pose' \(48\) and 'hand_trans' \(3\), got \['pose', 'trans'\]"),
+    ({"hand_pose": np.zeros((5, 48)), "hand_trans": np.zeros((4, 3))}, r"5 hand_pose frames but 4 hand_trans frames"),
+    ({0: {"hand_pose": np.zeros(45), "hand_trans": np.zeros(3)}}, r"frame 0 hand_pose has shape \(45,\), expected 48 values"),
+    ([np.zeros(48)], r"frame 0 must be a dict"),
+    ("not frames", r"expected a dict or list of frames, got str"),
+])
+def test_taco_bad_hand_layout_names_the_file(tmp_path, frames, problem):
+    trip, seq = _taco_hand_file(tmp_path, frames)
+    with pytest.raises(ReferenceError, match=r"right_hand\.pkl: " + problem):
+        read_taco_hand(tmp_path, trip, seq)
+
+
+@pytest.mark.parametrize("size,scale", [((10.0, 4.0, 2.0), 0.01), ((0.18, 0.05, 0.05), 1.0), ((900.0, 60.0, 20.0), 0.001)])
+def test_taco_mesh_unit_is_checked(tmp_path, size, scale):
+    """A '_cm' mesh is scaled by 0.01 only when that gives a hand-held size; a metre-scale one
+    stays (it used to become 1.8 mm), a millimetre one is scaled by 0.001."""
+    trip, seq, poses, *_ = write_taco(tmp_path)
+    trimesh.creation.box(size).export(tmp_path / "Object_Models" / "081_cm.obj")
+    _, _, mesh_path, _ = read_taco_object(tmp_path, trip, seq, mesh_dir=tmp_path / "meshes")
+    np.testing.assert_allclose(trimesh.load(mesh_path).extents, np.array(size) * scale, rtol=1e-6)
+    assert mesh_unit_scale(max(size), tmp_path) == scale
+
+
+def test_taco_mesh_of_no_unit_and_flattened_poses(tmp_path):
+    trip, seq, poses, *_ = write_taco(tmp_path)
+    np.save(tmp_path / "Object_Poses" / trip / seq / "tool_081.npy", poses.reshape(len(poses), 16))
+    pos, *_ = read_taco_object(tmp_path, trip, seq, mesh_dir=tmp_path / "meshes")
+    np.testing.assert_allclose(pos, poses[:, :3, 3])
+    trimesh.creation.box((5000.0, 100.0, 100.0)).export(tmp_path / "Object_Models" / "081_cm.obj")
+    with pytest.raises(ReferenceError, match=r"081_cm\.obj: largest side 5000 \(file units\) is no hand-held object"):
+        read_taco_object(tmp_path, trip, seq, mesh_dir=tmp_path / "meshes")
