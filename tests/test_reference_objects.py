@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from dexplore.assets import load_hand, load_object
 from dexplore.assets.objects import mirrored_object
@@ -15,7 +16,7 @@ from dexplore.data.object_meshes import reference_object_path
 from dexplore.data.reference import load_reference, save_reference
 from dexplore.env import DexploreEnv, EnvConfig
 from dexplore.env.config import EnvConfigError
-from dexplore.env.handedness import object_key
+from dexplore.env.handedness import object_key, to_object_frame
 from dexplore.sim.config import SimConfig
 
 SIM = SimConfig(world_count=1, substeps=2, iterations=8, ls_iterations=4, randomize=False)
@@ -78,3 +79,25 @@ def test_mirrored_reference_tracks_the_mirrored_scene_and_object():
     want = mirror(left)
     assert want.side == "right" and want.meta["mirrored"] is True
     assert np.allclose(env.bank.keypoints[0, :want.num_frames], want.keypoints, atol=1e-6)
+
+
+def test_user_mesh_poses_move_to_the_centroid_frame_not_silently(tmp_path):
+    """A mesh whose file origin is not its centroid: the sim's object frame is the centroid, so
+    the env moves the reference's object poses (about the file origin) by R c, and says so."""
+    path = _wedge(tmp_path / "wedge.obj")
+    mesh = trimesh.load(path)
+    mesh.apply_translation([0.03, -0.02, 0.01])
+    mesh.export(path)
+    c = np.asarray(trimesh.load(path).center_mass)
+    asset = load_object(path)
+    assert np.allclose(asset.file_origin, -c) and np.allclose(asset.mesh.center_mass, 0, atol=1e-9)
+    assert np.allclose(mirrored_object(asset).file_origin, -c * [1, -1, 1])
+    base = load_corpus().get("box_000")
+    ref = base.replace(object_id=str(path))
+    env = DexploreEnv(load_hand("inspire"), Corpus((ref,)), EnvConfig(world_count=1, device="cpu"), SIM)
+    R = Rotation.from_quat(ref.object_quat)
+    want = ref.object_pos + R.apply(c)
+    np.testing.assert_allclose(env.bank.obj_pose[0, :ref.num_frames, :3], want, atol=1e-5)
+    np.testing.assert_allclose(env.bank.obj_pose[0, :ref.num_frames, 3:], ref.object_quat, atol=1e-6)
+    assert to_object_frame(ref, asset).meta["object_frame_shift"] == pytest.approx(list(c))
+    assert to_object_frame(base, load_object("box")) is base  # library objects: frame = file frame

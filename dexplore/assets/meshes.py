@@ -72,7 +72,8 @@ def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool = False) -
 
     Merges duplicate vertices, checks (and with ``repair`` fixes) watertightness and
     winding, turns inside-out meshes outward, checks volume and scale, then translates the
-    volume centroid to the origin. ``source`` names the file (or library object) in errors.
+    volume centroid to the origin; ``mesh.metadata["file_origin"]`` records where the input's
+    origin lies in the new frame [m]. ``source`` names the file (or library object) in errors.
     Returns a new mesh; the input is not modified.
     """
     if len(mesh.faces) == 0 or len(mesh.vertices) == 0:
@@ -108,7 +109,10 @@ def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool = False) -
             f"{source}: largest extent {extent:.4g} m is outside [{MIN_EXTENT}, {MAX_EXTENT}] m; "
             "wrong units? pass scale= (e.g. 0.001 for millimetres)"
         )
-    mesh.apply_translation(-mesh.center_mass)
+    centre = np.asarray(mesh.center_mass, np.float64).copy()
+    mesh.apply_translation(-centre)
+    # where the file's own origin went: a pose given about it needs this to find the object frame
+    mesh.metadata["file_origin"] = tuple(float(v) for v in -centre)
     return mesh
 
 

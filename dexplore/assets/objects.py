@@ -59,6 +59,10 @@ class ObjectAsset:
     """z [m] of the object origin when it rests upright on the table (= -min z of the mesh)."""
     source: str
     """``"library"`` or the path of the user's mesh file."""
+    file_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Where the mesh file's own origin lies in the object frame [m] (a user mesh is moved so its
+    volume centroid is the origin; poses given about the file's origin need this, see
+    :func:`object_frame_pose`). Zero for library objects."""
 
 
 def load_object(
@@ -100,6 +104,7 @@ def load_object(
         hulls=tuple(hulls),
         rest_height=float(-mesh.bounds[0, 2]),
         source=source,
+        file_origin=tuple(mesh.metadata.get("file_origin", (0.0, 0.0, 0.0))) if source != LIBRARY_SOURCE else (0.0, 0.0, 0.0),
     )
 
 
@@ -132,4 +137,4 @@ def mirrored_object(asset: ObjectAsset) -> ObjectAsset:
     hulls = tuple((np.asarray(v * flip.astype(np.float32), np.float32), np.ascontiguousarray(np.asarray(f)[:, ::-1], np.int32))
                   for v, f in asset.hulls)
     return ObjectAsset(name=asset.name + MIRRORED_SUFFIX, mesh=mesh, hulls=hulls, rest_height=asset.rest_height,
-                       source=asset.source)
+                       source=asset.source, file_origin=tuple(float(v) for v in np.asarray(asset.file_origin) * flip))

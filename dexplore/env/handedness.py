@@ -6,6 +6,10 @@ keypoints, joint rotations, object pose). A mirrored reference (``meta["mirrored
 whether mirrored here or in the file) shows its object reflected across the object's own x-z
 plane, so the env loads that object mirrored (:func:`dexplore.assets.objects.mirrored_object`)
 under the key :func:`object_key` gives it.
+
+A user mesh's object frame is its volume centroid (``dexplore.assets.meshes``) while the
+reference's object poses are about the mesh file's origin (FORMAT.md): :func:`to_object_frame`
+moves the poses, never the mesh silently.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from dexplore.data.processing import mirror
 
 from .config import EnvConfigError
 
-__all__ = ["object_key", "match_hand_side", "load_env_object"]
+__all__ = ["object_key", "match_hand_side", "load_env_object", "to_object_frame"]
 
 
 def object_key(ref) -> str:
@@ -43,3 +47,20 @@ def load_env_object(key: str):
     if key.endswith(MIRRORED_SUFFIX):
         return mirrored_object(load_object(key[: -len(MIRRORED_SUFFIX)]))
     return load_object(key)
+
+
+def to_object_frame(ref, asset):
+    """``ref`` with its object poses moved from the mesh file's origin to the object frame the
+    sim uses (the volume centroid): p' = p - R file_origin, the rotation unchanged. A reference
+    of a library object (file_origin 0) comes back as is; a moved one says so in
+    ``meta["object_frame_shift"]`` [m, file frame]."""
+    import numpy as np
+
+    from dexplore.data.rotations import quat_rotate
+
+    off = np.asarray(asset.file_origin, np.float64)
+    if not np.any(off):
+        return ref
+    q = np.asarray(ref.object_quat, np.float64)
+    pos = np.asarray(ref.object_pos, np.float64) - quat_rotate(q, np.broadcast_to(off, q.shape[:-1] + (3,)))
+    return ref.replace(object_pos=pos, meta={**ref.meta, "object_frame_shift": [float(v) for v in -off]})

@@ -68,7 +68,7 @@ class DexploreEnv:
             world_sequences: optional (world_count,) sequence index of each world (evaluation:
                 one world per sequence); default: a seeded round-robin deal.
         """
-        from .handedness import load_env_object, match_hand_side, object_key
+        from .handedness import load_env_object, match_hand_side, object_key, to_object_frame
 
         self.cfg = cfg.validate()
         self.hand = hand
@@ -80,6 +80,7 @@ class DexploreEnv:
         objects = objects or {}
         self.objects = [objects[nm] if nm in objects else load_env_object(nm) for nm in names]
         self.object_names = names
+        refs = [to_object_frame(r, self.objects[names.index(object_key(r))]) for r in refs]
         sim_cfg = replace(sim_cfg or SimConfig(world_count=n), world_count=n, device=self.device, seed=cfg.seed)
         self.control_dt = sim_cfg.control_dt
         with wp.ScopedDevice(self.device):
