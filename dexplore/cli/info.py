@@ -34,6 +34,9 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--hands", nargs="*", default=None, help="hands (default: the built-in ones)")
     p.add_argument("--sequences", action="store_true", help="also list every sequence")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.add_argument("--smooth", type=float, default=0.0, metavar="SIGMA",
+                   help="Gaussian smoothing sigma [s] applied before the quality figures (real MoCap: 0.03-0.05; "
+                        "default 0: none)")
     a = p.parse_args(argv)
 
     import numpy as np
@@ -43,7 +46,9 @@ def _main(argv: list[str] | None) -> int:
 
     hands = [hand_summary(load_hand(h)) for h in (a.hands or hand_names())]  # first: a bad spec fails fast
     corpus = load_corpus(a.corpus)
-    rows = corpus_summary(corpus)
+    if not (a.smooth >= 0):
+        p.error(f"--smooth must be >= 0 [s], got {a.smooth}")
+    rows = corpus_summary(corpus, smoothing=a.smooth)
     objs = sorted({r["object"] for r in rows})
     per_split = {s: [r for r in rows if r["split"] == s] for s in ("train", "test")}
     overview = []

@@ -167,11 +167,12 @@ def load_run_corpus(corpus: str | Path | None, references: Sequence[str | Path] 
     return load_corpus(list(references) if references else corpus)
 
 
-def corpus_summary(corpus: Corpus, *, quality: bool = True) -> list[dict[str, Any]]:
+def corpus_summary(corpus: Corpus, *, quality: bool = True, smoothing: float = 0.0) -> list[dict[str, Any]]:
     """One row per sequence: sequence, frames, duration [s], object, split, side, fps and
     (``quality=True``) the :class:`~dexplore.data.quality.QualityReport` figures and a
-    ``passes`` flag under the default thresholds; ``grasp_opposition_deg`` where the
-    sequence meta has a ``grasp_quality`` (synthetic sequences)."""
+    ``passes`` flag under the default thresholds (measured after Gaussian ``smoothing`` [s],
+    0: none); ``grasp_opposition_deg`` where the sequence meta has a ``grasp_quality``
+    (synthetic sequences)."""
     from dexplore.data.object_meshes import reference_object_mesh
     from dexplore.data.quality import quality_report
 
@@ -190,7 +191,7 @@ def corpus_summary(corpus: Corpus, *, quality: bool = True) -> list[dict[str, An
         if isinstance(grasp_q, dict) and "opposition_deg" in grasp_q:
             row["grasp_opposition_deg"] = grasp_q["opposition_deg"]  # synthetic sequences only
         if quality:
-            rep = quality_report(ref, reference_object_mesh(ref))
+            rep = quality_report(ref, reference_object_mesh(ref), smoothing=smoothing)
             row.update({k: v for k, v in rep.as_row().items() if k not in ("name", "frames")})
             row["passes"] = rep.passes()
         rows.append(row)

@@ -1,4 +1,5 @@
-"""Reference processing: resampling to the control rate, trimming, left/right mirroring."""
+"""Reference processing: resampling to the control rate, trimming, left/right mirroring,
+temporal smoothing."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 from dexplore.data.reference import Reference, ReferenceError
 from dexplore.data.rotations import quat_mul, quat_slerp
 
-__all__ = ["CONTROL_FPS", "resample", "trim", "trim_seconds", "mirror", "mirror_quat"]
+__all__ = ["CONTROL_FPS", "resample", "trim", "trim_seconds", "mirror", "mirror_quat", "smooth"]
 
 CONTROL_FPS = 30.0
 """Default control rate [Hz] (the paper's)."""
@@ -121,4 +122,41 @@ def mirror(ref: Reference) -> Reference:
         side="left" if ref.side == "right" else "right",
         name=ref.name + "_mirrored" if not ref.name.endswith("_mirrored") else ref.name[: -len("_mirrored")],
         meta=meta,
+    )
+
+
+def _smooth_quat(q: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian-smoothed unit quaternions (T, ..., 4): signs made continuous along T first (q and
+    -q are one rotation), then filtered per component and renormalised."""
+    from scipy.ndimage import gaussian_filter1d
+
+    q = np.asarray(q, np.float64).copy()
+    for t in range(1, len(q)):
+        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0
+        q[t][flip] *= -1.0
+    out = gaussian_filter1d(q, sigma, axis=0, mode="nearest")
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def smooth(ref: Reference, sigma: float) -> Reference:
+    """``ref`` low-pass filtered in time: a Gaussian of standard deviation ``sigma`` [s] over the
+    keypoints and object position, and over the (sign-aligned, renormalised) quaternions; the
+    ends are extended with their first/last frame. Real MoCap carries frame-to-frame noise that
+    the jitter figure of the quality report (a third difference) magnifies by fps^3; a sigma of
+    a few frames (0.03-0.05 s at 30 Hz) removes it and keeps the motion. ``sigma = 0``: ``ref``
+    unchanged. ``meta["smoothing_sigma"]`` records the value."""
+    from scipy.ndimage import gaussian_filter1d
+
+    if not (np.isfinite(sigma) and sigma >= 0):
+        raise ReferenceError(f"reference {ref.name!r}: smoothing sigma must be >= 0 [s], got {sigma!r}")
+    if sigma == 0 or ref.num_frames < 2:
+        return ref
+    frames = sigma * ref.fps
+    filt = lambda a: gaussian_filter1d(np.asarray(a, np.float64), frames, axis=0, mode="nearest")
+    return ref.replace(
+        keypoints=filt(ref.keypoints),
+        object_pos=filt(ref.object_pos),
+        joint_rotations=_smooth_quat(ref.joint_rotations, frames),
+        object_quat=_smooth_quat(ref.object_quat, frames),
+        meta={**ref.meta, "smoothing_sigma": float(sigma)},
     )

@@ -97,15 +97,23 @@ def quality_report(
     contact_distance: float = 0.015,
     moving_speed: float = 0.03,
     moving_angular_speed: float = 0.3,
+    smoothing: float = 0.0,
 ) -> QualityReport:
     """Measure ``ref`` against its object mesh (metres, object frame).
 
     Args:
+        smoothing: Gaussian sigma [s] of :func:`dexplore.data.processing.smooth`, applied to
+            ``ref`` before measuring (real MoCap's frame noise fails the jitter limit alone);
+            0: measured as given.
         contact_distance: a fingertip closer than this to the surface (or inside) counts as
             contact [m].
         moving_speed, moving_angular_speed: the object "moves" in a frame when its speed
             exceeds either [m/s], [rad/s].
     """
+    if smoothing:
+        from dexplore.data.processing import smooth
+
+        ref = smooth(ref, smoothing)
     t = ref.num_frames
     local = keypoints_in_object_frame(ref)  # (T, 21, 3)
     radius = float(np.max(np.linalg.norm(object_mesh.vertices, axis=1)))
