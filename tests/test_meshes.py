@@ -151,3 +151,20 @@ def test_bad_scale_argument(tmp_path):
     _box().export(path)
     with pytest.raises(MeshError, match="scale"):
         load_mesh(path, scale=-1.0)
+
+
+def test_hull_repair_closes_what_filling_cannot(tmp_path):
+    """An open sheet (two triangles, not coplanar): 'fill' gives up, 'hull' takes its convex hull
+    (closed, the hull's volume, centroid at the origin)."""
+    sheet = _write(tmp_path / "sheet.obj", "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0.05 0.05 0.01\n"
+                   "f 1 2 3\nf 2 4 3\n")
+    with pytest.raises(MeshError, match="even after repair .*repair='hull'"):
+        load_mesh(sheet, repair="fill")
+    hull = load_mesh(sheet, repair="hull")
+    raw = trimesh.load(sheet, force="mesh")
+    assert hull.is_watertight and hull.volume == pytest.approx(raw.convex_hull.volume, rel=1e-9)
+    assert np.allclose(hull.center_mass, 0.0, atol=1e-12)
+    with pytest.raises(MeshError, match="not watertight.*--env.object-mesh-repair"):
+        load_mesh(sheet)
+    with pytest.raises(MeshError, match="repair must be one of"):
+        load_mesh(sheet, repair="voxel")

@@ -101,3 +101,18 @@ def test_user_mesh_poses_move_to_the_centroid_frame_not_silently(tmp_path):
     np.testing.assert_allclose(env.bank.obj_pose[0, :ref.num_frames, 3:], ref.object_quat, atol=1e-6)
     assert to_object_frame(ref, asset).meta["object_frame_shift"] == pytest.approx(list(c))
     assert to_object_frame(base, load_object("box")) is base  # library objects: frame = file frame
+
+
+def test_open_user_mesh_is_refused_unless_the_env_repairs_it(tmp_path):
+    from dexplore.assets.meshes import MeshError
+
+    sheet = tmp_path / "sheet.obj"  # an open surface, as scans come
+    sheet.write_text("v 0 0 0\nv 0.06 0 0\nv 0 0.06 0\nv 0.06 0.06 0.03\nf 1 2 3\nf 2 4 3\n")
+    ref = load_corpus().get("box_000").replace(object_id=str(sheet))
+    with pytest.raises(MeshError, match=r"sheet\.obj: the mesh is not watertight.*--env.object-mesh-repair"):
+        DexploreEnv(load_hand("inspire"), Corpus((ref,)), EnvConfig(world_count=1, device="cpu"), SIM)
+    env = DexploreEnv(load_hand("inspire"), Corpus((ref,)),
+                      EnvConfig(world_count=1, device="cpu", object_mesh_repair="hull"), SIM)
+    assert env.objects[0].mesh.is_watertight
+    with pytest.raises(EnvConfigError, match="object_mesh_repair must be"):
+        EnvConfig(object_mesh_repair="voxel").validate()

@@ -29,7 +29,7 @@ class MeshError(ValueError):
     names the file and the problem."""
 
 
-def load_mesh(path: str | Path, scale: float = 1.0, *, repair: bool = False) -> trimesh.Trimesh:
+def load_mesh(path: str | Path, scale: float = 1.0, *, repair: bool | str = False) -> trimesh.Trimesh:
     """Read a triangle mesh and return it in the object frame (metres, origin at the volume
     centroid).
 
@@ -39,9 +39,11 @@ def load_mesh(path: str | Path, scale: float = 1.0, *, repair: bool = False) -> 
             with each part's transform applied.
         scale: factor from file units to metres, applied after any unit the file itself
             declares (USD ``metersPerUnit``). E.g. ``0.001`` for an STL in millimetres.
-        repair: when the mesh is not watertight, try trimesh's repairs (merge duplicate
-            vertices, drop degenerate and duplicate faces, fill holes, fix winding) and
-            check again. Without it a non-watertight mesh is an error.
+        repair: what to do when the mesh is not watertight (:data:`REPAIR_MODES`): "none"
+            (False, default): an error; "fill" (True): trimesh's repairs (merge duplicate
+            vertices, drop degenerate and duplicate faces, fill holes, fix winding), then check
+            again; "hull": its convex hull (closed whatever the seams; a concave object's
+            hollows fill in, so contacts there are wrong).
 
     Raises:
         MeshError: unknown suffix, missing or unreadable file, no triangles, NaN/inf
@@ -67,7 +69,19 @@ def load_mesh(path: str | Path, scale: float = 1.0, *, repair: bool = False) -> 
     return finalize_mesh(mesh, str(path), repair=repair)
 
 
-def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool = False) -> trimesh.Trimesh:
+REPAIR_MODES = ("none", "fill", "hull")
+"""What :func:`load_mesh` does with a mesh that is not watertight: refuse it, fill its holes
+(trimesh; small holes only), or take its convex hull (always closed; concave shapes fill in)."""
+
+
+def _repair_mode(repair, source: str) -> str:
+    mode = {False: "none", True: "fill"}.get(repair, repair) if isinstance(repair, bool) else repair
+    if mode not in REPAIR_MODES:
+        raise MeshError(f"{source}: repair must be one of {REPAIR_MODES} (or a bool), got {repair!r}")
+    return mode
+
+
+def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool | str = False) -> trimesh.Trimesh:
     """Check a mesh and move it to the object frame.
 
     Merges duplicate vertices, checks (and with ``repair`` fixes) watertightness and
@@ -85,15 +99,21 @@ def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool = False) -
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
-    if not mesh.is_watertight and repair:
+    mode = _repair_mode(repair, source)
+    if not mesh.is_watertight and mode == "fill":
         trimesh.repair.fill_holes(mesh)
         trimesh.repair.fix_winding(mesh)
         mesh.merge_vertices()
+    if not mesh.is_watertight and mode == "hull":
+        # scanned / CAD meshes with open seams or several shells: their convex hull is closed
+        mesh = mesh.convex_hull
     if not mesh.is_watertight:
-        hint = " even after repair" if repair else "; pass repair=True to try filling holes"
+        hint = (" even after repair (filling holes); repair='hull' uses its convex hull" if mode == "fill" else
+                "; repair='fill' (--env.object-mesh-repair fill) fills small holes, repair='hull' "
+                "(--env.object-mesh-repair hull) uses the convex hull")
         raise MeshError(f"{source}: the mesh is not watertight (closed){hint}")
     if not mesh.is_winding_consistent:
-        if repair:
+        if mode != "none":
             trimesh.repair.fix_winding(mesh)
         if not mesh.is_winding_consistent:
             raise MeshError(f"{source}: the mesh's triangle winding is inconsistent")

@@ -71,7 +71,7 @@ def load_object(
     max_hulls: int = 20,
     cache_dir: Path | None = None,
     scale: float = 1.0,
-    repair: bool = False,
+    repair: bool | str = False,
 ) -> ObjectAsset:
     """A library object by name, or a user mesh file (see :func:`dexplore.assets.meshes.load_mesh`).
 
@@ -80,7 +80,8 @@ def load_object(
         max_hulls: at most this many convex hulls (CoACD ``max_convex_hull``).
         cache_dir: hull cache folder (default: the user cache; the shipped library cache
             is always read too).
-        scale, repair: passed to ``load_mesh`` for user files (ignored for library names).
+        scale, repair: passed to ``load_mesh`` for user files (ignored for library names);
+            ``repair`` "none" | "fill" | "hull" for meshes that are not watertight.
 
     Raises:
         MeshError: not a library name and not a usable mesh file.

@@ -165,6 +165,11 @@ class EnvConfig:
     """Ended episodes an ADR decision needs (0: ``world_count``)."""
     heading_only: bool = False
     """Canonicalize observations by the root heading only (default: full root rotation)."""
+    object_mesh_repair: Literal["none", "fill", "hull"] = "none"
+    """What the env does with a user object mesh that is not watertight (scans, CAD exports):
+    "none" refuse it (one line naming the file), "fill" fill its holes (small holes only), "hull"
+    use its convex hull (always closed; a concave object's hollows fill in)
+    (``dexplore.assets.meshes.load_mesh``)."""
     mirror_references: bool = False
     """Mirror references of the other hand onto the robot hand's side (keypoints, rotations, object
     pose and mesh; ``dexplore.env.handedness``). Off: such a reference is refused."""
@@ -191,6 +196,8 @@ class EnvConfig:
         need(0 < self.scope_decay <= 1, "scope_decay must be in (0, 1]")
         need(self.scope_update_interval >= 1, "scope_update_interval must be >= 1")
         need(self.scope_rollout_window >= 0, "scope_rollout_window must be >= 0 (0: the whole rollout)")
+        need(self.object_mesh_repair in ("none", "fill", "hull"),
+             f"object_mesh_repair must be 'none', 'fill' or 'hull', got {self.object_mesh_repair!r}")
         need(self.scope_failure_ratio in ("per_criterion", "any"),
              f"scope_failure_ratio must be 'per_criterion' or 'any', got {self.scope_failure_ratio!r}")
         need(self.contact_patience >= 1, "contact_patience must be >= 1")

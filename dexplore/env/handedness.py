@@ -42,11 +42,12 @@ def match_hand_side(refs: list, side: str, mirror_references: bool) -> list:
     return [mirror(r) if r.side != side else r for r in refs]
 
 
-def load_env_object(key: str):
-    """The ``ObjectAsset`` of an :func:`object_key`: the object, reflected for a mirrored key."""
+def load_env_object(key: str, repair: str = "none"):
+    """The ``ObjectAsset`` of an :func:`object_key`: the object, reflected for a mirrored key;
+    ``repair`` (``EnvConfig.object_mesh_repair``) for user meshes that are not watertight."""
     if key.endswith(MIRRORED_SUFFIX):
-        return mirrored_object(load_object(key[: -len(MIRRORED_SUFFIX)]))
-    return load_object(key)
+        return mirrored_object(load_object(key[: -len(MIRRORED_SUFFIX)], repair=repair))
+    return load_object(key, repair=repair)
 
 
 def to_object_frame(ref, asset):

@@ -78,7 +78,7 @@ class DexploreEnv:
         refs = match_hand_side(list(corpus.references), hand.side, cfg.mirror_references)
         names = sorted({object_key(r) for r in refs})
         objects = objects or {}
-        self.objects = [objects[nm] if nm in objects else load_env_object(nm) for nm in names]
+        self.objects = [objects[nm] if nm in objects else load_env_object(nm, cfg.object_mesh_repair) for nm in names]
         self.object_names = names
         refs = [to_object_frame(r, self.objects[names.index(object_key(r))]) for r in refs]
         sim_cfg = replace(sim_cfg or SimConfig(world_count=n), world_count=n, device=self.device, seed=cfg.seed)
