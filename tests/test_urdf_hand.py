@@ -170,3 +170,29 @@ def test_many_shape_hand_on_two_objects(tmp_path):
     assert h.sum() == 44 and o.any() and t.any()
     assert not touch[np.ix_(h, h)].any()
     assert touch[np.ix_(h, o)].all() and touch[np.ix_(h, t)].all() and touch[np.ix_(o, t)].all()
+
+
+def test_vendor_allegro_urdf_steps_on_two_objects(tmp_path, reference_assets):
+    """The dex-urdf Allegro URDF as published (no wrist joints, fingers up, mesh fingertip
+    colliders), with the rest frame turned fingers forward: builds on two objects and steps."""
+    model = reference_assets / "allegro_hand/dex-urdf/robots/hands/allegro_hand/allegro_hand_right.urdf"
+    tips = {"thumb": ("link_15.0_tip", 4), "index": ("link_3.0_tip", 8), "middle": ("link_7.0_tip", 12),
+            "ring": ("link_11.0_tip", 16)}
+    ours = load_hand("allegro")
+    spec = {"name": "allegro_official", "model": str(model), "side": "right", "root_body": "base_link",
+            "actuated_joints": list(ours.actuated_joints), "wrist_gains": list(ours.wrist_gains),
+            "finger_gains": list(ours.finger_gains), "finger_effort_limit": ours.finger_effort_limit,
+            "wrist_rest_quat": FINGERS_FORWARD, "fingertips": [f"{f}_tip" for f in tips],
+            "keypoints": [{"name": "wrist", "body": "wrist", "offset": [0, 0, 0], "mano_index": 0}]
+            + [{"name": f"{f}_tip", "body": b, "offset": [0, 0, 0], "mano_index": i} for f, (b, i) in tips.items()],
+            "contact_bodies": ["base_link"] + [f"link_{i}.0" for i in range(16)],
+            "mano_wrist_to_root": list(ours.mano_wrist_to_root)}
+    import yaml
+
+    (tmp_path / "allegro.yaml").write_text(yaml.safe_dump(spec))
+    c = load_corpus()
+    env = DexploreEnv(load_hand(tmp_path / "allegro.yaml"), Corpus(tuple(c.get(n) for n in ("box_000", "cylinder_000"))),
+                      EnvConfig(world_count=2, device="cpu"), SIM)
+    for _ in range(3):
+        obs, rew, done, extras = env.step(torch.zeros(2, env.num_actions))
+    assert torch.isfinite(obs).all() and extras["log"]["diverged_worlds"] == 0
