@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import trimesh
 
 from dexplore.assets.convex import Hull, convex_decompose
@@ -23,6 +24,9 @@ from dexplore.assets.meshes import MeshError, load_mesh
 
 LIBRARY_SOURCE = "library"
 """``ObjectAsset.source`` of a bundled procedural object."""
+
+MIRRORED_SUFFIX = " (mirrored)"
+"""Name suffix of an object reflected for a mirrored reference (:func:`mirrored_object`)."""
 
 
 def object_names() -> list[str]:
@@ -55,6 +59,10 @@ class ObjectAsset:
     """z [m] of the object origin when it rests upright on the table (= -min z of the mesh)."""
     source: str
     """``"library"`` or the path of the user's mesh file."""
+    file_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Where the mesh file's own origin lies in the object frame [m] (a user mesh is moved so its
+    volume centroid is the origin; poses given about the file's origin need this, see
+    :func:`object_frame_pose`). Zero for library objects."""
 
 
 def load_object(
@@ -63,7 +71,7 @@ def load_object(
     max_hulls: int = 20,
     cache_dir: Path | None = None,
     scale: float = 1.0,
-    repair: bool = False,
+    repair: bool | str = False,
 ) -> ObjectAsset:
     """A library object by name, or a user mesh file (see :func:`dexplore.assets.meshes.load_mesh`).
 
@@ -72,7 +80,8 @@ def load_object(
         max_hulls: at most this many convex hulls (CoACD ``max_convex_hull``).
         cache_dir: hull cache folder (default: the user cache; the shipped library cache
             is always read too).
-        scale, repair: passed to ``load_mesh`` for user files (ignored for library names).
+        scale, repair: passed to ``load_mesh`` for user files (ignored for library names);
+            ``repair`` "none" | "fill" | "hull" for meshes that are not watertight.
 
     Raises:
         MeshError: not a library name and not a usable mesh file.
@@ -96,6 +105,7 @@ def load_object(
         hulls=tuple(hulls),
         rest_height=float(-mesh.bounds[0, 2]),
         source=source,
+        file_origin=tuple(mesh.metadata.get("file_origin", (0.0, 0.0, 0.0))) if source != LIBRARY_SOURCE else (0.0, 0.0, 0.0),
     )
 
 
@@ -116,3 +126,16 @@ def object_summary(asset: ObjectAsset) -> dict:
         "hull_vertex_count": int(sum(len(v) for v, _ in asset.hulls)),
         "rest_height": asset.rest_height,
     }
+
+
+def mirrored_object(asset: ObjectAsset) -> ObjectAsset:
+    """``asset`` reflected across its own x-z plane (y -> -y), as a mirrored reference shows it
+    (:func:`dexplore.data.processing.mirror`): mesh and hulls reflected with their triangles
+    turned back outward, the same rest height. The hulls are the reflection of the original's
+    (a convex piece reflects to a convex piece), so no decomposition runs again."""
+    flip = np.array([1.0, -1.0, 1.0])
+    mesh = trimesh.Trimesh(np.asarray(asset.mesh.vertices) * flip, np.asarray(asset.mesh.faces)[:, ::-1], process=False)
+    hulls = tuple((np.asarray(v * flip.astype(np.float32), np.float32), np.ascontiguousarray(np.asarray(f)[:, ::-1], np.int32))
+                  for v, f in asset.hulls)
+    return ObjectAsset(name=asset.name + MIRRORED_SUFFIX, mesh=mesh, hulls=hulls, rest_height=asset.rest_height,
+                       source=asset.source, file_origin=tuple(float(v) for v in np.asarray(asset.file_origin) * flip))
