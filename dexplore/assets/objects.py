@@ -8,6 +8,9 @@ Library objects load from the shipped meshes (:mod:`dexplore.assets.library_mesh
 hulls, bit-identical on every install; neither mesh booleans nor CoACD run. After changing a
 shape in :mod:`dexplore.assets.object_shapes`, regenerate both with
 ``python -m dexplore.assets.library_build`` (see :mod:`dexplore.assets.library_build`).
+
+Family objects (:mod:`dexplore.assets.object_families`, e.g. ``mug_r40_h90``) load by name
+too: built from their parameters, with the hulls their family gives (no CoACD).
 """
 
 from __future__ import annotations
@@ -20,9 +23,12 @@ import trimesh
 from dexplore.assets.convex import Hull, convex_decompose
 from dexplore.assets.library_meshes import library_digests, shipped_mesh
 from dexplore.assets.meshes import MeshError, load_mesh
+from dexplore.assets.object_families import FAMILY_OBJECTS, family_hulls, family_mesh, family_object_names
 
 LIBRARY_SOURCE = "library"
 """``ObjectAsset.source`` of a bundled procedural object."""
+FAMILY_SOURCE = "family"
+"""``ObjectAsset.source`` of a parameterised family object."""
 
 
 def object_names() -> list[str]:
@@ -30,13 +36,21 @@ def object_names() -> list[str]:
     return list(library_digests())
 
 
+def known_object_names() -> list[str]:
+    """Every object loadable by name: the library (:func:`object_names`), then the family
+    objects (:func:`dexplore.assets.object_families.family_object_names`)."""
+    return object_names() + family_object_names()
+
+
 def object_mesh(name: str) -> trimesh.Trimesh:
-    """The shipped watertight mesh of a library object, in the object frame [m].
-    Returns a fresh copy each call (callers may modify it).
+    """The watertight mesh of a library object (shipped) or a family object (built), in the
+    object frame [m]. Returns a fresh copy each call (callers may modify it).
 
     Raises:
-        KeyError: not a library name.
+        KeyError: neither a library nor a family name.
     """
+    if name in FAMILY_OBJECTS:
+        return family_mesh(name)
     return shipped_mesh(name).copy()
 
 
@@ -54,7 +68,7 @@ class ObjectAsset:
     rest_height: float
     """z [m] of the object origin when it rests upright on the table (= -min z of the mesh)."""
     source: str
-    """``"library"`` or the path of the user's mesh file."""
+    """``"library"``, ``"family"`` or the path of the user's mesh file."""
 
 
 def load_object(
@@ -65,11 +79,13 @@ def load_object(
     scale: float = 1.0,
     repair: bool = False,
 ) -> ObjectAsset:
-    """A library object by name, or a user mesh file (see :func:`dexplore.assets.meshes.load_mesh`).
+    """A library or family object by name, or a user mesh file (see
+    :func:`dexplore.assets.meshes.load_mesh`).
 
     Args:
-        name_or_path: a name from :func:`object_names`, or a path to a mesh file.
-        max_hulls: at most this many convex hulls (CoACD ``max_convex_hull``).
+        name_or_path: a name from :func:`known_object_names`, or a path to a mesh file.
+        max_hulls: at most this many convex hulls (CoACD ``max_convex_hull``); a family
+            object keeps its family's hulls (at most 14).
         cache_dir: hull cache folder (default: the user cache; the shipped library cache
             is always read too).
         scale, repair: passed to ``load_mesh`` for user files (ignored for library names).
@@ -78,13 +94,18 @@ def load_object(
         MeshError: not a library name and not a usable mesh file.
     """
     library = library_digests()
+    if isinstance(name_or_path, str) and name_or_path in FAMILY_OBJECTS:
+        mesh = family_mesh(name_or_path)
+        return ObjectAsset(name=name_or_path, mesh=mesh, hulls=tuple(family_hulls(name_or_path)),
+                           rest_height=float(-mesh.bounds[0, 2]), source=FAMILY_SOURCE)
     if isinstance(name_or_path, str) and name_or_path in library:
         name, mesh, source = name_or_path, object_mesh(name_or_path), LIBRARY_SOURCE
     else:
         path = Path(name_or_path)
         if not path.suffix and not path.exists():
             raise MeshError(
-                f"{path}: neither a library object ({', '.join(library)}) nor a mesh file"
+                f"{path}: neither a library object ({', '.join(library)}), a family object "
+                f"(dexplore.assets.object_families) nor a mesh file"
             )
         mesh = load_mesh(path, scale=scale, repair=repair)
         name, source = path.stem, str(path)

@@ -1,4 +1,5 @@
-"""Resolve a reference's ``object_id`` to a mesh: a library name or a mesh file path."""
+"""Resolve a reference's ``object_id`` to a mesh: a library or family object name, or a mesh
+file path."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import trimesh
 
 from dexplore.data.reference import Reference, ReferenceError
 
-__all__ = ["resolve_object_mesh", "reference_object_mesh", "library_object_names"]
+__all__ = ["resolve_object_mesh", "reference_object_mesh", "library_object_names", "known_object_names"]
 
 
 def library_object_names() -> list[str]:
@@ -19,8 +20,15 @@ def library_object_names() -> list[str]:
     return list(object_names())
 
 
-@lru_cache(maxsize=64)
-def _library_mesh(name: str) -> trimesh.Trimesh:
+def known_object_names() -> list[str]:
+    """Library names, then family object names (``dexplore.assets.objects.known_object_names``)."""
+    from dexplore.assets.objects import known_object_names as names
+
+    return names()
+
+
+@lru_cache(maxsize=None)
+def _named_mesh(name: str) -> trimesh.Trimesh:
     from dexplore.assets.objects import object_mesh
 
     return object_mesh(name)
@@ -37,11 +45,11 @@ def _file_mesh(path: str) -> trimesh.Trimesh:
 def resolve_object_mesh(object_id: str, base_dir: str | Path | None = None) -> trimesh.Trimesh:
     """The mesh (metres, object frame) for ``object_id``.
 
-    A library name gives the library mesh; otherwise ``object_id`` is a mesh file path,
+    A library or family name gives that object's mesh; otherwise ``object_id`` is a mesh file path,
     relative to ``base_dir`` when not absolute. The returned mesh is shared (cached): copy it
     before modifying it."""
-    if object_id in library_object_names():
-        return _library_mesh(object_id)
+    if object_id in known_object_names():
+        return _named_mesh(object_id)
     p = Path(object_id)
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p
