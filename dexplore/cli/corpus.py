@@ -1,5 +1,6 @@
 """``dexplore-corpus``: regenerate or enlarge the synthetic MoCap corpus
-(see ``python -m dexplore.data.synthetic --help``)."""
+(see ``python -m dexplore.data.synthetic --help``); ``--preset large`` writes 560 sequences
+over 70 shapes with the splits train, test and unseen_objects (``dexplore/data/FORMAT.md``)."""
 
 from __future__ import annotations
 

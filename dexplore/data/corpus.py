@@ -3,7 +3,12 @@
 On disk a corpus is a folder of reference ``.npz`` files, optionally with ``index.json``
 (written by the synthetic generator) giving each sequence's file and split. Without an
 index, a sequence's split is ``meta["split"]`` if present, else a stable hash of its name
-(1 in 5 go to "test")."""
+(1 in 5 go to "test").
+
+Splits: ``train``; ``test``, held-out sequences of objects that ``train`` also holds; and
+``unseen_objects``, sequences of objects that no ``train`` or ``test`` sequence uses (only
+corpora built with held-out objects have it, e.g. ``dexplore-corpus --preset large``).
+``all`` selects every sequence."""
 
 from __future__ import annotations
 
@@ -17,9 +22,12 @@ import numpy as np
 
 from dexplore.data.reference import Reference, ReferenceError, load_reference
 
-__all__ = ["SPLITS", "Corpus", "load_corpus", "load_run_corpus", "corpus_summary", "default_corpus_path"]
+__all__ = ["SEQUENCE_SPLITS", "SPLITS", "Corpus", "load_corpus", "load_run_corpus", "corpus_summary", "default_corpus_path"]
 
-SPLITS = ("train", "test", "all")
+SEQUENCE_SPLITS = ("train", "test", "unseen_objects")
+"""The split a sequence can belong to."""
+SPLITS = SEQUENCE_SPLITS + ("all",)
+"""The names :meth:`Corpus.split` accepts."""
 
 
 def default_corpus_path() -> Path:
@@ -40,7 +48,7 @@ class Corpus:
     references: tuple[Reference, ...]
     """The sequences, in a stable order."""
     splits: tuple[str, ...] = ()
-    """Split of each reference ("train" or "test"), parallel to ``references``; empty =
+    """Split of each reference (one of :data:`SEQUENCE_SPLITS`), parallel to ``references``; empty =
     derived from each reference (``meta["split"]`` or the name hash)."""
     info: dict[str, Any] = field(default_factory=dict)
     """The index.json content (generator, seed, ...) when there was one."""
@@ -51,9 +59,9 @@ class Corpus:
         splits = tuple(self.splits) or tuple(str(r.meta.get("split", _hash_split(r.name))) for r in refs)
         if len(splits) != len(refs):
             raise ValueError(f"Corpus: {len(splits)} splits for {len(refs)} references")
-        bad = sorted({s for s in splits if s not in ("train", "test")})
+        bad = sorted({s for s in splits if s not in SEQUENCE_SPLITS})
         if bad:
-            raise ValueError(f"Corpus: unknown split names {bad} (use 'train' or 'test')")
+            raise ValueError(f"Corpus: unknown split names {bad} (use {', '.join(map(repr, SEQUENCE_SPLITS))})")
         names = [r.name for r in refs]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -75,7 +83,7 @@ class Corpus:
         return tuple(r.name for r in self.references)
 
     def split(self, name: str) -> "Corpus":
-        """The sub-corpus ``"train"``, ``"test"`` or ``"all"``."""
+        """The sub-corpus ``"train"``, ``"test"``, ``"unseen_objects"`` or ``"all"``."""
         if name not in SPLITS:
             raise ValueError(f"unknown split {name!r}; expected one of {SPLITS}")
         if name == "all":
@@ -127,7 +135,9 @@ def load_corpus(
         path: ``None`` = the bundled default (``dexplore_assets.ROOT / "corpus" / "default"``);
             a folder (with ``index.json``: its files and splits; without: every ``*.npz``,
             sorted); or a list of reference files.
-        known_objects: passed to :func:`load_reference`.
+        known_objects: object names accepted as ``object_id`` (passed to
+            :func:`load_reference`); ``None`` = the library and the family objects
+            (:func:`dexplore.assets.objects.known_object_names`).
     Raises:
         ReferenceError: a missing folder or file, an empty corpus, a bad index or a bad
             reference (the message names the file).
@@ -154,6 +164,10 @@ def load_corpus(
         info, files, splits, where = {}, [Path(p) for p in path], (), "file list"
     if not files:
         raise ReferenceError(f"{where}: corpus holds no reference files")
+    if known_objects is None:
+        from dexplore.assets.objects import known_object_names
+
+        known_objects = known_object_names()
     refs = tuple(load_reference(f, known_objects=known_objects) for f in files)
     try:
         return Corpus(refs, splits, info)

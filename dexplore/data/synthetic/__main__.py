@@ -1,17 +1,21 @@
 """Regenerate or enlarge a synthetic corpus:
 
     python -m dexplore.data.synthetic --out DIR --per-object N --seed S
+    python -m dexplore.data.synthetic --out DIR --preset large --workers 2
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import sys
 from pathlib import Path
+from typing import Literal
 
 import tyro
 
 from dexplore.data.synthetic.generate import generate_corpus
 from dexplore.data.synthetic.noise import MocapNoise
+from dexplore.data.synthetic.presets import corpus_preset
 
 
 @dataclass
@@ -20,12 +24,21 @@ class CorpusArgs:
 
     out: Path
     """Output folder (created)."""
-    per_object: int = 3
-    """Sequences per object."""
+    preset: Literal["default", "large"] | None = None
+    """``default``: 3 sequences of each library object; ``large``: 8 of each library and
+    family object, 560 over 70 shapes, the last object of each family held out as the split
+    ``unseen_objects`` (see ``dexplore.data.synthetic.presets``). Explicit --objects,
+    --unseen-objects and --per-object replace the preset's."""
+    per_object: int | None = None
+    """Sequences per object (default: the preset's, else 3)."""
     seed: int = 0
     """Generator seed (same seed, same corpus)."""
     objects: tuple[str, ...] = ()
-    """Library objects to use (default: all)."""
+    """Library or family objects to use (default: the preset's, else the library)."""
+    unseen_objects: tuple[str, ...] = ()
+    """Objects (among --objects) whose sequences form the split unseen_objects."""
+    workers: int = 1
+    """Processes synthesising objects in parallel (same corpus for any count)."""
     tries: int = 10
     """Grasp candidates tried per object."""
     test_fraction: float = 0.2
@@ -41,15 +54,33 @@ class CorpusArgs:
 def main(argv: list[str] | None = None) -> Path:
     args = tyro.cli(CorpusArgs, args=argv)
     noise = MocapNoise(args.jitter, args.penetration_offset, args.time_offset)
-    out = generate_corpus(
-        args.out,
-        per_object=args.per_object,
-        seed=args.seed,
-        objects=list(args.objects) or None,
-        tries=args.tries,
-        test_fraction=args.test_fraction,
-        noise=noise,
-    )
+    preset = corpus_preset(args.preset) if args.preset else None
+    objects = list(args.objects) or (list(preset.objects) if preset else None)
+    unseen = list(args.unseen_objects) or (list(preset.unseen_objects) if preset and not args.objects else [])
+    per_object = args.per_object or (preset.per_object if preset else 3)
+    from dexplore.data.object_meshes import known_object_names
+
+    unknown = [o for o in (objects or []) if o not in known_object_names()]
+    if unknown or args.workers < 1:
+        what = f"unknown objects {', '.join(unknown)}" if unknown else "--workers must be >= 1"
+        print(f"dexplore-corpus: error: {what}", file=sys.stderr)
+        raise SystemExit(2)
+    try:
+        out = generate_corpus(
+            args.out,
+            per_object=per_object,
+            seed=args.seed,
+            objects=objects,
+            tries=args.tries,
+            test_fraction=args.test_fraction,
+            noise=noise,
+            unseen_objects=unseen,
+            workers=args.workers,
+            preset=args.preset,
+        )
+    except ValueError as exc:
+        print(f"dexplore-corpus: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     print(f"wrote {out}")
     return out
 

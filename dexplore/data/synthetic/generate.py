@@ -1,8 +1,13 @@
-"""Deterministic synthetic MoCap corpus: grasps + motions for every library object."""
+"""Deterministic synthetic MoCap corpus: grasps + motions for library and family objects.
+
+Splits: the sequences of the held-out objects (``unseen_objects``) form the split
+``unseen_objects``; the rest are shuffled into ``train`` and ``test`` (unseen sequences of
+seen objects) by :func:`assign_splits`."""
 
 from __future__ import annotations
 
 import json
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +18,7 @@ from dexplore.data.synthetic.grasp import select_grasps, synthesize_grasps
 from dexplore.data.synthetic.motion import synthesize_sequence
 from dexplore.data.synthetic.noise import MocapNoise, apply_noise
 
-__all__ = ["GENERATOR_VERSION", "generate_object_sequences", "generate_corpus", "assign_splits"]
+__all__ = ["GENERATOR_VERSION", "generate_object_sequences", "generate_corpus", "assign_splits", "plan_corpus"]
 
 GENERATOR_VERSION = 2
 """Bumped whenever the same seed would give different sequences."""
@@ -49,7 +54,7 @@ def generate_object_sequences(
         raise RuntimeError(f"no opposing grasp found for object {object_name!r} in {ROUNDS} x {tries} tries; raise tries")
     out = []
     for i in range(count):
-        ref = synthesize_sequence(f"{object_name}_{i:03d}", object_name, rest_height, grasps[i % len(grasps)], rng, fps=fps)
+        ref = synthesize_sequence(sequence_name(object_name, i), object_name, rest_height, grasps[i % len(grasps)], rng, fps=fps)
         meta = dict(ref.meta, generator="dexplore.data.synthetic", generator_version=GENERATOR_VERSION, seed=seed)
         ref = ref.replace(meta=meta)
         if noise is not None and noise.enabled:
@@ -70,6 +75,40 @@ def assign_splits(names: list[str], seed: int, test_fraction: float = 0.2) -> di
     return {n: ("test" if n in test else "train") for n in names}
 
 
+def sequence_name(object_name: str, i: int) -> str:
+    """Name of sequence ``i`` of an object (also its file's stem)."""
+    return f"{object_name}_{i:03d}"
+
+
+def plan_corpus(
+    objects: list[str], per_object: int, seed: int, test_fraction: float = 0.2,
+    unseen_objects: list[str] | tuple[str, ...] = (),
+) -> dict[str, str]:
+    """Sequence name -> split of the corpus :func:`generate_corpus` writes, in its order,
+    without synthesising anything: ``unseen_objects`` (which must be among ``objects``) give
+    ``"unseen_objects"``, the other objects' sequences :func:`assign_splits`.
+
+    Raises:
+        ValueError: an unseen object not in ``objects``, a repeated object, or no seen object.
+    """
+    unseen = set(unseen_objects)
+    if unseen - set(objects):
+        raise ValueError(f"unseen objects {sorted(unseen - set(objects))} are not among the corpus objects")
+    if len(set(objects)) != len(objects):
+        raise ValueError("an object is listed twice")
+    if unseen and unseen >= set(objects):
+        raise ValueError("every object is held out: no train sequence would remain")
+    seen = [sequence_name(o, i) for o in objects if o not in unseen for i in range(per_object)]
+    splits = assign_splits(seen, seed, test_fraction)
+    return {sequence_name(o, i): ("unseen_objects" if o in unseen else splits[sequence_name(o, i)])
+            for o in objects for i in range(per_object)}
+
+
+def _object_job(job: tuple) -> list[Reference]:
+    name, per_object, seed, tries, fps, noise = job
+    return generate_object_sequences(name, per_object, seed, tries=tries, fps=fps, noise=noise)
+
+
 def generate_corpus(
     out: str | Path,
     *,
@@ -80,16 +119,27 @@ def generate_corpus(
     test_fraction: float = 0.2,
     fps: float = 30.0,
     noise: MocapNoise | None = None,
+    unseen_objects: list[str] | tuple[str, ...] = (),
+    workers: int = 1,
+    preset: str | None = None,
 ) -> Path:
     """Write ``per_object`` sequences per object (default: the whole library) to ``out``
-    as ``<name>.npz`` plus ``index.json`` (seed, versions, splits). Returns ``out``."""
+    as ``<name>.npz`` plus ``index.json`` (seed, versions, splits; see :func:`plan_corpus`).
+    ``workers`` > 1 synthesises objects in that many processes (same output: every object
+    draws from its own seeded stream). ``preset`` is only recorded in the index.
+    Returns ``out``."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     objects = list(objects) if objects else library_object_names()
-    refs = []
-    for name in objects:
-        refs += generate_object_sequences(name, per_object, seed, tries=tries, fps=fps, noise=noise)
-    splits = assign_splits([r.name for r in refs], seed, test_fraction)
+    plan = plan_corpus(objects, per_object, seed, test_fraction, unseen_objects)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(name, per_object, seed, tries, fps, noise) for name in objects]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            per = list(pool.map(_object_job, jobs))
+    else:
+        per = [_object_job(job) for job in jobs]
+    refs = [ref for seqs in per for ref in seqs]
+    splits = {r.name: plan[r.name] for r in refs}
     rows = []
     for ref in refs:
         ref = ref.replace(meta=dict(ref.meta, split=splits[ref.name]))
@@ -108,5 +158,9 @@ def generate_corpus(
         "noise": None if noise is None or not noise.enabled else vars(noise),
         "sequences": rows,
     }
+    if unseen_objects or preset not in (None, "default"):
+        # absent from corpora without held-out objects, so the default index stays as it was
+        index["unseen_objects"] = sorted(unseen_objects)
+        index["preset"] = preset
     (out / "index.json").write_text(json.dumps(index, indent=1) + "\n")
     return out
