@@ -56,7 +56,7 @@ def reduced(tmp_path_factory):
     """A corpus of one sequence of each of 3 family objects, the cylinder held out."""
     out = tmp_path_factory.mktemp("reduced") / "c"
     corpus_main(["--out", str(out), "--objects", *OBJECTS, "--unseen-objects", "cylinder_r025_h080",
-                 "--per-object", "1", "--workers", "2"])
+                 "--per-object", "1", "--workers", "2", "--tries", "4"])
     return out
 
 
@@ -74,7 +74,7 @@ def test_reduced_corpus_with_held_out_objects(reduced):
     assert index["unseen_objects"] == ["cylinder_r025_h080"]
     assert {r["name"]: r["split"] for r in index["sequences"]} == dict(zip(corpus.names, corpus.splits))
     # two worker processes wrote what one process makes
-    again = generate_object_sequences("ellipsoid_050x035x030", 1, 0)
+    again = generate_object_sequences("ellipsoid_050x035x030", 1, 0, tries=4)
     for ref in again:
         np.testing.assert_array_equal(corpus.get(ref.name).keypoints, ref.keypoints.astype(np.float32))
         np.testing.assert_array_equal(corpus.get(ref.name).object_pos, ref.object_pos.astype(np.float32))
@@ -94,6 +94,7 @@ def test_bad_corpus_arguments_fail_in_one_line(tmp_path, capsys, args, message):
     assert not (tmp_path / "c").exists()
 
 
+@pytest.mark.slow  # a training step and an evaluation on CPU (family objects through the sim)
 def test_train_on_it_and_evaluate_the_unseen_objects(reduced, tmp_path, capsys):
     from conftest import TINY_TRAIN
 

@@ -77,6 +77,7 @@ def main(argv: list[str] | None = None) -> Path:
             unseen_objects=unseen,
             workers=args.workers,
             preset=args.preset,
+            progress=True,
         )
     except ValueError as exc:
         print(f"dexplore-corpus: error: {exc}", file=sys.stderr)

@@ -7,6 +7,8 @@ seen objects) by :func:`assign_splits`."""
 from __future__ import annotations
 
 import json
+import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -104,9 +106,11 @@ def plan_corpus(
             for o in objects for i in range(per_object)}
 
 
-def _object_job(job: tuple) -> list[Reference]:
+def _object_job(job: tuple) -> tuple[list[Reference], float]:
     name, per_object, seed, tries, fps, noise = job
-    return generate_object_sequences(name, per_object, seed, tries=tries, fps=fps, noise=noise)
+    start = time.process_time()
+    refs = generate_object_sequences(name, per_object, seed, tries=tries, fps=fps, noise=noise)
+    return refs, time.process_time() - start
 
 
 def generate_corpus(
@@ -122,23 +126,29 @@ def generate_corpus(
     unseen_objects: list[str] | tuple[str, ...] = (),
     workers: int = 1,
     preset: str | None = None,
+    progress: bool = False,
 ) -> Path:
     """Write ``per_object`` sequences per object (default: the whole library) to ``out``
     as ``<name>.npz`` plus ``index.json`` (seed, versions, splits; see :func:`plan_corpus`).
     ``workers`` > 1 synthesises objects in that many processes (same output: every object
-    draws from its own seeded stream). ``preset`` is only recorded in the index.
-    Returns ``out``."""
+    draws from its own seeded stream). ``preset`` is only recorded in the index. ``progress``
+    prints a line to stderr as each object's sequences are done. Returns ``out``."""
     out = Path(out)
     objects = list(objects) if objects else library_object_names()
     plan = plan_corpus(objects, per_object, seed, test_fraction, unseen_objects)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(name, per_object, seed, tries, fps, noise) for name in objects]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            per = list(pool.map(_object_job, jobs))
-    else:
-        per = [_object_job(job) for job in jobs]
-    refs = [ref for seqs in per for ref in seqs]
+    pool = ProcessPoolExecutor(workers) if workers > 1 else None
+    refs, start = [], time.perf_counter()
+    try:
+        for k, (seqs, cpu_s) in enumerate(pool.map(_object_job, jobs) if pool else map(_object_job, jobs)):
+            refs += seqs
+            if progress:
+                print(f"dexplore-corpus: {k + 1}/{len(jobs)} {jobs[k][0]}: {len(seqs)} sequences, "
+                      f"{cpu_s:.0f} s CPU ({time.perf_counter() - start:.0f} s so far)", file=sys.stderr, flush=True)
+    finally:
+        if pool:
+            pool.shutdown(cancel_futures=True)
     splits = {r.name: plan[r.name] for r in refs}
     rows = []
     for ref in refs:
