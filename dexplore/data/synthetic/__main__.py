@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> Path:
             preset=args.preset,
             progress=True,
         )
-    except ValueError as exc:
+    except (ValueError, RuntimeError) as exc:  # bad arguments; an object no grasp was found for
         print(f"dexplore-corpus: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     print(f"wrote {out}")
