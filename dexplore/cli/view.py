@@ -5,6 +5,9 @@
                                                   placed at the reference palm pose
     dexplore-view RUN_DIR|CHECKPOINT.pt           rollouts of a trained policy (deterministic,
                                                   from frame 0 of chosen sequences)
+    dexplore-view STUDENT_RUN [--goal G]          a dexplore-distill student's rollouts (its
+                                                  prior, eps fixed per world), with its camera
+                                                  and its point cloud
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["checkpoint_source", "corpus_source", "main"]
+__all__ = ["checkpoint_source", "corpus_source", "main", "student_source"]
 
 
 def _pick(corpus, count: int, names: Sequence[str] = ()):
@@ -62,6 +65,44 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
     def source():
         with wp.ScopedDevice(device):
             return play_policy(env, policy, frames)
+
+    return source
+
+
+def student_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
+                   sequences: Sequence[str] = (), goal: str = "all", seed: int = 0):
+    """A rollout source playing a dexplore-distill student (``target``: its run folder or a
+    checkpoint in one) from frame 0 of ``worlds`` sequences of its task's training split (or
+    the ``sequences`` named), one world each, for up to ``frames`` control steps, with the goal
+    groups of ``goal`` (as dexplore-eval's ``--goal``) and its camera and cloud recorded.
+    ``seed`` draws the cameras and eps as dexplore-eval's ``--seed``. Each call replays the
+    same rollouts. Returns a callable -> list of rollouts."""
+    import warp as wp
+
+    from dexplore.assets import load_hand
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.env import resolve_device
+    from dexplore.env.student_obs import parse_goals
+    from dexplore.learn.errors import CheckpointError
+    from dexplore.learn.student_actor import StudentActor, load_student, resolve_student_run
+    from dexplore.viewer.env_recorder import make_eval_env, play_student
+
+    goals = parse_goals(goal)  # a bad group fails here, before anything is built
+    _, ckpt, cfg = resolve_student_run(target, "dexplore-view")
+    device = resolve_device(device)
+    student, ck = load_student(ckpt, device)
+    hand = load_hand(cfg.env.hand)
+    if ck["dims"].get("hand") != hand.name:
+        raise CheckpointError(f"{ckpt}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
+                              f"{hand.name!r}")
+    corpus = load_run_corpus(cfg.corpus, cfg.references)
+    split = corpus if sequences else corpus.split(cfg.split)
+    env = make_eval_env(hand, _pick(split if len(split) else corpus, worlds, sequences), cfg.env, cfg.sim, device)
+    actor = StudentActor(student, ck, goals=goals, seed=seed, source=ckpt)
+
+    def source():
+        with wp.ScopedDevice(device):
+            return play_student(env, actor, frames)
 
     return source
 
@@ -119,6 +160,9 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--device", default="auto")
     p.add_argument("--config", type=Path, default=None,
                    help="checkpoint: the run's train_config.json (default: the run folder's)")
+    p.add_argument("--goal", default="all",
+                   help="a student: its goal groups: all, none, or a comma list of wrist, fingertips, object")
+    p.add_argument("--seed", type=int, default=0, help="a student: seed of its cameras and eps")
     p.add_argument("--seconds", type=float, default=0.0, help="serve this long then exit (0: until Ctrl-C)")
     a = p.parse_args(argv)
 
@@ -132,7 +176,14 @@ def _main(argv: list[str] | None) -> int:
     elif a.target.is_file() and a.target.suffix.lower() in (".npz", ".usd", ".usda", ".usdc"):
         rollouts = _load_any(a.target)
     else:
-        source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.config)
+        from dexplore.learn.student_actor import student_run
+
+        if student_run(a.target) is not None:
+            source = student_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.goal, a.seed)
+        else:
+            if a.goal != "all":
+                p.error(f"--goal is for a dexplore-distill student; {a.target} is not one")
+            source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.config)
     viewer = RolloutViewer(host=a.host, port=a.port, source=source)
     if rollouts:
         viewer.add_rollouts(rollouts)

@@ -23,7 +23,7 @@ import numpy as np
 from dexplore.viewer.recorder import RolloutRecorder
 from dexplore.viewer.rollout import Rollout
 
-__all__ = ["EnvRecorder", "corpus_rollouts", "play_policy", "spread_worlds"]
+__all__ = ["EnvRecorder", "corpus_rollouts", "play_policy", "play_student", "spread_worlds"]
 
 
 def spread_worlds(num_envs: int, count: int) -> list[int]:
@@ -47,9 +47,13 @@ class EnvRecorder:
             ``keypoints`` [m] around the reference fingertips and ``object_position`` [m] around
             the reference object; rotation [rad], surface-vector and contact (mismatched pairs)
             envelopes are shown as text only.
+        camera: optional ``dexplore.sim.camera.WorldCamera`` of ``env``'s world (a student's):
+            each frame also records its ``points_world``, ``point_label`` and ``cam_pose`` rows
+            as they are at :meth:`capture` time (call it after the camera's capture).
     """
 
-    def __init__(self, env, world_ids: Sequence[int], rewards: bool = True, scopes: bool = True):
+    def __init__(self, env, world_ids: Sequence[int], rewards: bool = True, scopes: bool = True,
+                 camera=None):
         import torch
         import warp as wp
         import dexplore_kernels as dk
@@ -66,6 +70,10 @@ class EnvRecorder:
         self._seq, self._frame = wp.to_torch(env.seq), wp.to_torch(env.frame)
         self._terms = wp.to_torch(env.reward_terms) if rewards else None
         self._envelope = wp.to_torch(env.scopes.envelope) if scopes else None
+        self.camera = camera
+        if camera is not None:
+            fx, fy, cx, cy = camera.intrinsics
+            self._fov = (float(2.0 * np.arctan(cy / fy)), float(cx / cy))
         self.clear()
 
     def clear(self) -> None:
@@ -84,6 +92,11 @@ class EnvRecorder:
             out["reward_terms"] = self._terms[self._ids].cpu().numpy()
         if self._envelope is not None:
             out["scope_envelopes"] = self._envelope[seq_t, frame_t].cpu().numpy()
+        if self.camera is not None:
+            views = self.camera.torch_views()
+            out["points"] = views["points_world"][self._ids].cpu().numpy()
+            out["point_label"] = views["point_label"][self._ids].cpu().numpy().astype(np.int8)
+            out["camera_pose"] = views["cam_pose"][self._ids].cpu().numpy()
         out["seq"] = seq
         return out
 
@@ -105,14 +118,21 @@ class EnvRecorder:
             earlier = len(set(row.tolist())) - 1
             labels.append(names[int(row[-1])] + (f" (+{earlier} earlier)" if earlier else ""))
         self.recorder.sequence_names = labels
-        body = [{k: v for k, v in f.items() if k != "seq"} for f in frames]
-        return self.recorder.rollouts(reward_names=self.reward_names, scope_names=self.scope_names, frames=body)
+        cam_keys = ("points", "point_label", "camera_pose")
+        body = [{k: v for k, v in f.items() if k != "seq" and k not in cam_keys} for f in frames]
+        out = self.recorder.rollouts(reward_names=self.reward_names, scope_names=self.scope_names, frames=body)
+        if self.camera is None:
+            return out
+        cam = {k: np.stack([f[k] for f in frames], axis=1) for k in cam_keys}   # (K, T, ...)
+        return [dataclasses.replace(r, camera_fov=self._fov, **{k: v[i] for k, v in cam.items()})
+                .validate(f"world {r.world_index}") for i, r in enumerate(out)]
 
 
 def _head(r: Rollout, count: int) -> Rollout:
     """The first ``count`` frames of ``r``."""
     cut = {k: getattr(r, k)[:count] for k in ("body_pose", "joint_q", "object_pose", "ref_keypoints",
-                                              "ref_object_pose", "contacts", "reward_terms", "scope_envelopes")}
+                                              "ref_object_pose", "contacts", "reward_terms", "scope_envelopes",
+                                              "points", "point_label", "camera_pose") if getattr(r, k) is not None}
     return dataclasses.replace(r, **cut)
 
 
@@ -148,6 +168,30 @@ def play_policy(env, policy, frames: int | None = None) -> list[Rollout]:
         for _ in range(steps):
             obs = env.step(policy(obs))[0]
             rec.record()
+    return [_head(r, min(int(lengths[i]), steps + 1)) for i, r in enumerate(rec.rollouts())]
+
+
+def play_student(env, actor, frames: int | None = None) -> list[Rollout]:
+    """Rollouts of a vision student (``actor``: a ``dexplore.learn.student_actor.StudentActor``;
+    its eps drawn once per world at bind, kept for the episode) in every world of ``env`` from
+    frame 0 of world i's sequence i, as :func:`play_policy`. Each frame also holds the
+    student's camera pose and its point cloud of that frame (world frame, labelled), the cloud
+    the student acts on at that frame. Returns one rollout per world."""
+    import torch
+
+    n = env.num_envs
+    seqs = np.arange(n) % len(env.bank.names)
+    lengths = env.bank.lengths[seqs]
+    steps = int(lengths.max()) - 1 if frames is None else min(int(frames), int(lengths.max()) - 1)
+    obs = env.reset_for_evaluation(seqs)
+    actor.bind(env)
+    rec = EnvRecorder(env, range(n), camera=actor.sobs.camera)
+    with torch.no_grad():
+        for k in range(steps + 1):
+            action = actor(obs)          # refreshes the camera and cloud to this frame's state first
+            rec.record()
+            if k < steps:
+                obs = env.step(action)[0]
     return [_head(r, min(int(lengths[i]), steps + 1)) for i, r in enumerate(rec.rollouts())]
 
 

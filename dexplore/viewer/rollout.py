@@ -7,8 +7,10 @@ or built from a MoCap reference by :func:`dexplore.viewer.reference.rollout_from
 
 File format (``save_rollout_npz``): a NumPy ``.npz`` archive (compressed), no pickled
 objects. Arrays under their field names; names are stored as fixed-width unicode arrays;
-scalars as 0-d arrays; the optional :class:`SceneGeometry` under ``geom_*`` keys;
-``format_version`` guards against silent misreads.
+scalars as 0-d arrays; the optional :class:`SceneGeometry` under ``geom_*`` keys; the
+optional student camera (``points``, ``point_label``, ``camera_pose``, ``camera_fov``) only
+when recorded (files without it load with none); ``format_version`` guards against silent
+misreads.
 """
 
 from __future__ import annotations
@@ -84,6 +86,16 @@ class Rollout:
     """World the rollout was recorded from (-1: not from a simulation)."""
     geometry: SceneGeometry | None = None
     """Meshes to draw the hand bodies and the object (optional; the viewer needs it)."""
+    points: np.ndarray | None = None
+    """The vision student's point cloud per frame, (T, P, 3) float32 [m], world frame; None
+    when no camera was recorded."""
+    point_label: np.ndarray | None = None
+    """Label of each point, (T, P) int8: 0 empty slot, 1 object, 2 hand (``WorldCamera``)."""
+    camera_pose: np.ndarray | None = None
+    """The student's depth camera, camera -> world, (T, 7) float32 (pos [m], quat xyzw; the
+    camera looks along its -Z with +Y up)."""
+    camera_fov: tuple[float, float] = (0.0, 0.0)
+    """(vertical field of view [rad], width / height) of that camera; (0, 0) without one."""
 
     @property
     def frame_count(self) -> int:
@@ -127,6 +139,7 @@ class Rollout:
                              ("scope_names", self.scope_names)):
             if len(set(names)) != len(names):
                 raise RolloutError(f"{where}: duplicate entries in {label}: {list(names)}")
+        cam = self._validate_camera(T, where)
         if self.geometry is not None:
             self.geometry.validate(where)
             if len(self.geometry.body_meshes) != B:
@@ -137,13 +150,36 @@ class Rollout:
             joint_q=jq, object_pose=obj, ref_keypoints=kp, ref_object_pose=rob,
             contacts=con.astype(bool), reward_names=tuple(self.reward_names), reward_terms=rew,
             scope_names=tuple(self.scope_names), scope_envelopes=sco,
-            joint_names=tuple(self.joint_names))
+            joint_names=tuple(self.joint_names), **cam)
+
+    def _validate_camera(self, T: int, where: str) -> dict:
+        """The camera fields coerced (all given or none), or RolloutError."""
+        given = [k for k in _CAMERA if getattr(self, k) is not None]
+        if not given:
+            return {}
+        if len(given) != len(_CAMERA):
+            raise RolloutError(f"{where}: {', '.join(given)} given without "
+                               f"{', '.join(k for k in _CAMERA if k not in given)}")
+        pts = _f32(self.points, (-1, 3), "points", where)
+        pose = _f32(self.camera_pose, (7,), "camera_pose", where)
+        lab = np.asarray(self.point_label)
+        if pts.shape[0] != T or pose.shape[0] != T or lab.shape != pts.shape[:2]:
+            raise RolloutError(f"{where}: points {pts.shape}, point_label {lab.shape} and camera_pose "
+                               f"{pose.shape} do not fit {T} frames")
+        if lab.size and (lab.min() < 0 or lab.max() > 2):
+            raise RolloutError(f"{where}: point_label holds values outside 0 (empty), 1 (object), 2 (hand)")
+        fov = tuple(float(x) for x in np.asarray(self.camera_fov, np.float64).reshape(-1))
+        if len(fov) != 2 or not (0.0 < fov[0] < np.pi and 0.0 < fov[1] < 100.0):
+            raise RolloutError(f"{where}: camera_fov must be (vertical fov in (0, pi) rad, aspect > 0), "
+                               f"got {self.camera_fov}")
+        return {"points": pts, "point_label": lab.astype(np.int8), "camera_pose": pose, "camera_fov": fov}
 
 
 _ARRAYS = ("body_pose", "joint_q", "object_pose", "ref_keypoints", "ref_object_pose",
            "contacts", "reward_terms", "scope_envelopes")
 _NAMES = ("body_names", "reward_names", "scope_names", "joint_names")
 _STRINGS = ("sequence_name", "hand_name", "object_name")
+_CAMERA = ("points", "point_label", "camera_pose")
 
 
 def save_rollout_npz(rollout: Rollout, path: str | Path) -> Path:
@@ -161,6 +197,9 @@ def save_rollout_npz(rollout: Rollout, path: str | Path) -> Path:
     data["world_index"] = np.array(r.world_index, np.int32)
     if r.geometry is not None:
         data.update(r.geometry.to_arrays())
+    if r.points is not None:
+        data.update({k: getattr(r, k) for k in _CAMERA})
+        data["camera_fov"] = np.array(r.camera_fov, np.float32)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
         np.savez_compressed(f, **data)
@@ -196,6 +235,11 @@ def load_rollout_npz(path: str | Path) -> Rollout:
             kw.update({k: str(npz[k]) for k in _STRINGS})
             kw["fps"] = float(npz["fps"])
             kw["world_index"] = int(npz["world_index"])
+            if "points" in keys:
+                if missing := [k for k in _CAMERA + ("camera_fov",) if k not in keys]:
+                    raise RolloutError(f"{path}: has points but not {missing}")
+                kw.update({k: npz[k] for k in _CAMERA})
+                kw["camera_fov"] = tuple(float(x) for x in npz["camera_fov"].reshape(-1))
             geom = SceneGeometry.from_arrays({k: npz[k] for k in keys if k.startswith("geom_")},
                                              str(path))
         except ValueError as e:

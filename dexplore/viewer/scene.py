@@ -1,6 +1,7 @@
 """The viser scene of one rollout frame: robot hand and object as simulated, the human
 reference as a ghost (MANO skeleton + translucent object), RSE scope envelopes, contact
-markers. :class:`RolloutScene` owns the scene handles; :meth:`RolloutScene.show` moves
+markers, and for a vision student its depth camera (a frustum) and its labelled point cloud.
+:class:`RolloutScene` owns the scene handles; :meth:`RolloutScene.show` moves
 them to frame t of a rollout (host work only: a few small websocket messages).
 """
 
@@ -18,7 +19,7 @@ MANO_PARENTS = (-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0, 13, 14, 15, 0, 17, 
 FINGERTIPS = (4, 8, 12, 16, 20)
 
 OVERLAYS = ("hand", "object", "reference skeleton", "ghost object", "scope envelopes",
-            "contact markers")
+            "contact markers", "camera", "point cloud")
 """Names of the toggleable scene layers (one GUI checkbox each)."""
 
 HAND_COLOR = (170, 180, 195)
@@ -26,6 +27,11 @@ OBJECT_COLOR = (230, 140, 60)
 GHOST_COLOR = (60, 140, 255)
 SCOPE_COLOR = (80, 200, 120)
 CONTACT_COLOR = (240, 40, 40)
+CAMERA_COLOR = (40, 40, 40)
+POINT_COLORS = np.array([(0, 0, 0), (255, 120, 0), (150, 60, 220)], np.uint8)
+"""Point colour by ``Rollout.point_label``: empty (never drawn), object (orange), hand (purple)."""
+FRUSTUM_SCALE = 0.06
+"""Drawn frustum depth [m] (the real camera stands 0.5-0.8 m away)."""
 
 
 def envelope_anchor(name: str) -> str | None:
@@ -54,7 +60,8 @@ class RolloutScene:
     """Scene handles for one hand + object + reference, re-created when the geometry
     changes. Handle names: ``/hand/<body>``, ``/object``, ``/reference/skeleton``,
     ``/reference/keypoints``, ``/reference/object``, ``/scopes/<anchor>...``,
-    ``/contacts/<body>``."""
+    ``/contacts/<body>``, and with a recorded camera ``/student/camera`` (frustum) and
+    ``/student/points`` (the cloud, coloured by :data:`POINT_COLORS`)."""
 
     def __init__(self, server):
         self.server = server
@@ -100,6 +107,21 @@ class RolloutScene:
             "/reference/keypoints", np.zeros((21, 3), np.float32), colors=GHOST_COLOR,
             point_size=0.005, point_shape="circle")
         self._scope_key = ()
+        self._camera_key = None
+
+    def _build_camera(self, rollout: Rollout) -> None:
+        self._clear("/student/")
+        self._camera_key = (rollout.camera_fov, None if rollout.points is None else rollout.points.shape[1])
+        if rollout.points is None:
+            return
+        scene = self.server.scene
+        fov, aspect = rollout.camera_fov
+        self.handles["/student/camera"] = scene.add_camera_frustum(
+            "/student/camera", fov=fov, aspect=aspect, scale=FRUSTUM_SCALE, color=CAMERA_COLOR)
+        P = rollout.points.shape[1]
+        self.handles["/student/points"] = scene.add_point_cloud(
+            "/student/points", np.zeros((P, 3), np.float32), colors=np.zeros((P, 3), np.uint8),
+            point_size=0.004, point_shape="circle")
 
     def _build_scopes(self, rollout: Rollout) -> None:
         self._clear("/scopes/")
@@ -123,6 +145,8 @@ class RolloutScene:
             self._build(rollout)
         if rollout.scope_names != self._scope_key:
             self._build_scopes(rollout)
+        if (rollout.camera_fov, None if rollout.points is None else rollout.points.shape[1]) != self._camera_key:
+            self._build_camera(rollout)
         t = int(np.clip(t, 0, rollout.frame_count - 1))
         vis = self.visible
         with self.server.atomic():
@@ -155,6 +179,37 @@ class RolloutScene:
                 for k, centre in enumerate(centres):
                     h = self.handles[f"/scopes/{name}/{k}"]
                     h.position, h.scale, h.visible = centre, radius, vis["scope envelopes"]
+            if rollout.points is not None:
+                self._show_camera(rollout, t)
+
+    def _show_camera(self, rollout: Rollout, t: int) -> None:
+        cam, pts = self.handles["/student/camera"], self.handles["/student/points"]
+        pose = rollout.camera_pose[t]
+        cam.position, cam.wxyz = pose[:3], opencv_wxyz(pose[3:])
+        cam.visible = self.visible["camera"]
+        p, lab = student_points(rollout, t)
+        pts.points, pts.colors = p, POINT_COLORS[lab]
+        pts.visible = bool(self.visible["point cloud"] and (lab > 0).any())
+
+
+def student_points(rollout: Rollout, t: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frame ``t``'s cloud as drawn: (P, 3) points and (P,) labels, empty slots moved onto the
+    first filled one (the drawn cloud keeps P points, so an update never resizes it)."""
+    p, lab = rollout.points[t].copy(), rollout.point_label[t].astype(np.int64)
+    filled = lab > 0
+    if filled.any() and not filled.all():
+        first = int(np.argmax(filled))
+        p[~filled], lab[~filled] = p[first], lab[first]
+    return p, lab
+
+
+def opencv_wxyz(q_xyzw: np.ndarray) -> np.ndarray:
+    """A camera -> world rotation of a camera looking along -Z with +Y up (``WorldCamera``), as
+    the wxyz of the same camera in viser's frustum convention (looking along +Z, +Y down):
+    the rotation composed with a half turn about the camera's x axis."""
+    x, y, z, w = (float(c) for c in q_xyzw)
+    # q * (x=1, y=0, z=0, w=0)
+    return np.array([-x, w, z, -y], np.float64)
 
 
 def _rotate(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
