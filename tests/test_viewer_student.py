@@ -137,6 +137,13 @@ def test_scene_draws_frustum_and_labelled_cloud(played):
 
 def test_view_cli_serves_a_student_run(student, capsys):
     from dexplore.cli import view as view_cli
+    from dexplore.viewer.student import student_source
+
+    source = student_source(student, worlds=1, frames=2, device="cpu", goal="none")
+    (r,) = source()
+    assert r.frame_count == 3 and r.points.shape[:2] == r.point_label.shape and r.camera_pose.shape == (3, 7)
+    (again,) = source()                            # "new rollouts" replays the same cameras and eps
+    np.testing.assert_array_equal(again.camera_pose, r.camera_pose)
 
     argv = [str(student), "--worlds", "1", "--frames", "2", "--device", "cpu", "--port", str(free_port()),
             "--seconds", "0.1"]

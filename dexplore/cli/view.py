@@ -17,22 +17,13 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["checkpoint_source", "corpus_source", "main", "student_source"]
+__all__ = ["checkpoint_source", "corpus_source", "main"]
 
 
 def _pick(corpus, count: int, names: Sequence[str] = ()):
-    """The references named ``names`` (all must exist), else the first ``count``."""
-    from dexplore.data.corpus import Corpus
+    from dexplore.viewer.env_recorder import pick_references
 
-    refs = list(corpus.references)
-    if names:
-        by_name = {r.name: r for r in refs}
-        if missing := [n for n in names if n not in by_name]:
-            raise SystemExit(f"dexplore-view: no sequence {missing} in the corpus (has {sorted(by_name)[:8]}...)")
-        refs = [by_name[n] for n in names]
-    else:
-        refs = refs[:max(1, count)]
-    return Corpus(tuple(refs))
+    return pick_references(corpus, count, names)
 
 
 def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
@@ -65,44 +56,6 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
     def source():
         with wp.ScopedDevice(device):
             return play_policy(env, policy, frames)
-
-    return source
-
-
-def student_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
-                   sequences: Sequence[str] = (), goal: str = "all", seed: int = 0):
-    """A rollout source playing a dexplore-distill student (``target``: its run folder or a
-    checkpoint in one) from frame 0 of ``worlds`` sequences of its task's training split (or
-    the ``sequences`` named), one world each, for up to ``frames`` control steps, with the goal
-    groups of ``goal`` (as dexplore-eval's ``--goal``) and its camera and cloud recorded.
-    ``seed`` draws the cameras and eps as dexplore-eval's ``--seed``. Each call replays the
-    same rollouts. Returns a callable -> list of rollouts."""
-    import warp as wp
-
-    from dexplore.assets import load_hand
-    from dexplore.data.corpus import load_run_corpus
-    from dexplore.env import resolve_device
-    from dexplore.env.student_obs import parse_goals
-    from dexplore.learn.errors import CheckpointError
-    from dexplore.learn.student_actor import StudentActor, load_student, resolve_student_run
-    from dexplore.viewer.env_recorder import make_eval_env, play_student
-
-    goals = parse_goals(goal)  # a bad group fails here, before anything is built
-    _, ckpt, cfg = resolve_student_run(target, "dexplore-view")
-    device = resolve_device(device)
-    student, ck = load_student(ckpt, device)
-    hand = load_hand(cfg.env.hand)
-    if ck["dims"].get("hand") != hand.name:
-        raise CheckpointError(f"{ckpt}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
-                              f"{hand.name!r}")
-    corpus = load_run_corpus(cfg.corpus, cfg.references)
-    split = corpus if sequences else corpus.split(cfg.split)
-    env = make_eval_env(hand, _pick(split if len(split) else corpus, worlds, sequences), cfg.env, cfg.sim, device)
-    actor = StudentActor(student, ck, goals=goals, seed=seed, source=ckpt)
-
-    def source():
-        with wp.ScopedDevice(device):
-            return play_student(env, actor, frames)
 
     return source
 
@@ -179,6 +132,8 @@ def _main(argv: list[str] | None) -> int:
         from dexplore.learn.student_actor import student_run
 
         if student_run(a.target) is not None:
+            from dexplore.viewer.student import student_source
+
             source = student_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.goal, a.seed)
         else:
             if a.goal != "all":

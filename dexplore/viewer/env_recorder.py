@@ -23,7 +23,8 @@ import numpy as np
 from dexplore.viewer.recorder import RolloutRecorder
 from dexplore.viewer.rollout import Rollout
 
-__all__ = ["EnvRecorder", "corpus_rollouts", "play_policy", "play_student", "spread_worlds"]
+__all__ = ["EnvRecorder", "corpus_rollouts", "play_policy", "pick_references", "play_student",
+           "spread_worlds"]
 
 
 def spread_worlds(num_envs: int, count: int) -> list[int]:
@@ -134,6 +135,22 @@ def _head(r: Rollout, count: int) -> Rollout:
                                               "ref_object_pose", "contacts", "reward_terms", "scope_envelopes",
                                               "points", "point_label", "camera_pose") if getattr(r, k) is not None}
     return dataclasses.replace(r, **cut)
+
+
+def pick_references(corpus, count: int, names: Sequence[str] = ()):
+    """A corpus of the references of ``corpus`` named ``names`` (all must exist; otherwise exits
+    naming the missing ones), else of its first ``count``."""
+    from dexplore.data.corpus import Corpus
+
+    refs = list(corpus.references)
+    if names:
+        by_name = {r.name: r for r in refs}
+        if missing := [n for n in names if n not in by_name]:
+            raise SystemExit(f"dexplore-view: no sequence {missing} in the corpus (has {sorted(by_name)[:8]}...)")
+        refs = [by_name[n] for n in names]
+    else:
+        refs = refs[:max(1, count)]
+    return Corpus(tuple(refs))
 
 
 def make_eval_env(hand, corpus, env_cfg, sim_cfg, device: str = "cpu"):

@@ -2,6 +2,8 @@
 taken from the env-aware path in headless Chromium.
 
     python -m dexplore.viewer.figure docs/viewer.png
+    python -m dexplore.viewer.figure docs/viewer_student.png --student RUN   # a dexplore-distill run:
+                                  # its rollout with its camera frustum and point cloud
 
 :func:`grasp_rollouts`: each world of a ``DexploreEnv`` starts at its sequence's grasp onset
 frame (:func:`dexplore.viewer.env_recorder.closure_fraction` of the fingertip
@@ -80,7 +82,12 @@ def main(argv=None) -> int:
     p.add_argument("--port", type=int, default=8097)
     p.add_argument("--distance", type=float, default=0.28, help="camera distance [m]")
     p.add_argument("--steps", type=int, default=8)
+    p.add_argument("--student", type=Path, default=None,
+                   help="a dexplore-distill run: its rollout of --sequence, --steps frames, with its camera")
+    p.add_argument("--seed", type=int, default=0, help="--student: seed of its camera and eps")
     a = p.parse_args(argv)
+    if a.student is not None:
+        return _student_figure(a)
     cfg = EnvConfig(hand="inspire", world_count=1, device="cpu", action_smoothing=1.0)  # scripted actions
     env = make_eval_env(load_hand("inspire"), Corpus((load_corpus().get(a.sequence),)), cfg,
                         SimConfig(world_count=1), "cpu")
@@ -95,6 +102,34 @@ def main(argv=None) -> int:
     finally:
         v.close()
     print(f"figure: {a.out} ({a.out.stat().st_size // 1024} kB), {int(r.contacts[-1].sum())} contact bodies")
+    return 0
+
+
+def _student_figure(a) -> int:
+    """The student's rollout of ``a.sequence`` at its last frame, seen from beside the line from
+    its camera to the object, so the frustum, the cloud and the hand are all in view."""
+    from dexplore.viewer.student import student_source
+    from dexplore.viewer.app import RolloutViewer
+    from dexplore.viewer.browser import screenshot
+
+    (r,) = student_source(a.student, worlds=1, frames=a.steps, device="cpu", sequences=(a.sequence,),
+                          seed=a.seed)()
+    t = r.frame_count - 1
+    cam, obj = r.camera_pose[t, :3].astype(np.float64), r.object_pose[t, :3].astype(np.float64)
+    mid = obj + 0.45 * (cam - obj)
+    side = np.cross(cam - obj, [0.0, 0.0, 1.0])
+    side = side / max(np.linalg.norm(side), 1e-9)
+    v = RolloutViewer(port=a.port)
+    try:
+        v.add_rollouts([r])
+        v.gui_playing.value = False
+        v._seek(t)
+        v.aim(mid, position=mid + a.distance * side + np.array([0.0, 0.0, 0.3 * a.distance]))
+        screenshot(v.url, a.out, budget_ms=16000, timeout_s=240.0)
+    finally:
+        v.close()
+    seen = np.bincount(r.point_label[t], minlength=3)
+    print(f"figure: {a.out} ({a.out.stat().st_size // 1024} kB), {seen[1]} object and {seen[2]} hand points")
     return 0
 
 

@@ -28,9 +28,9 @@ GHOST_COLOR = (60, 140, 255)
 SCOPE_COLOR = (80, 200, 120)
 CONTACT_COLOR = (240, 40, 40)
 CAMERA_COLOR = (40, 40, 40)
-POINT_COLORS = np.array([(0, 0, 0), (255, 120, 0), (150, 60, 220)], np.uint8)
-"""Point colour by ``Rollout.point_label``: empty (never drawn), object (orange), hand (purple)."""
-FRUSTUM_SCALE = 0.06
+POINT_COLORS = np.array([(0, 0, 0), (0, 170, 170), (150, 60, 220)], np.uint8)
+"""Point colour by ``Rollout.point_label``: empty (never drawn), object (teal), hand (purple)."""
+FRUSTUM_SCALE = 0.04
 """Drawn frustum depth [m] (the real camera stands 0.5-0.8 m away)."""
 
 
@@ -121,7 +121,7 @@ class RolloutScene:
         P = rollout.points.shape[1]
         self.handles["/student/points"] = scene.add_point_cloud(
             "/student/points", np.zeros((P, 3), np.float32), colors=np.zeros((P, 3), np.uint8),
-            point_size=0.004, point_shape="circle")
+            point_size=0.007, point_shape="circle")
 
     def _build_scopes(self, rollout: Rollout) -> None:
         self._clear("/scopes/")
