@@ -5,6 +5,9 @@
                                                   placed at the reference palm pose
     dexplore-view RUN_DIR|CHECKPOINT.pt           rollouts of a trained policy (deterministic,
                                                   from frame 0 of chosen sequences)
+    dexplore-view STUDENT_RUN [--goal G]          a dexplore-distill student's rollouts (its
+                                                  prior, eps fixed per world), with its camera
+                                                  and its point cloud
 """
 
 from __future__ import annotations
@@ -18,18 +21,9 @@ __all__ = ["checkpoint_source", "corpus_source", "main"]
 
 
 def _pick(corpus, count: int, names: Sequence[str] = ()):
-    """The references named ``names`` (all must exist), else the first ``count``."""
-    from dexplore.data.corpus import Corpus
+    from dexplore.viewer.env_recorder import pick_references
 
-    refs = list(corpus.references)
-    if names:
-        by_name = {r.name: r for r in refs}
-        if missing := [n for n in names if n not in by_name]:
-            raise SystemExit(f"dexplore-view: no sequence {missing} in the corpus (has {sorted(by_name)[:8]}...)")
-        refs = [by_name[n] for n in names]
-    else:
-        refs = refs[:max(1, count)]
-    return Corpus(tuple(refs))
+    return pick_references(corpus, count, names)
 
 
 def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
@@ -119,6 +113,9 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--device", default="auto")
     p.add_argument("--config", type=Path, default=None,
                    help="checkpoint: the run's train_config.json (default: the run folder's)")
+    p.add_argument("--goal", default="all",
+                   help="a student: its goal groups: all, none, or a comma list of wrist, fingertips, object")
+    p.add_argument("--seed", type=int, default=0, help="a student: seed of its cameras and eps")
     p.add_argument("--seconds", type=float, default=0.0, help="serve this long then exit (0: until Ctrl-C)")
     a = p.parse_args(argv)
 
@@ -132,7 +129,16 @@ def _main(argv: list[str] | None) -> int:
     elif a.target.is_file() and a.target.suffix.lower() in (".npz", ".usd", ".usda", ".usdc"):
         rollouts = _load_any(a.target)
     else:
-        source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.config)
+        from dexplore.learn.student_actor import student_run
+
+        if student_run(a.target) is not None:
+            from dexplore.viewer.student import student_source
+
+            source = student_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.goal, a.seed)
+        else:
+            if a.goal != "all":
+                p.error(f"--goal is for a dexplore-distill student; {a.target} is not one")
+            source = checkpoint_source(a.target, a.worlds, a.frames, a.device, a.sequences, a.config)
     viewer = RolloutViewer(host=a.host, port=a.port, source=source)
     if rollouts:
         viewer.add_rollouts(rollouts)
