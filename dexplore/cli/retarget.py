@@ -33,7 +33,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.data.processing import trim
     from dexplore.data.robot_reference import save_robot_reference
 
-    p = argparse.ArgumentParser(prog="dexplore-retarget", description=(__doc__ or "").splitlines()[0])
+    p = argparse.ArgumentParser(prog="dexplore-retarget", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--hand", default="inspire", help="bundled hand name or a hand spec file")
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled corpus)")
     p.add_argument("--references", nargs="+", default=[], help="reference files instead of a corpus")
