@@ -44,6 +44,8 @@ def test_relative_mesh_path_resolves_against_the_reference_folder(tmp_path, monk
     assert object_key(loaded) == str((sub / "wedge.obj").resolve())  # what the env loads
     assert load_object(object_key(loaded)).name == "wedge"
     assert reference_object_path(load_corpus().get("box_000")) == "box"  # a library name as is
+    family = ref.replace(object_id="ellipsoid_050x035x030", source=str(sub / "fam.npz"))
+    assert reference_object_path(family) == "ellipsoid_050x035x030"  # and so is a family name
 
 
 def test_mirrored_object_reflects_mesh_and_hulls(tmp_path):

@@ -66,9 +66,9 @@ def reference_object_mesh(ref: Reference) -> trimesh.Trimesh:
 
 
 def reference_object_path(ref: Reference) -> str:
-    """``ref.object_id`` as a consumer loads it, whatever its working directory: a library name
-    as is, a relative mesh path joined to the reference file's folder (``ref.source``; FORMAT.md).
-    The reference itself keeps the path as stored, so it saves back unchanged."""
-    if ref.object_id in library_object_names() or Path(ref.object_id).is_absolute() or not ref.source:
+    """``ref.object_id`` as a consumer loads it, whatever its working directory: a library or
+    family name as is, a relative mesh path joined to the reference file's folder (``ref.source``;
+    FORMAT.md). The reference itself keeps the path as stored, so it saves back unchanged."""
+    if ref.object_id in known_object_names() or Path(ref.object_id).is_absolute() or not ref.source:
         return ref.object_id
     return str(Path(ref.source).parent.resolve() / ref.object_id)
