@@ -152,3 +152,14 @@ def test_view_cli_serves_a_student_run(student, capsys):
     assert view_cli.main(argv + ["--goal", "elbow"]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "elbow" in err[0]
+
+
+def test_a_student_of_another_hand_is_refused_by_name(student):
+    from dexplore.learn.errors import CheckpointError
+    from dexplore.learn.student_actor import load_student, resolve_student_run
+
+    _, ckpt, cfg = resolve_student_run(student, "test")
+    load_student(ckpt, "cpu", hand=cfg.env.hand)  # its own hand loads
+    with pytest.raises(CheckpointError, match=r"distilled for hand 'inspire', its task is 'allegro'") as e:
+        load_student(ckpt, "cpu", hand="allegro")
+    assert str(ckpt) in str(e.value)

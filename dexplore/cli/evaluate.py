@@ -166,13 +166,8 @@ def _evaluate_student(a, p) -> int:
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)
-    student, ck = load_student(ckpt, device)
     hand = load_hand(cfg.env.hand)
-    if ck["dims"].get("hand") != hand.name:
-        from dexplore.learn.errors import CheckpointError
-
-        raise CheckpointError(f"{ckpt}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
-                              f"{hand.name!r}")
+    student, ck = load_student(ckpt, device, hand=hand.name)
     corpus = load_run_corpus(cfg.corpus, cfg.references)
     actor = StudentActor(student, ck, goals=goals, seed=a.seed, source=ckpt)
     out = a.out or run_dir

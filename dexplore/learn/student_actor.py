@@ -29,12 +29,16 @@ def _obs_config(d: dict) -> StudentObsConfig:
     return _apply(StudentObsConfig(), d, "checkpoint student_obs")
 
 
-def load_student(checkpoint: Path, device: str) -> tuple[StudentPolicy, dict]:
+def load_student(checkpoint: Path, device: str, hand: str | None = None) -> tuple[StudentPolicy, dict]:
     """The student module (eval mode, on ``device``) of a dexplore-distill checkpoint, and the
-    checkpoint; CheckpointError naming the file when it is not one or its weights do not fit."""
+    checkpoint; CheckpointError naming the file when it is not one, when its weights do not fit,
+    or (``hand`` given: the name of the task's hand) when it was distilled for another hand."""
     ck = load_checkpoint(checkpoint, map_location=device)
     if not is_student_checkpoint(ck):
         raise CheckpointError(f"{checkpoint}: not a dexplore-distill student checkpoint")
+    if hand is not None and ck["dims"].get("hand") != hand:
+        raise CheckpointError(f"{checkpoint}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
+                              f"{hand!r}")
     try:
         student = StudentPolicy.from_spec(ck["student_spec"])
         student.load_state_dict(ck["student"])

@@ -25,18 +25,14 @@ def student_source(target: Path, worlds: int = 2, frames: int = 150, device: str
     from dexplore.data.corpus import load_run_corpus
     from dexplore.env import resolve_device
     from dexplore.env.student_obs import parse_goals
-    from dexplore.learn.errors import CheckpointError
     from dexplore.learn.student_actor import StudentActor, load_student, resolve_student_run
     from dexplore.viewer.env_recorder import make_eval_env, pick_references, play_student
 
     goals = parse_goals(goal)  # a bad group fails here, before anything is built
     _, ckpt, cfg = resolve_student_run(target, prog)
     device = resolve_device(device)
-    student, ck = load_student(ckpt, device)
     hand = load_hand(cfg.env.hand)
-    if ck["dims"].get("hand") != hand.name:
-        raise CheckpointError(f"{ckpt}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
-                              f"{hand.name!r}")
+    student, ck = load_student(ckpt, device, hand=hand.name)
     corpus = load_run_corpus(cfg.corpus, cfg.references)
     split = corpus if sequences else corpus.split(cfg.split)
     env = make_eval_env(hand, pick_references(split if len(split) else corpus, worlds, sequences), cfg.env, cfg.sim, device)
