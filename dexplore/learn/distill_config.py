@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from dexplore.env.student_obs import StudentObsConfig
 from dexplore.learn.errors import LearnConfigError
 from dexplore.learn.student import StudentConfig
-from dexplore.learn.train_config import PRESET_DIR, PresetError, _apply
+from dexplore.learn.train_config import PRESET_DIR, PresetError, _apply, read_preset_file
 
 __all__ = ["DaggerConfig", "DistillConfig", "DISTILL_PRESET_DIR", "load_distill_preset", "distill_preset_names",
            "distill_config_to_json", "distill_config_from_json"]
@@ -147,15 +146,7 @@ def distill_preset_names() -> list[str]:
 
 def load_distill_preset(name_or_path: str | Path, base: DistillConfig | None = None) -> DistillConfig:
     """A distillation preset applied on top of ``base`` (default: the DistillConfig defaults)."""
-    path = Path(name_or_path)
-    if not path.is_file():
-        path = DISTILL_PRESET_DIR / f"{name_or_path}.toml"
-    if not path.is_file():
-        raise PresetError(f"distill preset {str(name_or_path)!r} not found (known: {', '.join(distill_preset_names())})")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise PresetError(f"{path}: not valid TOML: {e}") from e
+    path, data = read_preset_file(name_or_path, DISTILL_PRESET_DIR, "distill preset")
     return _apply(base or DistillConfig(), data, str(path))
 
 

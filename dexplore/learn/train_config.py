@@ -21,7 +21,7 @@ from dexplore.env.config import EnvConfig
 from dexplore.learn.config import PPOConfig, RunnerConfig
 from dexplore.sim.config import SET_BY_CALLER, SimConfig
 
-__all__ = ["TrainConfig", "PresetError", "PRESET_DIR", "load_preset", "preset_names", "config_to_json",
+__all__ = ["TrainConfig", "PresetError", "PRESET_DIR", "load_preset", "read_preset_file", "preset_names", "config_to_json",
            "config_from_json", "resume_config", "flags_given", "RESUME_OVERRIDES"]
 
 PRESET_DIR = Path(__file__).resolve().parents[2] / "experiments" / "presets"
@@ -114,17 +114,24 @@ def _apply(obj, values: dict, where: str):
     return dataclasses.replace(obj, **changes)
 
 
-def load_preset(name_or_path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
-    """A preset applied on top of ``base`` (default: the TrainConfig defaults)."""
+def read_preset_file(name_or_path: str | Path, folder: Path, label: str = "preset") -> tuple[Path, dict]:
+    """(path, TOML table) of a preset given by path or by name in ``folder``; PresetError naming
+    the known ``label``s when there is none, or the file when it is not valid TOML."""
     path = Path(name_or_path)
     if not path.is_file():
-        path = PRESET_DIR / f"{name_or_path}.toml"
+        path = folder / f"{name_or_path}.toml"
     if not path.is_file():
-        raise PresetError(f"preset {str(name_or_path)!r} not found (known: {', '.join(preset_names())})")
+        known = sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
+        raise PresetError(f"{label} {str(name_or_path)!r} not found (known: {', '.join(known)})")
     try:
-        data = tomllib.loads(path.read_text())
+        return path, tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise PresetError(f"{path}: not valid TOML: {e}") from e
+
+
+def load_preset(name_or_path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
+    """A preset applied on top of ``base`` (default: the TrainConfig defaults)."""
+    path, data = read_preset_file(name_or_path, PRESET_DIR)
     taken = sorted(k for k in SET_BY_CALLER if isinstance(data.get("sim"), dict) and k in data["sim"])
     if taken:  # the world is built from the task's values ([env] world_count / device, seed): refused, not ignored
         raise PresetError(f"{path}: [sim] {', '.join(taken)}: the world takes these from the task "
