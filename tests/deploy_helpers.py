@@ -61,3 +61,50 @@ def make_run(run_dir, seed: int = 0, gain: float = 150.0):
     save_checkpoint(run_dir / "checkpoints" / "model_000001.pt", payload)
     write_latest(run_dir / "checkpoints", "model_000001.pt")
     return cfg
+
+
+DISTILL = ["--preset", "quickstart", "--world-count", "2", "--device", "cpu", "--no-progress-bar", "--iterations", "1",
+           "--no-evaluate"]
+"""`dexplore-distill` flags of a one-iteration student of the quickstart preset's small size."""
+
+
+def make_student_run(root, extra=()):
+    """(teacher TrainConfig, student run folder): a random teacher (`make_run`) distilled for one
+    DAgger iteration into a small student in ``root``."""
+    from dexplore.cli import distill as distill_cli
+
+    cfg = make_run(root / "teacher", gain=3.0)
+    run = root / "student"
+    assert distill_cli.main(DISTILL + ["--teacher", str(root / "teacher"), "--run-dir", str(run), *extra]) == 0
+    return cfg, run
+
+
+def record_student(cfg, student, ck, goals, steps: int = 4, seed: int = 0):
+    """Steps of the student acting alone in an evaluation env on sequences 0 and 1: per step the
+    model inputs (proprio, points, point_mask, goals (concatenated), goal_mask, eps, prev_applied,
+    wrist_pose, float32 numpy) and the torch student's clamped action, the env's applied action
+    and PD targets."""
+    from dexplore.env.student_obs import GOAL_GROUPS, StudentObservation
+    from dexplore.learn.student_actor import _obs_config
+
+    env, _ = eval_env(cfg, [0, 1])
+    sobs = StudentObservation(env, _obs_config(ck["config"]["student_obs"]), goals=goals, seed=seed)
+    sobs.reset()
+    g = torch.Generator().manual_seed(seed + 5)
+    eps = student.sample_eps(env.num_envs, generator=g)
+    views = env.world.torch_views()
+    out = []
+    for i in range(steps):
+        if i:
+            sobs.update(env.done if env.auto_reset else env.no_worlds)
+        goal_row = torch.cat([sobs.goals[k] for k in GOAL_GROUPS], 1)
+        inputs = [sobs.proprio, sobs.points, sobs.point_mask.float(), goal_row, sobs.goal_mask.float(), eps,
+                  torch.from_numpy(env.prev_action.numpy()), views["wrist_pose"]]
+        rec = {"inputs": [x.detach().clone().float().numpy() for x in inputs]}
+        with torch.no_grad():
+            action = student.act(sobs.proprio, sobs.points, sobs.point_mask, sobs.goals, sobs.goal_mask, eps)
+        rec["action"] = action.clamp(-1.0, 1.0).numpy().copy()
+        env.step(action.clamp(-1.0, 1.0))
+        rec["applied"], rec["targets"] = views["actions"].numpy().copy(), views["targets"].numpy().copy()
+        out.append(rec)
+    return out, env

@@ -1,5 +1,6 @@
-"""dexplore-export: write a run's policy as one ONNX or TorchScript file (observation normalizer,
-network, action filter and joint-target mapping) with a JSON manifest, for dexplore.deploy."""
+"""dexplore-export: write a run's policy (a dexplore-train teacher or a dexplore-distill vision
+student) as one ONNX or TorchScript file (input normalizers, the network, the action filter and
+joint-target mapping) with a JSON manifest, for dexplore.deploy."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.deploy.export import FORMATS, export_run
 
     p = argparse.ArgumentParser(prog="dexplore-export", description=(__doc__ or "").split("\n\n")[0])
-    p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
+    p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file: a dexplore-train or a dexplore-distill run")
     p.add_argument("--format", choices=FORMATS, default="onnx")
     p.add_argument("--out", type=Path, default=None, help="export folder (default: RUN/export-FORMAT); must not exist")
     p.add_argument("--config", type=Path, default=None,

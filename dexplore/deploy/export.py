@@ -1,6 +1,8 @@
-"""Export a run's state teacher: one model file (ONNX or TorchScript) holding the observation
-normalizer, the actor and the action post-processing (`graph.TeacherGraph`), and the manifest
-(`manifest`). The folder appears whole or not at all: it is written beside ``out`` and renamed."""
+"""Export a run's policy: one model file (ONNX or TorchScript) and the manifest (`manifest`).
+A state teacher's file holds the observation normalizer, the actor and the action
+post-processing (`graph.TeacherGraph`); a vision student's (a dexplore-distill run) is
+`student_export`'s. The folder appears whole or not at all: it is written beside ``out`` and
+renamed."""
 
 from __future__ import annotations
 
@@ -70,36 +72,24 @@ def build_manifest(cfg, hand, layout, num_obs: int, fmt: str, source: dict) -> d
     }
 
 
-def _write_model(graph: torch.nn.Module, fmt: str, path: Path, num_obs: int, channels: int) -> None:
+def write_model(graph: torch.nn.Module, fmt: str, path: Path, example: tuple, inputs=INPUTS, outputs=OUTPUTS) -> None:
+    """Trace ``graph`` on ``example`` (batch-1 tensors, in ``inputs`` order) into ``path``: TorchScript, or ONNX
+    with a dynamic batch axis."""
     with warnings.catch_warnings():  # torch marks both writers deprecated; both are what the runtimes read
         warnings.simplefilter("ignore", DeprecationWarning)
-        _write(graph, fmt, path, num_obs, channels)
+        # the shape checks inside the models are meant to be fixed at trace time (the batch stays dynamic)
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        if fmt == "torchscript":
+            traced = torch.jit.trace(graph, example, check_trace=False)
+            torch.jit.save(traced, str(path))
+            return
+        batch = {name: {0: "batch"} for name in tuple(inputs) + tuple(outputs)}
+        torch.onnx.export(graph, example, str(path), input_names=list(inputs), output_names=list(outputs),
+                          dynamic_axes=batch, opset_version=ONNX_OPSET, dynamo=False)
 
 
-def _write(graph: torch.nn.Module, fmt: str, path: Path, num_obs: int, channels: int) -> None:
-    example = (torch.zeros(1, num_obs), torch.zeros(1, channels), torch.tensor([[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0]]))
-    if fmt == "torchscript":
-        traced = torch.jit.trace(graph, example, check_trace=False)
-        torch.jit.save(traced, str(path))
-        return
-    batch = {name: {0: "batch"} for name in INPUTS + OUTPUTS}
-    torch.onnx.export(graph, example, str(path), input_names=list(INPUTS), output_names=list(OUTPUTS),
-                      dynamic_axes=batch, opset_version=ONNX_OPSET, dynamo=False)
-
-
-def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None = None,
-               prog: str = "dexplore-export") -> Path:
-    """Export the teacher of ``run`` (a run folder, its latest checkpoint, or a checkpoint file;
-    ``config``: the train_config.json of a checkpoint kept outside its run) as ``fmt`` ("onnx" or
-    "torchscript") into ``out`` (default RUN/export-FMT). Returns the folder. A bad run,
-    checkpoint or folder fails before anything is written (DeployError, CheckpointError,
-    SystemExit from `resolve_run`, each one line)."""
-    from dexplore.assets import load_hand
-    from dexplore.env.hand_points import check_policy_inputs
-    from dexplore.learn.policy_file import load_policy
-    from dexplore.learn.run_folder import resolve_run
-    from dexplore.sim.builder import hand_only_layout
-
+def check_format(fmt: str) -> None:
+    """DeployError for an unknown format, or ONNX without the onnx package."""
     if fmt not in FORMATS:
         raise DeployError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt == "onnx":
@@ -107,10 +97,51 @@ def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None
             import onnx  # noqa: F401  (torch's ONNX writer needs it)
         except ImportError:
             raise DeployError("--format onnx needs the onnx package (pip install 'dexplore[deploy]')") from None
-    run_dir, ckpt, cfg = resolve_run(Path(run), prog, config)
-    out = Path(out) if out is not None else run_dir / f"export-{fmt}"
+
+
+def check_out(out: Path) -> None:
     if out.exists() and not (out.is_dir() and not any(out.iterdir())):
         raise DeployError(f"{out}: already exists (remove it or pass another --out)")
+
+
+def write_folder(out: Path, write) -> None:
+    """Call ``write(tmp)`` on a fresh folder beside ``out``, then rename it to ``out`` (removed on failure)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        write(tmp)
+        if out.exists():
+            out.rmdir()
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None = None,
+               prog: str = "dexplore-export") -> Path:
+    """Export the policy of ``run`` (a run folder, its latest checkpoint, or a checkpoint file;
+    ``config``: the train_config.json of a checkpoint kept outside its run) as ``fmt`` ("onnx" or
+    "torchscript") into ``out`` (default RUN/export-FMT): the teacher of a dexplore-train run, the
+    student of a dexplore-distill run. Returns the folder. A bad run, checkpoint or folder fails
+    before anything is written (DeployError, CheckpointError, SystemExit from `resolve_run`,
+    each one line)."""
+    from dexplore.assets import load_hand
+    from dexplore.env.hand_points import check_policy_inputs
+    from dexplore.learn.policy_file import load_policy
+    from dexplore.learn.run_folder import resolve_run
+    from dexplore.sim.builder import hand_only_layout
+
+    from dexplore.learn.student_actor import student_run
+
+    check_format(fmt)
+    if student_run(Path(run)) is not None:
+        from .student_export import export_student
+
+        return export_student(Path(run), fmt, out, prog)
+    run_dir, ckpt, cfg = resolve_run(Path(run), prog, config)
+    out = Path(out) if out is not None else run_dir / f"export-{fmt}"
+    check_out(out)
     policy, ck = load_policy(ckpt, "cpu")
     policy = getattr(policy, "__wrapped__", policy)
     hand = load_hand(cfg.env.hand)
@@ -125,15 +156,11 @@ def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None
     source = {"run": str(run_dir.resolve()), "checkpoint": str(Path(ckpt).resolve()),
               "iteration": ck.get("iteration"), "policy_only": bool(ck.get("policy_only", False))}
     manifest = build_manifest(cfg, hand, layout, num_obs, fmt, source)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        _write_model(graph, fmt, tmp / MODEL_FILES[fmt], num_obs, hand.num_actions)
+    example = (torch.zeros(1, num_obs), torch.zeros(1, hand.num_actions), torch.tensor([[0.0, 0.0, 0.3, 0, 0, 0, 1.0]]))
+
+    def write(tmp: Path) -> None:
+        write_model(graph, fmt, tmp / MODEL_FILES[fmt], example)
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
-        if out.exists():
-            out.rmdir()
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    write_folder(out, write)
     return out

@@ -46,15 +46,14 @@ def exp_map(r: torch.Tensor) -> torch.Tensor:
     return torch.where(big, q, identity)
 
 
-class TeacherGraph(nn.Module):
-    """See the module docstring. ``layout`` is the hand's `dexplore.sim.HandLayout`; the scales
-    [m, rad] and the frame ("root" or "world") are the run's SimConfig values; ``smoothing``
-    the run's EnvConfig.action_smoothing."""
+class ActionTargets(nn.Module):
+    """The post-processing of a policy's action, shared by every export: clamp to [-1, 1], the
+    env's action filter and the action -> PD-target mapping (module docstring). ``layout`` is the
+    hand's `dexplore.sim.HandLayout`; the scales [m, rad] and the frame ("root" or "world") are
+    the run's SimConfig values; ``smoothing`` the run's EnvConfig.action_smoothing."""
 
-    def __init__(self, policy: nn.Module, layout, smoothing: float, pos_scale: float, rot_scale: float,
-                 wrist_frame: str):
+    def __init__(self, layout, smoothing: float, pos_scale: float, rot_scale: float, wrist_frame: str):
         super().__init__()
-        self.policy = policy
         self.smoothing, self.pos_scale, self.rot_scale = float(smoothing), float(pos_scale), float(rot_scale)
         self.root_frame = wrist_frame == "root"
         slot = torch.as_tensor(layout.actuated_finger, dtype=torch.long)[torch.as_tensor(layout.mimic_driver,
@@ -69,8 +68,9 @@ class TeacherGraph(nn.Module):
         self.register_buffer("lo", lo)
         self.register_buffer("hi", hi)
 
-    def forward(self, obs: torch.Tensor, prev_applied: torch.Tensor, wrist_pose: torch.Tensor):
-        action = self.policy(obs).clamp(-1.0, 1.0)
+    def forward(self, raw_action: torch.Tensor, prev_applied: torch.Tensor, wrist_pose: torch.Tensor):
+        """(action, applied, wrist_target, finger_target) of the policy's unclipped action."""
+        action = raw_action.clamp(-1.0, 1.0)
         a = self.smoothing
         applied = action if a >= 1.0 else a * action + (1.0 - a) * prev_applied
         c = applied.clamp(-1.0, 1.0)  # the control kernel clamps what it is given
@@ -84,3 +84,16 @@ class TeacherGraph(nn.Module):
         drive = self.drv_lo + 0.5 * (c[:, self.channel] + 1.0) * self.drv_span
         fingers = torch.minimum(torch.maximum(self.mult * drive + self.offset, self.lo), self.hi)
         return action, applied, torch.cat((p_t, q_t), -1), fingers
+
+
+class TeacherGraph(nn.Module):
+    """See the module docstring; the arguments after ``policy`` are `ActionTargets`'."""
+
+    def __init__(self, policy: nn.Module, layout, smoothing: float, pos_scale: float, rot_scale: float,
+                 wrist_frame: str):
+        super().__init__()
+        self.policy = policy
+        self.targets = ActionTargets(layout, smoothing, pos_scale, rot_scale, wrist_frame)
+
+    def forward(self, obs: torch.Tensor, prev_applied: torch.Tensor, wrist_pose: torch.Tensor):
+        return self.targets(self.policy(obs), prev_applied, wrist_pose)

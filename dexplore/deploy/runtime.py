@@ -14,7 +14,8 @@ __all__ = ["load_runtime"]
 
 
 class OnnxRuntime:
-    def __init__(self, path: Path, threads: int = 0):
+    def __init__(self, path: Path, threads: int = 0, inputs=INPUTS):
+        self.inputs = tuple(inputs)
         try:
             import onnxruntime as ort
         except ImportError:
@@ -28,8 +29,9 @@ class OnnxRuntime:
         except Exception as e:  # onnxruntime raises its own Fail / InvalidGraph / ...
             raise DeployError(f"{path}: onnxruntime cannot load it ({type(e).__name__}: {str(e).splitlines()[0]})") from None
 
-    def run(self, obs, prev_applied, wrist_pose) -> tuple[np.ndarray, ...]:
-        return tuple(self.session.run(list(OUTPUTS), dict(zip(INPUTS, (obs, prev_applied, wrist_pose)))))
+    def run(self, *arrays) -> tuple[np.ndarray, ...]:
+        """The outputs for the inputs in the manifest's order (float32 arrays)."""
+        return tuple(self.session.run(list(OUTPUTS), dict(zip(self.inputs, arrays))))
 
 
 class TorchScriptRuntime:
@@ -46,19 +48,21 @@ class TorchScriptRuntime:
             raise DeployError(f"{path}: torch.jit cannot load it ({type(e).__name__}: {str(e).splitlines()[0]})") from None
         self.torch, self.device = torch, torch.device(device)
 
-    def run(self, obs, prev_applied, wrist_pose) -> tuple[np.ndarray, ...]:
+    def run(self, *arrays) -> tuple[np.ndarray, ...]:
+        """The outputs for the inputs in the manifest's order (float32 arrays)."""
         t = self.torch
         with t.inference_mode():
-            out = self.module(*(t.from_numpy(np.ascontiguousarray(x)).to(self.device) for x in (obs, prev_applied, wrist_pose)))
+            out = self.module(*(t.from_numpy(np.ascontiguousarray(x)).to(self.device) for x in arrays))
         return tuple(o.cpu().numpy() for o in out)
 
 
 def load_runtime(export_dir: Path, manifest: dict, device: str = "cpu", threads: int = 0):
-    """The runtime of the export's model file (``device`` other than "cpu": TorchScript only)."""
+    """The runtime of the export's model file (``device`` other than "cpu": TorchScript only);
+    its ``run`` takes the manifest's ``io.inputs`` in order."""
     path = Path(export_dir) / manifest["model_file"]
     if manifest["format"] == "onnx":
         if device != "cpu":
             raise DeployError(f"{path}: an ONNX export runs on the CPU here (onnxruntime's CPU provider); "
                               f"export --format torchscript for {device}")
-        return OnnxRuntime(path, threads)
+        return OnnxRuntime(path, threads, manifest["io"]["inputs"])
     return TorchScriptRuntime(path, device)

@@ -93,10 +93,11 @@ def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, nsample:
     Returns (idx (B, S, nsample) int64 into N, valid (B, S, nsample) bool)."""
     n = xyz.shape[1]
     inside = squared_distance(centres, xyz) <= radius * radius  # (B, S, N)
+    # out-of-place ands: ONNX has no in-place boolean and (dexplore-export traces this)
     if mask is not None:
-        inside &= mask[:, None, :]
+        inside = inside & mask[:, None, :]
     if centre_mask is not None:
-        inside &= centre_mask[:, :, None]
+        inside = inside & centre_mask[:, :, None]
     # The members with the highest scores N - index are the first by index; distinct scores
     # make topk's order exact (float32 holds every integer below 2**24).
     score = torch.where(inside, (n - torch.arange(n, device=xyz.device)).to(torch.float32), 0.0)
