@@ -5,10 +5,12 @@ controller keeps the action filter's state, the previous readings (finite-differ
 velocities) and the reference frame it tracks.
 
 One signature for every kind of export: ``step(joint_q, wrist_pose, depth=None, goal=None, *,
-t, privileged=None)``. A state teacher (manifest kind "teacher") needs ``privileged``
-(`TeacherSensing`: object pose, keypoint and body positions from forward kinematics, contact
-flags) and a goal (a reference to track) and refuses ``depth``; a vision student (kind
-"student", not exported yet) will take ``depth`` and refuse ``privileged``."""
+t, privileged=None, keypoints=None, segmentation=None)``. A state teacher (manifest kind
+"teacher") needs ``privileged`` (`TeacherSensing`: object pose, keypoint and body positions from
+forward kinematics, contact flags) and refuses ``depth``; a vision student (kind "student",
+`student_control`) needs ``depth`` (the camera's image, metres), ``keypoints`` (the hand's
+keypoints from forward kinematics) and optionally ``segmentation``, and refuses ``privileged``.
+Both need a goal (a reference to track) on the first step."""
 
 from __future__ import annotations
 
@@ -95,14 +97,20 @@ class Controller:
     """The control loop of the export in ``export_dir`` (see the module docstring).
     ``rate_tolerance``: the share of the control period by which the time between two steps
     may differ from it; ``device``: where the model runs ("cpu", or "cuda:N" for TorchScript);
-    ``threads``: onnxruntime's intra-op threads (0: its default)."""
+    ``threads``: onnxruntime's intra-op threads (0: its default). A student export takes the
+    keyword arguments of `student_control.StudentControl` (``camera_pose``, ``intrinsics``,
+    ``image_size``, ``goals``, ``latent``, ``seed``, ``min_height``); a teacher export none."""
 
-    def __init__(self, export_dir: str | Path, *, rate_tolerance: float = 0.2, device: str = "cpu", threads: int = 0):
+    def __init__(self, export_dir: str | Path, *, rate_tolerance: float = 0.2, device: str = "cpu", threads: int = 0,
+                 **student):
         self.export_dir = Path(export_dir)
         m = self.manifest = read_manifest(self.export_dir)
-        if m["kind"] != "teacher":
-            raise DeployError(f"{self.export_dir / 'manifest.json'}: kind {m['kind']!r}: this controller runs state "
-                              f"teachers only")
+        if m["kind"] not in ("teacher", "student"):
+            raise DeployError(f"{self.export_dir / 'manifest.json'}: kind {m['kind']!r}: not a teacher or student "
+                              f"export")
+        if m["kind"] == "teacher" and student:
+            raise DeployError(f"{', '.join(sorted(student))}: options of a student export; "
+                              f"{self.export_dir} holds a state teacher")
         self.runtime = load_runtime(self.export_dir, m, device, threads)
         h, c = m["hand"], m["control"]
         self.dt, self.rate_tolerance = float(c["dt_s"]), float(rate_tolerance)
@@ -118,7 +126,12 @@ class Controller:
         self._last = None  # (t, joint_q, wrist_pose, object_pose) of the previous step
         self._prev_applied = np.zeros((1, 6 + self.A), np.float32)
         self.last_observation: np.ndarray | None = None
-        """The last step's observation row (1, O) float32, as the model saw it."""
+        """The last step's observation row (1, O) float32, as the model saw it (a teacher's)."""
+        self.student = None
+        if m["kind"] == "student":
+            from .student_control import StudentControl
+
+            self.student = StudentControl(self, **student)
 
     # ------------------------------------------------------------------ goals
     @property
@@ -146,18 +159,25 @@ class Controller:
             self._corpus = load_run_corpus(g["corpus"], g["references"])
         return self._corpus.get(goal)
 
-    def _start(self, goal, joint_q: np.ndarray) -> None:
-        from dexplore.assets import load_hand
+    def hand(self):
+        """The export's HandSpec (loaded on first use)."""
+        if self._hand is None:
+            from dexplore.assets import load_hand
 
+            self._hand = load_hand(self.manifest["hand"]["spec"])
+        return self._hand
+
+    def _start(self, goal, joint_q: np.ndarray) -> None:
         from .observer import TeacherObserver
 
         m = self.manifest
         ref = self._reference(goal)
-        if self._hand is None:
-            self._hand = load_hand(m["hand"]["spec"])
-        o = m["observation"]
-        self._observer = TeacherObserver(self._hand, ref, o["horizons"], o["heading_only"], o["surface_max_dist_m"],
-                                         o["ref_contact_dist_m"], m["control"]["rate_hz"])
+        if self.student is not None:
+            self._observer = self.student.observer(ref)
+        else:
+            o = m["observation"]
+            self._observer = TeacherObserver(self.hand(), ref, o["horizons"], o["heading_only"],
+                                             o["surface_max_dist_m"], o["ref_contact_dist_m"], m["control"]["rate_hz"])
         self.goal_name, self.frame, self._last = ref.name, 0, None
         # the action that holds the current pose, as a reset leaves the env's filter
         s = self.actuated
@@ -196,29 +216,50 @@ class Controller:
                               f"origin (metres expected)")
         return p
 
-    def _check(self, joint_q, wrist_pose, depth, privileged, t, check_rate: bool):
+    def check_joints(self, joint_q) -> np.ndarray:
+        """joint_q (J,) [rad] checked against the joints' ranges."""
         h = self.manifest["hand"]
-        if depth is not None:
-            raise DeployError("depth: this export is a state teacher; it takes privileged=TeacherSensing(...), "
-                              "not a depth image")
-        if not isinstance(privileged, TeacherSensing):
-            raise DeployError(f"privileged: a state teacher needs TeacherSensing(object_pose, keypoints, body_pose, "
-                              f"contacts), got {type(privileged).__name__}")
         q = self._array(joint_q, (self.J,), "joint_q")
         out = np.flatnonzero((q < self.lo - JOINT_MARGIN) | (q > self.hi + JOINT_MARGIN))
         if len(out):
             j = out[0]
             raise DeployError(f"joint_q[{j}] ({h['finger_joints'][j]}) = {q[j]:.4f} rad is outside its range "
                               f"[{self.lo[j]:.4f}, {self.hi[j]:.4f}] rad (+- {JOINT_MARGIN}); radians expected")
+        return q
+
+    @staticmethod
+    def check_near_palm(pts: np.ndarray, wrist: np.ndarray, name: str) -> None:
+        d = np.linalg.norm(pts - wrist[:3], axis=1)
+        if d.max() > HAND_REACH:
+            raise DeployError(f"{name}[{int(d.argmax())}] is {d.max():.3f} m from the palm (over {HAND_REACH} m: "
+                              f"metres, world frame expected)")
+
+    def check_time(self, t, check_rate: bool) -> float:
+        """``t`` [s], a step period after the last step's (within the tolerance) when ``check_rate``."""
+        t = float(t)
+        if not np.isfinite(t):
+            raise DeployError(f"t: {t} is not a time [s]")
+        if check_rate and self._last is not None:
+            dt = t - self._last[0]
+            if abs(dt - self.dt) > self.rate_tolerance * self.dt:
+                raise DeployError(f"t: {dt:.4f} s since the last step; the policy runs at {1.0 / self.dt:.1f} Hz "
+                                  f"({self.dt:.4f} s +- {self.rate_tolerance:.0%})")
+        return t
+
+    def _check(self, joint_q, wrist_pose, depth, privileged, t, check_rate: bool):
+        if depth is not None:
+            raise DeployError("depth: this export is a state teacher; it takes privileged=TeacherSensing(...), "
+                              "not a depth image")
+        if not isinstance(privileged, TeacherSensing):
+            raise DeployError(f"privileged: a state teacher needs TeacherSensing(object_pose, keypoints, body_pose, "
+                              f"contacts), got {type(privileged).__name__}")
+        q = self.check_joints(joint_q)
         wrist = self._pose(wrist_pose, "wrist_pose")
         obj = self._pose(privileged.object_pose, "privileged.object_pose")
         kp = self._array(privileged.keypoints, (self.K, 3), "privileged.keypoints")
         body = self._pose(privileged.body_pose, "privileged.body_pose", (self.B, 7))
-        for name, pts in (("keypoints", kp), ("body_pose", body[:, :3])):
-            d = np.linalg.norm(pts - wrist[:3], axis=1)
-            if d.max() > HAND_REACH:
-                raise DeployError(f"privileged.{name}[{int(d.argmax())}] is {d.max():.3f} m from the palm (over "
-                                  f"{HAND_REACH} m: metres, world frame expected)")
+        self.check_near_palm(kp, wrist, "privileged.keypoints")
+        self.check_near_palm(body[:, :3], wrist, "privileged.body_pose")
         c = self._array(privileged.contacts, (self.B,), "privileged.contacts")
         if not np.all((c == 0.0) | (c == 1.0)):
             raise DeployError(f"privileged.contacts: flags must be 0 or 1, got {c.tolist()}")
@@ -234,27 +275,26 @@ class Controller:
                 if np.abs(part).max() > b:
                     raise DeployError(f"privileged.{name}: {np.abs(part).max():.3f} exceeds {b} (m/s, rad/s expected)")
             rates[name] = v
-        t = float(t)
-        if not np.isfinite(t):
-            raise DeployError(f"t: {t} is not a time [s]")
-        if check_rate and self._last is not None:
-            dt = t - self._last[0]
-            if abs(dt - self.dt) > self.rate_tolerance * self.dt:
-                raise DeployError(f"t: {dt:.4f} s since the last step; the policy runs at {1.0 / self.dt:.1f} Hz "
-                                  f"({self.dt:.4f} s +- {self.rate_tolerance:.0%})")
+        t = self.check_time(t, check_rate)
         return q, wrist, obj, kp, body, c, rates, t
 
     # ------------------------------------------------------------------ the step
-    def step(self, joint_q, wrist_pose, depth=None, goal=None, *, t: float, privileged: TeacherSensing | None = None
-             ) -> Targets:
+    def step(self, joint_q, wrist_pose, depth=None, goal=None, *, t: float, privileged: TeacherSensing | None = None,
+             keypoints=None, segmentation=None) -> Targets:
         """One control step (see the module docstring): ``joint_q`` (J,) [rad] finger joints in
         manifest order; ``wrist_pose`` (7,) palm pose [m, quat xyzw, world]; ``goal`` a reference
         name of the manifest (or a `dexplore.data.Reference`) to start tracking at its frame 0,
         None to go on; ``t`` the readings' time [s] (steps must come at the manifest's rate).
+        A student's ``depth``, ``keypoints`` and ``segmentation``: `StudentControl.step`.
         Raises DeployError, changing nothing, when an input is wrong."""
         t0 = time.perf_counter()
         if goal is None and self._observer is None:
             raise DeployError("goal: the first step (and the first after reset()) names the reference to track")
+        if self.student is not None:
+            return self.student.step(joint_q, wrist_pose, depth, goal, t, privileged, keypoints, segmentation, t0)
+        if keypoints is not None or segmentation is not None:
+            raise DeployError("keypoints, segmentation: inputs of a student export; a state teacher takes "
+                              "privileged=TeacherSensing(...)")
         q, wrist, obj, kp, body, c, rates, t = self._check(joint_q, wrist_pose, depth, privileged, t, goal is None)
         if goal is not None:
             self._start(goal, q.astype(np.float32))
@@ -274,14 +314,20 @@ class Controller:
         t1 = time.perf_counter()
         obs = self._observer.observe(self.frame, q, qd, self._prev_applied[0], kp, body, wrist, wv, obj, ov, c)
         t2 = time.perf_counter()
-        action, applied, wrist_t, fingers = self.runtime.run(obs, self._prev_applied, wrist[None].astype(np.float32))
+        outputs = self.runtime.run(obs, self._prev_applied, wrist[None].astype(np.float32))
         t3 = time.perf_counter()
         self.last_observation = obs.copy()
+        return self.finish((t, q, wrist, obj), outputs, {"check_s": t1 - t0, "observe_s": t2 - t1, "model_s": t3 - t2})
+
+    def finish(self, last: tuple, outputs: tuple, timing: dict) -> Targets:
+        """Keep the step's readings ``last`` (t first) and applied action, advance the frame, and
+        return the model's ``outputs`` as Targets."""
+        action, applied, wrist_t, fingers = outputs
         self._prev_applied[:] = applied
         frame = self.frame
         self.frame = min(self.frame + 1, self._observer.length - 1)
-        self._last = (t, q, wrist, obj)
+        self._last = last
         f = fingers[0].astype(np.float64)
         return Targets(wrist_pose=wrist_t[0].astype(np.float64), finger_q=f, actuators=f[self.actuated],
                        action=action[0].astype(np.float64), applied=applied[0].astype(np.float64), frame=frame,
-                       timing={"check_s": t1 - t0, "observe_s": t2 - t1, "model_s": t3 - t2})
+                       timing=timing)

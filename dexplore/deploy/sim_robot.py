@@ -2,7 +2,9 @@
 object, read like a robot's sensors and driven only by a `Controller`'s targets (PD targets
 of the palm pose and finger joints), at the control rate. It starts where an evaluation
 rollout starts (palm at the reference's first frame, fingers at their rest, object at its
-reference pose, randomization off), so the loop is tested without hardware."""
+reference pose, randomization off), so the loop is tested without hardware. With a camera
+(`dexplore.sim.camera.CameraConfig`) it also renders the depth image a vision student's
+controller takes, and the per-pixel object / hand segmentation."""
 
 from __future__ import annotations
 
@@ -17,9 +19,11 @@ __all__ = ["SimulatedRobot"]
 
 class SimulatedRobot:
     """``hand`` a HandSpec, ``reference`` the sequence whose object and start it takes,
-    ``sim_cfg`` the run's SimConfig (world count, device and randomization are set here)."""
+    ``sim_cfg`` the run's SimConfig (world count, device and randomization are set here);
+    ``camera`` a CameraConfig for a depth camera (its pose drawn from its ranges with
+    ``camera_seed``), None for none."""
 
-    def __init__(self, hand, reference, sim_cfg, object_asset=None):
+    def __init__(self, hand, reference, sim_cfg, object_asset=None, camera=None, camera_seed: int = 0):
         import warp as wp
 
         from dexplore.assets.objects import load_object
@@ -41,6 +45,11 @@ class SimulatedRobot:
         L = self.world.layout
         self._rest_fq = np.clip(0.0, L.finger_lower, L.finger_upper).astype(np.float32)
         self.steps = 0
+        self.camera = None
+        if camera is not None:
+            from dexplore.sim.camera import WorldCamera
+
+            self.camera = WorldCamera(self.world, camera, seed=camera_seed)
 
     @property
     def t(self) -> float:
@@ -61,6 +70,20 @@ class SimulatedRobot:
         s = TeacherSensing(object_pose=w.object_pose.numpy()[0], keypoints=w.keypoints.numpy()[0],
                            body_pose=w.body_pose.numpy()[0], contacts=w.contacts.numpy()[0], **rates)
         return w.joint_q.numpy()[0].copy(), w.wrist_pose.numpy()[0].copy(), s
+
+    def camera_pose(self) -> np.ndarray:
+        """(7,) the camera's pose, camera -> world [m, quat xyzw]."""
+        return self.camera.cam_pose.numpy()[0].copy()
+
+    def sense_depth(self) -> tuple[np.ndarray, np.ndarray]:
+        """Render the camera: (depth (H, W) float32 [m] along the optical axis, 0 = no return;
+        segmentation (H, W) int32: 0 table / background, 1 object, 2 hand)."""
+        c = self.camera
+        c.capture()
+        shape = c.shape_index.numpy()[0].astype(np.int64)
+        labels = c.shape_label.numpy()
+        seg = np.where((shape >= 0) & (shape < len(labels)), labels[np.clip(shape, 0, len(labels) - 1)], 0)
+        return c.depth.numpy()[0].copy(), seg.astype(np.int32)
 
     def command(self, targets: Targets) -> None:
         """Apply the targets for one control step."""
