@@ -8,6 +8,7 @@ Every public function is a thin wrapper that checks shapes, dtypes and device of
 a CUDA graph.
 """
 
+from .camera_noise import corrupt_depth, jitter_camera_poses
 from .checks import KernelArgumentError
 from .contacts import contacts_from_mujoco
 from .depth import (LABEL_EMPTY, LABEL_HAND, LABEL_OBJECT, depth_to_points, mesh_depth, pinhole_rays,
@@ -36,6 +37,7 @@ __all__ = [
     "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
     "observation_layout", "obs_dim", "build_observations",
     "pinhole_rays", "sample_camera_poses", "depth_to_points", "mesh_depth", "LABEL_EMPTY", "LABEL_OBJECT", "LABEL_HAND",
+    "corrupt_depth", "jitter_camera_poses",
     "farthest_points", "points_to_root",
     "student_layout", "student_proprio", "gather_columns", "draw_goal_mask",
 ]

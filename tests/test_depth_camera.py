@@ -215,6 +215,44 @@ def test_point_count_and_noise_follow_the_settings(world):
     assert np.abs(cam.points.numpy() - first).max() > 1e-4
 
 
+def test_sim2real_options_off_run_the_plain_pipeline_and_on_corrupt_it(world):
+    import dexplore_kernels.depth as dkd
+    import dexplore_kernels.points as dkp
+
+    _place(world, HAND_AWAY)
+    off = _camera(world, point_noise=0.005, frame="root")
+    assert off.cam_pose_est is off.cam_pose  # no extra array, no extra kernel
+    off.capture()
+    # bit for bit the steps without the options: render, back-project, sample, into the root frame
+    n, h, wd, m = N, 64, 80, 64 * 80
+    cand, lab = wp.zeros((n, m), dtype=wp.vec3), wp.zeros((n, m), dtype=wp.int32)
+    pts, plab, cnt = wp.zeros((n, 64), dtype=wp.vec3), wp.zeros((n, 64), dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
+    root = wp.zeros((n, 64), dtype=wp.vec3)
+    dkd.depth_to_points(off.depth, off.shape_index, off.shape_label, off.cam_pose, off.intrinsics, 0.005, 3,
+                        wp.zeros(1, dtype=wp.int32), cand, lab)
+    dkp.farthest_points(cand, lab, wp.zeros(n, dtype=wp.int32), wp.zeros((n, m), dtype=float), pts, plab, cnt)
+    dkp.points_to_root(pts, plab, wp.array(world.wrist_pose.numpy(), dtype=wp.transform), False, root)
+    np.testing.assert_array_equal(off.points_world.numpy().reshape(n, 64, 3), pts.numpy())
+    np.testing.assert_array_equal(off.points.numpy().reshape(n, 64, 3), root.numpy())
+    on = _camera(world, point_noise=0.005, frame="root", depth_noise=0.003, pixel_dropout=0.1, pose_jitter_pos=0.01,
+                 pose_jitter_rot=0.02)
+    # the camera poses are drawn as without the options (their own random streams)
+    np.testing.assert_array_equal(on.cam_pose.numpy(), off.cam_pose.numpy())
+    assert np.abs(on.cam_pose_est.numpy()[:, :3] - on.cam_pose.numpy()[:, :3]).max() > 1e-3
+    clean = off.depth.numpy()
+    on.capture()
+    d = on.depth.numpy()
+    ret = clean > 0
+    lost = ret & (d == 0)
+    assert 0.05 < lost.sum() / ret.sum() < 0.15
+    err = (d - clean)[ret & ~lost]
+    assert 0.002 < err.std() < 0.004
+    assert np.abs(on.points.numpy() - off.points.numpy()).max() > 1e-3
+    assert "depth noise" in on.cfg.sim2real_summary() and off.cfg.sim2real_summary() == ""
+    with pytest.raises(CameraConfigError, match="pixel_dropout"):
+        CameraConfig(pixel_dropout=0.95).validate()
+
+
 def test_hidden_object_gives_an_empty_flagged_cloud(world):
     _place(world, HAND_AWAY)
     cam = _camera(world)

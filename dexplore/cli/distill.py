@@ -137,6 +137,9 @@ def build_trainer(cfg, task, sequences, hand, teacher, run_dir: Path):
     sobs = StudentObservation(env, cfg.student_obs, goals=goals, seed=cfg.seed)
     print(f"{PROG}: env built in {time.time() - t0:.1f} s (teacher obs {env.num_obs}, student proprio "
           f"{sobs.proprio_dim}, {sobs.num_points} points, goals {sobs.goal_dims})", flush=True)
+    sim2real = cfg.student_obs.camera.sim2real_summary()
+    if sim2real:
+        print(f"{PROG}: sim-to-real camera: {sim2real}", flush=True)
     return DaggerTrainer(env, sobs, teacher, cfg, run_dir)
 
 

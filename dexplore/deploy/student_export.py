@@ -37,6 +37,8 @@ def _camera(cam) -> dict:
             "convention": "camera frame: looks along -Z, +Y up, +X right; pixel (row v, column u) has its centre "
                           "at (u + 0.5, v + 0.5); the pose is camera -> world, pos m + quat xyzw",
             "point_noise_m": cam.point_noise, "num_points": cam.num_points, "points_frame": cam.frame,
+            "training_sim2real": {"depth_noise_m": cam.depth_noise, "pixel_dropout": cam.pixel_dropout,
+                                  "pose_jitter_pos_m": cam.pose_jitter_pos, "pose_jitter_rot_rad": cam.pose_jitter_rot},
             "training_pose": {"radius_range_m": list(cam.radius_range),
                               "elevation_range_rad": list(cam.elevation_range),
                               "azimuth_range_rad": list(cam.azimuth_range), "look_at_m": list(cam.look_at)}}

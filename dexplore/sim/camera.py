@@ -14,7 +14,10 @@ on CUDA):
 1. `Model.bvh_refit_shapes(state)`: shape bounds from the current body poses;
 2. `SensorCamera.update`: depth along the optical axis and hit shape index per pixel;
 3. `dexplore_kernels.depth_to_points`: back-projection to the world frame, object/hand labels
-   from the hit shape (table and background dropped), U(0, point_noise) along each ray;
+   from the hit shape (table and background dropped), U(0, point_noise) along each ray
+   (before it, with the sim-to-real options on, `dexplore_kernels.corrupt_depth`: per-pixel
+   Gaussian depth noise and dropped pixels; the back-projection then uses `cam_pose_est`, the
+   drawn pose with a per-episode calibration error from `jitter_camera_poses`);
 4. `dexplore_kernels.farthest_points`: N points per world (farthest-point sampling from the
    first valid pixel in row-major order), with the count of filled slots;
 5. `dexplore_kernels.points_to_root`: the points into the env observations' root frame
@@ -38,6 +41,7 @@ import warp as wp
 import newton
 from newton.sensors import SensorCamera
 
+import dexplore_kernels.camera_noise as dkn
 import dexplore_kernels.depth as dkd
 import dexplore_kernels.points as dkp
 
@@ -71,6 +75,15 @@ class CameraConfig:
     """Each point moves away from the camera along its ray by U(0, point_noise) [m]."""
     num_points: int = 512
     """N points per world after farthest-point sampling."""
+    depth_noise: float = 0.0
+    """Sim-to-real: std [m] of Gaussian noise added to every pixel's depth at every capture (0: off)."""
+    pixel_dropout: float = 0.0
+    """Sim-to-real: chance in [0, 0.9] that a pixel returns nothing (depth 0) at a capture (0: off)."""
+    pose_jitter_pos: float = 0.0
+    """Sim-to-real: std [m] per world axis of the camera's calibration error, drawn per episode:
+    the image is rendered from the drawn pose, the points back-projected from the erred one (0: off)."""
+    pose_jitter_rot: float = 0.0
+    """Sim-to-real: std [rad] per camera axis of the calibration error's rotation (axis-angle) (0: off)."""
     frame: str = "root"
     """Frame of `WorldCamera.points`: "root" (the env observations' frame: origin at the palm root,
     rotated by its rotation), "heading" (the same with the root's heading only, for an env with
@@ -107,8 +120,34 @@ class CameraConfig:
         pn = self.point_noise
         need(isinstance(pn, (int, float)) and math.isfinite(pn) and 0.0 <= pn <= 0.1, "point_noise",
              f"must be in [0, 0.1] m, got {pn!r}")
+        for name, hi, unit in (("depth_noise", 0.05, "m"), ("pixel_dropout", 0.9, ""), ("pose_jitter_pos", 0.1, "m"),
+                               ("pose_jitter_rot", 0.3, "rad")):
+            v = getattr(self, name)
+            need(isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= hi, name,
+                 f"must be in [0, {hi}]{' ' + unit if unit else ''}, got {v!r}")
         need(self.frame in ("root", "heading", "world"), "frame", f"must be root, heading or world, got {self.frame!r}")
         return self
+
+    @property
+    def corrupts_depth(self) -> bool:
+        """Whether depth noise or pixel dropout is on."""
+        return self.depth_noise > 0.0 or self.pixel_dropout > 0.0
+
+    @property
+    def jitters_pose(self) -> bool:
+        """Whether the per-episode calibration error is on."""
+        return self.pose_jitter_pos > 0.0 or self.pose_jitter_rot > 0.0
+
+    def sim2real_summary(self) -> str:
+        """One line of the sim-to-real camera options that are on ("" when none is)."""
+        parts = []
+        if self.depth_noise:
+            parts.append(f"depth noise N(0, {self.depth_noise} m)")
+        if self.pixel_dropout:
+            parts.append(f"pixel dropout {self.pixel_dropout}")
+        if self.jitters_pose:
+            parts.append(f"extrinsics error per episode {self.pose_jitter_pos} m / {self.pose_jitter_rot} rad (std)")
+        return ", ".join(parts)
 
     def intrinsics(self) -> tuple[float, float, float, float]:
         """(fx, fy, cx, cy) [px] of the Femto Bolt NFOV pinhole scaled to width x height."""
@@ -142,6 +181,9 @@ class WorldCamera:
     - `point_label` (W, N) int32: 0 = empty slot, 1 = object, 2 = hand.
     - `valid_count` (W,) int32: filled slots (the first ones), 0 when neither is seen.
     - `cam_pose` (W,) transform: camera -> world (camera looks along -Z, +Y up).
+    - `cam_pose_est` (W,) transform: the pose the points are back-projected with: `cam_pose`
+      itself (the same array) unless the pose jitter is on, then `cam_pose` with the episode's
+      calibration error.
     - `cam_spherical` (W,) vec3: the drawn (radius [m], elevation [rad], azimuth [rad]).
 
     `render_config` (a `SensorCamera.RenderConfig`) may be changed between captures, e.g. its
@@ -179,6 +221,7 @@ class WorldCamera:
             self.point_label = wp.zeros((n, pts), dtype=wp.int32)
             self.valid_count = wp.zeros(n, dtype=wp.int32)
             self.cam_pose = wp.zeros(n, dtype=wp.transform)
+            self.cam_pose_est = wp.zeros(n, dtype=wp.transform) if cfg.jitters_pose else self.cam_pose
             self.cam_spherical = wp.zeros(n, dtype=wp.vec3)
             self._draws = wp.zeros(n, dtype=wp.int32)
             self._frame = wp.zeros(1, dtype=wp.int32)
@@ -209,16 +252,22 @@ class WorldCamera:
         c = self.cfg
         dkd.sample_camera_poses(self._mask, self.seed, self._draws, c.radius_range, c.elevation_range,
                                 c.azimuth_range, c.look_at, self.cam_pose, self.cam_spherical)
+        if c.jitters_pose:
+            dkn.jitter_camera_poses(self._mask, self.seed, self._draws, c.pose_jitter_pos, c.pose_jitter_rot,
+                                    self.cam_pose, self.cam_pose_est)
 
     def set_poses(self, poses) -> None:
         """Place the cameras explicitly: ``poses`` (W, 7) camera -> world, pos [m] + quat xyzw
         (the camera looks along its -Z, +Y up), numpy or a Warp (W,) transform array. Host copy:
-        for tests, viewers and fixed rigs, not per step."""
+        for tests, viewers and fixed rigs, not per step. With the pose jitter on, the points are
+        back-projected from these poses exactly until the next `redraw` (a placed camera is known)."""
         n = self.world_count
         if isinstance(poses, wp.array):
             if poses.dtype != wp.transform or tuple(poses.shape) != (n,):
                 raise ValueError(f"WorldCamera.set_poses: expected a ({n},) transform array")
             wp.copy(self.cam_pose, poses)
+            if self.cam_pose_est is not self.cam_pose:
+                wp.copy(self.cam_pose_est, poses)
             return
         a = np.asarray(poses, np.float32)
         if a.shape != (n, 7) or not np.all(np.isfinite(a)):
@@ -226,6 +275,8 @@ class WorldCamera:
         a = a.copy()
         a[:, 3:] /= np.linalg.norm(a[:, 3:], axis=1, keepdims=True)
         self.cam_pose.assign(wp.array(a, dtype=wp.transform, device=self.device))
+        if self.cam_pose_est is not self.cam_pose:
+            wp.copy(self.cam_pose_est, self.cam_pose)
 
     def capture(self) -> None:
         """Render every world's depth and shape index from its camera, then fill `points`,
@@ -236,7 +287,9 @@ class WorldCamera:
             self.sensor.update(world.state, self.cam_pose, self.rays, forward_depth_image=self.depth,
                                shape_index_image=self.shape_index, render_config=self.render_config,
                                sync_deformables=False)
-            dkd.depth_to_points(self.depth, self.shape_index, self.shape_label, self.cam_pose, self.intrinsics,
+            if c.corrupts_depth:
+                dkn.corrupt_depth(self.depth, c.depth_noise, c.pixel_dropout, self.seed, self._frame)
+            dkd.depth_to_points(self.depth, self.shape_index, self.shape_label, self.cam_pose_est, self.intrinsics,
                                 c.point_noise, self.seed, self._frame, self._cand_points, self._cand_label)
             dkp.farthest_points(self._cand_points, self._cand_label, self._start, self._dist, self._points_v,
                                 self.point_label, self.valid_count)
