@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DeployError
-from .graph import INPUTS, OUTPUTS
+from .graph import INPUTS
 
 __all__ = ["load_runtime"]
 
@@ -28,10 +28,11 @@ class OnnxRuntime:
             self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         except Exception as e:  # onnxruntime raises its own Fail / InvalidGraph / ...
             raise DeployError(f"{path}: onnxruntime cannot load it ({type(e).__name__}: {str(e).splitlines()[0]})") from None
+        self.outputs = [o.name for o in self.session.get_outputs()]
 
     def run(self, *arrays) -> tuple[np.ndarray, ...]:
         """The outputs for the inputs in the manifest's order (float32 arrays)."""
-        return tuple(self.session.run(list(OUTPUTS), dict(zip(self.inputs, arrays))))
+        return tuple(self.session.run(self.outputs, dict(zip(self.inputs, arrays))))
 
 
 class TorchScriptRuntime:
