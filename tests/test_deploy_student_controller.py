@@ -55,7 +55,7 @@ def test_simulated_robot_with_a_camera_runs_the_student_through_the_controller(e
     blocks = {b["name"]: (b["start"], b["size"]) for b in ctl.manifest["observation"]["blocks"]}
     kc, kn = blocks["keypoint_cloud"]
     slot = blocks["h1/wrist_pos"][0]
-    eps0, prev = None, None
+    eps0, prev, prev_applied = None, None, None
     for i in range(6):
         joint_q, wrist, sensing = robot.sense()
         depth, seg = robot.sense_depth()
