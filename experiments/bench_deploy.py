@@ -203,6 +203,8 @@ def main(argv=None) -> int:
     p.add_argument("--what", choices=("teacher", "student", "both"), default="both")
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--backends", nargs="+", choices=("onnxruntime", "torchscript"), default=("onnxruntime", "torchscript"),
+                   help="which runtimes to time (TorchScript also on cuda:0 when there is a GPU)")
     p.add_argument("--threads", type=int, default=0, help="onnxruntime intra-op threads (0: its default)")
     p.add_argument("--image", type=int, nargs=2, default=None, metavar=("H", "W"),
                    help="the student's depth image size [px] (default the manifest's, the training camera's; "
@@ -219,6 +221,7 @@ def main(argv=None) -> int:
     backends = [("onnxruntime", "onnx", "cpu"), ("torchscript", "torchscript", "cpu")]
     if torch.cuda.is_available():
         backends.append(("torchscript", "torchscript", "cuda:0"))
+    backends = [b for b in backends if b[0] in a.backends]
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
     info = {"cpu_cores": os.cpu_count(), "cpu": platform.processor() or platform.machine(), "gpu": gpu,
             "torch_threads": torch.get_num_threads(), "onnxruntime_threads": a.threads or "default",
@@ -226,7 +229,7 @@ def main(argv=None) -> int:
     report = {"machine": info}
     head = f"{info['cpu_cores']} CPU cores ({info['cpu']}), GPU: {gpu or 'none'}; {a.steps} steps"
     if a.what in ("teacher", "both"):
-        exports = {fmt: export_run(run, fmt, tmp / f"export-{fmt}") for fmt in ("onnx", "torchscript")}
+        exports = {fmt: export_run(run, fmt, tmp / f"export-{fmt}") for fmt in sorted({b[1] for b in backends})}
         manifest = json.loads((exports["onnx"] / "manifest.json").read_text())
         ref = corpus.get(manifest["goals"]["sequences"][0]["name"])
         robot = SimulatedRobot(load_hand(cfg.env.hand), ref, cfg.sim)
@@ -241,7 +244,7 @@ def main(argv=None) -> int:
         _print(f"teacher control step, batch 1, {head}", results, PARTS)
     if a.what in ("student", "both"):
         srun = paper_student_run(tmp / "student", cfg)
-        exports = {fmt: export_run(srun, fmt, tmp / f"student-export-{fmt}") for fmt in ("onnx", "torchscript")}
+        exports = {fmt: export_run(srun, fmt, tmp / f"student-export-{fmt}") for fmt in sorted({b[1] for b in backends})}
         manifest = json.loads((exports["onnx"] / "manifest.json").read_text())
         ref = corpus.get(manifest["goals"]["sequences"][0]["name"])
         cam = dict(manifest["camera"])
