@@ -73,3 +73,18 @@ def test_student_manifest(recorded, tmp_path):
     assert m["control"]["rate_hz"] == pytest.approx(30.0) and m["hand"]["name"] == "inspire"
     assert "encoder" not in json.dumps(m["io"])
     assert export_cli.main([str(run), "--out", str(out)]) == 2  # the folder exists: refused
+
+
+def test_bad_student_checkpoint_writes_nothing(recorded, tmp_path, capsys):
+    import shutil
+
+    run, _, _ = recorded
+    bad = tmp_path / "badrun"
+    shutil.copytree(run, bad, ignore=shutil.ignore_patterns("tensorboard"))
+    ck = latest_checkpoint(bad / "checkpoints")
+    ck.write_bytes(b"not a checkpoint")
+    capsys.readouterr()
+    assert export_cli.main([str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("dexplore-export: error:") and ck.name in err and "\n" not in err
+    assert not (tmp_path / "out").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["badrun"]
