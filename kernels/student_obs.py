@@ -19,11 +19,15 @@ from __future__ import annotations
 import warp as wp
 
 from .checks import KernelArgumentError, check_array, common_device
+from .frames import canonical_rotation
 from .quat import rot6d_col0, rot6d_col1
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["student_layout", "student_proprio", "gather_columns", "draw_goal_mask"]
+__all__ = ["POINTS_FRAMES", "student_layout", "student_proprio", "gather_columns", "draw_goal_mask"]
+
+POINTS_FRAMES = ("world", "root", "heading")
+"""The frames a student's cloud can be in (module docstring), in the kernel's code order."""
 
 
 def student_layout(dof_count: int, action_count: int, keypoint_count: int, history: int) -> list[tuple[str, int, int]]:
@@ -101,15 +105,22 @@ def _nearest_kernel(
     keypoints: wp.array(dtype=wp.vec3, ndim=2),
     points: wp.array(dtype=wp.vec3, ndim=2),
     label: wp.array(dtype=wp.int32, ndim=2),
+    root_pose: wp.array(dtype=wp.transform),
+    frame_code: int,
     offset: int,
     # outputs
     proprio: wp.array(dtype=float, ndim=2),
     point_mask: wp.array(dtype=wp.bool, ndim=2),
 ):
-    """One thread = (world w, keypoint k): the vector from keypoint k to the nearest point with a
+    """One thread = (world w, keypoint k): keypoint k (world) moved into the cloud's frame
+    (``frame_code``: index into POINTS_FRAMES), then its vector to the nearest point with a
     nonzero label (ties: the lowest index), or zero; thread k = 0 also writes the point mask."""
     w, k = wp.tid()
     x = keypoints[w, k]
+    if frame_code != 0:
+        X = root_pose[w]
+        q = canonical_rotation(wp.transform_get_rotation(X), wp.where(frame_code == 2, 1, 0))
+        x = wp.quat_rotate_inv(q, x - wp.transform_get_translation(X))
     best = float(1.0e30)
     v = wp.vec3(0.0, 0.0, 0.0)
     for i in range(points.shape[1]):
@@ -128,20 +139,25 @@ def _nearest_kernel(
 
 
 def student_proprio(wrist_pose, joint_q, prev_action, keypoints, points, label, valid_count, manip, seq, frame,
-                    reset, history: int, proprio, point_mask, advance: bool = True) -> None:
+                    reset, history: int, proprio, point_mask, points_frame: str, advance: bool = True) -> None:
     """Write the proprioception rows and the point mask of N worlds (two launches, no allocation).
 
     Args:
-        wrist_pose: (N,) transform, the robot root [m, world]; joint_q: (N, Dq) float32;
-        prev_action: (N, A) float32; keypoints: (N, Kr) vec3 [m, world].
-        points: (N, P) vec3 cloud [m, world]; label: (N, P) int32, 0 = empty slot;
+        wrist_pose: (N,) transform, the robot root -> world [m]; the pose the cloud was moved
+            into ``points_frame`` with. joint_q: (N, Dq) float32 [rad];
+        prev_action: (N, A) float32; keypoints: (N, Kr) vec3 [m, world frame].
+        points: (N, P) vec3 cloud [m] in ``points_frame``; label: (N, P) int32, 0 = empty slot;
         valid_count: (N,) int32 filled slots.
         manip: (S, F) int32 reference manipulation flags; seq, frame: (N,) int32.
         reset: (N,) int32, nonzero = the world's episode starts here (history filled with now).
         history: previous steps kept (H); proprio: in/out (N, Dp) float32, layout
             :func:`student_layout` (its history slots are read, then shifted when ``advance``).
         point_mask: output (N, P) bool, label != 0.
+        points_frame: "root", "heading" or "world" (POINTS_FRAMES; module docstring): the frame
+            of ``points``, and so of the keypoint_cloud vectors.
     """
+    if points_frame not in POINTS_FRAMES:
+        raise KernelArgumentError(f"student_proprio: points_frame must be one of {POINTS_FRAMES}, got {points_frame!r}")
     check_array("joint_q", joint_q, wp.float32, (None, None))
     n, dq = joint_q.shape
     dev = common_device(wrist_pose=wrist_pose, joint_q=joint_q, prev_action=prev_action, keypoints=keypoints,
@@ -164,7 +180,8 @@ def student_proprio(wrist_pose, joint_q, prev_action, keypoints, points, label, 
     wp.launch(_proprio_kernel, dim=n, device=dev, inputs=[wrist_pose, joint_q, prev_action, manip, seq, frame,
                                                          valid_count, reset, int(bool(advance)), int(history)],
               outputs=[proprio])
-    wp.launch(_nearest_kernel, dim=(n, kr), device=dev, inputs=[keypoints, points, label, layout[-1][1]],
+    wp.launch(_nearest_kernel, dim=(n, kr), device=dev,
+              inputs=[keypoints, points, label, wrist_pose, POINTS_FRAMES.index(points_frame), layout[-1][1]],
               outputs=[proprio, point_mask])
 
 

@@ -1,6 +1,7 @@
 """The student-observation kernels (dexplore_kernels.student_obs) against NumPy oracles, on CPU:
 proprioception with history shifts and resets, keypoint-to-nearest-cloud-point vectors with empty
-slots and an empty cloud, the column gather, and the per-episode goal mask."""
+slots and an empty cloud (in each cloud frame: root, heading, world), the column gather, and the
+per-episode goal mask."""
 
 from __future__ import annotations
 
@@ -49,14 +50,14 @@ def _oracle_tail(x, w):
     return np.concatenate([x["act"][w], [onset, float(not ok.any())], vec.ravel()])
 
 
-def _run(x, reset, proprio, advance=True):
+def _run(x, reset, proprio, advance=True, frame="world"):
     arr = lambda a, dt=float: wp.array(a, dtype=dt, device=DEV)
     mask = wp.zeros((N, P), dtype=wp.bool, device=DEV)
     dk.student_proprio(wp.array(x["pose"], dtype=wp.transform, device=DEV), arr(x["jq"]), arr(x["act"]),
                        wp.array(x["kp"], dtype=wp.vec3, device=DEV), wp.array(x["pts"], dtype=wp.vec3, device=DEV),
                        arr(x["label"], wp.int32), arr(x["valid"], wp.int32), arr(x["manip"], wp.int32),
                        arr(x["seq"], wp.int32), arr(x["frame"], wp.int32), arr(reset, wp.int32), H, proprio, mask,
-                       advance=advance)
+                       points_frame=frame, advance=advance)
     return proprio.numpy(), mask.numpy()
 
 
@@ -93,6 +94,43 @@ def test_proprio_history_and_nearest_points():
     np.testing.assert_allclose(out2[0, 2 * slot:3 * slot], _oracle_slot(x0, 0), atol=1e-5)
     with pytest.raises(dk.KernelArgumentError, match="proprio"):
         _run(x2, np.zeros(N, np.int32), wp.zeros((N, width + 1), dtype=float, device=DEV))
+    with pytest.raises(dk.KernelArgumentError, match="points_frame"):
+        _run(x2, np.zeros(N, np.int32), proprio, frame="camera")
+
+
+def _frame_of(pose, frame):
+    """(origin, frame -> world rotation matrix) of the cloud's frame for a root pose (7,)."""
+    if frame == "world":
+        return np.zeros(3), np.eye(3)
+    R = np.stack([quat_rotate(pose[3:].astype(np.float64), e) for e in np.eye(3)], 1)
+    if frame == "heading":
+        yaw = np.arctan2(R[1, 0], R[0, 0])
+        R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    return pose[:3].astype(np.float64), R
+
+
+@pytest.mark.parametrize("frame", ["root", "heading", "world"])
+def test_keypoint_cloud_vectors_are_in_the_clouds_frame(frame):
+    """The cloud comes in ``frame``, the keypoints in the world: the vectors are the world
+    nearest-point vectors rotated into ``frame``."""
+    rng = np.random.default_rng(5)
+    x = _inputs(rng)
+    x["pose"][:, :3] += np.array([0.4, -0.3, 0.5], np.float32)  # the root far from the world origin
+    pw = x["pts"].astype(np.float64)
+    want = np.zeros((N, K, 3))
+    for w in range(N):
+        t, R = _frame_of(x["pose"][w], frame)
+        x["pts"][w] = np.where(x["label"][w, :, None] != 0, (pw[w] - t) @ R, 0.0)
+        ok = x["label"][w] != 0
+        for k in range(K):
+            if ok.any():
+                d = pw[w][ok] - x["kp"][w, k]
+                want[w, k] = d[np.argmin((d ** 2).sum(1))] @ R
+    layout = dk.student_layout(J, A, K, H)
+    proprio = wp.zeros((N, layout[-1][1] + layout[-1][2]), dtype=float, device=DEV)
+    out, _ = _run(x, np.ones(N, np.int32), proprio, advance=False, frame=frame)
+    np.testing.assert_allclose(out[:, -3 * K:].reshape(N, K, 3), want, atol=1e-5)
+    assert np.abs(want[:2]).max() > 0.1 and not want[2].any()  # world 2 sees nothing
 
 
 def test_gather_and_goal_mask():

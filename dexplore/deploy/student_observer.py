@@ -109,7 +109,7 @@ class StudentObserver:
         with wp.ScopedDevice("cpu"):
             dk.student_proprio(self.root_pose, self.joint_q, self.prev_action, self.keypoints, self.points, self.label,
                                self.count, t.bank.arrays.manip, t.seq, t.frame, self.reset, self.history,
-                               self.proprio, self.point_mask, advance=True)
+                               self.proprio, self.point_mask, points_frame=self.frame_kind, advance=True)
         return {"proprio": self.proprio.numpy().copy(), "points": self.points.numpy().reshape(1, -1, 3).copy(),
                 "point_mask": self.point_mask.numpy().astype(np.float32),
                 "goals": obs[:, self.goal_cols].astype(np.float32)}

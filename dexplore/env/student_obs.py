@@ -155,5 +155,6 @@ class StudentObservation:
             dk.draw_goal_mask(reset, self._rng_counter, self._goal_prob, self._goal_mask, seed=self.seed)
             dk.student_proprio(env.root_pose, w.joint_q, env.prev_action, w.keypoints, self._points,
                                self.camera.point_label, self.camera.valid_count, self._manip, env.seq, env.frame,
-                               reset, self.cfg.history, self._proprio, self._point_mask, advance=advance)
+                               reset, self.cfg.history, self._proprio, self._point_mask,
+                               points_frame=self.cfg.camera.frame, advance=advance)
             dk.gather_columns(env.obs, self._goal_cols, self._goal_row)
