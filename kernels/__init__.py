@@ -19,7 +19,8 @@ from .points import farthest_points, points_to_root
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
 from .rewards import ERROR_TERMS, REWARD_TERMS, compute_rewards
-from .student_obs import draw_goal_mask, gather_columns, student_layout, student_proprio
+from .student_obs import (POINTS_FRAMES, STUDENT_OBS_VERSION, draw_goal_mask, gather_columns, student_layout,
+                          student_proprio)
 from .scopes import (draw_uniforms, sample_start_frames, scope_record, scope_record_rollouts, scope_reset, scope_update,
                      start_weights)
 from .surface import surface_vectors, surface_vectors_frames
@@ -39,5 +40,5 @@ __all__ = [
     "pinhole_rays", "sample_camera_poses", "depth_to_points", "mesh_depth", "LABEL_EMPTY", "LABEL_OBJECT", "LABEL_HAND",
     "corrupt_depth", "jitter_camera_poses",
     "farthest_points", "points_to_root",
-    "student_layout", "student_proprio", "gather_columns", "draw_goal_mask",
+    "POINTS_FRAMES", "STUDENT_OBS_VERSION", "student_layout", "student_proprio", "gather_columns", "draw_goal_mask",
 ]

@@ -24,10 +24,17 @@ from .quat import rot6d_col0, rot6d_col1
 
 wp.set_module_options({"enable_backward": False})
 
-__all__ = ["POINTS_FRAMES", "student_layout", "student_proprio", "gather_columns", "draw_goal_mask"]
+__all__ = ["POINTS_FRAMES", "STUDENT_OBS_VERSION", "student_layout", "student_proprio", "gather_columns",
+           "draw_goal_mask"]
 
 POINTS_FRAMES = ("world", "root", "heading")
 """The frames a student's cloud can be in (module docstring), in the kernel's code order."""
+
+STUDENT_OBS_VERSION = 2
+"""Version of what the proprioception row means (its blocks, their frames and units). Student
+checkpoints and exports record it; one of another version is refused, since its weights were
+fit to inputs of another meaning; one without it counts as version 1 (`docs/distillation.md`
+lists what each version means)."""
 
 
 def student_layout(dof_count: int, action_count: int, keypoint_count: int, history: int) -> list[tuple[str, int, int]]:

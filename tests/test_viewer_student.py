@@ -1,7 +1,8 @@
 """dexplore-view of a dexplore-distill student on CPU: a one-iteration student of the tiny teacher
 of test_distill.py plays a few frames; each frame's recorded point cloud, labels and camera pose
 are the student camera's own arrays; the rollout file keeps them (and files without them still
-load); the scene draws the frustum where the camera looks and the cloud coloured by label."""
+load); the scene draws the frustum where the camera looks and the cloud coloured by label; a
+student of another hand or of an older observation version is refused by name."""
 
 from __future__ import annotations
 
@@ -163,3 +164,55 @@ def test_a_student_of_another_hand_is_refused_by_name(student):
     with pytest.raises(CheckpointError, match=r"distilled for hand 'inspire', its task is 'allegro'") as e:
         load_student(ckpt, "cpu", hand="allegro")
     assert str(ckpt) in str(e.value)
+
+
+def test_a_student_of_an_older_observation_version_is_refused_by_name(student, tmp_path, capsys):
+    """A checkpoint without the observation version (one distilled before the keypoint_cloud block
+    was put in the cloud's frame) is refused by dexplore-eval, -export, -view and a resume, in one
+    line naming the checkpoint and both versions, and nothing is written; an export of one is
+    refused by the Controller naming its manifest."""
+    import json
+    import shutil
+
+    import dexplore_kernels as dk
+    from dexplore.cli import evaluate as eval_cli
+    from dexplore.cli import export as export_cli
+    from dexplore.cli import view as view_cli
+    from dexplore.deploy import Controller, DeployError
+    from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
+
+    assert dk.STUDENT_OBS_VERSION == 2
+    assert load_checkpoint(latest_checkpoint(student / "checkpoints"))["dims"]["observation_version"] == 2
+    old = tmp_path / "old"
+    shutil.copytree(student, old, ignore=shutil.ignore_patterns("tensorboard", "eval"))
+    ckpt = latest_checkpoint(old / "checkpoints")
+    ck = load_checkpoint(ckpt)
+    del ck["dims"]["observation_version"]
+    save_checkpoint(ckpt, ck)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    commands = {"dexplore-eval": lambda: eval_cli.main([str(old), "--split", "train", "--max-sequences", "1",
+                                                        "--device", "cpu", "--out", str(tmp_path / "eval-out")]),
+                "dexplore-export": lambda: export_cli.main([str(old), "--out", str(tmp_path / "export-out")]),
+                "dexplore-view": lambda: view_cli.main([str(old), "--worlds", "1", "--frames", "2", "--device", "cpu",
+                                                        "--port", str(free_port()), "--seconds", "0.1"]),
+                "dexplore-distill": lambda: distill_cli.main(["--resume", str(old), "--iterations", "2",
+                                                              "--no-evaluate"])}
+    for prog, run in commands.items():
+        capsys.readouterr()
+        assert run() == 2, prog
+        err = "\n".join(x for x in capsys.readouterr().err.strip().splitlines()
+                        if x != "dexplore-distill: loading Warp, Newton and torch...")
+        assert err.startswith(f"{prog}: error: {ckpt}: ") and "\n" not in err, (prog, err)
+        assert "observation version 1, this dexplore makes version 2" in err, (prog, err)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    # an export of such a student (here: a manifest without the version) is refused by the Controller
+    out = tmp_path / "export"
+    assert export_cli.main([str(student), "--out", str(out)]) == 0
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["observation"]["version"] == 2
+    Controller(out, camera_pose=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0))  # its own version loads
+    del m["observation"]["version"]
+    (out / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(DeployError, match=r"observation version 1, this dexplore makes version 2") as e:
+        Controller(out, camera_pose=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0))
+    assert str(out / "manifest.json") in str(e.value)

@@ -72,6 +72,19 @@ def _resume_plan(cfg, rest: list[str]):
     return dataclasses.replace(saved, **changes, resume=Path(saved_path.parent), run_dir=Path(saved_path.parent))
 
 
+def _check_resumable(run_dir: Path) -> None:
+    """Refuse, before anything is built, a run whose latest checkpoint holds a student of another
+    observation version (`dexplore.learn.dagger.check_observation_version`); the resume itself
+    names a missing or damaged checkpoint."""
+    from dexplore.learn.checkpoint import latest_checkpoint, load_checkpoint
+    from dexplore.learn.dagger import check_observation_version
+
+    path = latest_checkpoint(Path(run_dir) / "checkpoints")
+    if path is not None:
+        dims = load_checkpoint(path).get("dims")
+        check_observation_version(path, dims if isinstance(dims, dict) else {})
+
+
 def distill_task(tcfg, cfg, device: str):
     """The teacher's task (its `TrainConfig`) with the distillation's world count, device and seed."""
     env_cfg = dataclasses.replace(tcfg.env, world_count=cfg.world_count, device=device, seed=cfg.seed)
@@ -157,6 +170,7 @@ def run_distill(cfg, rest: list[str]) -> Path:
         if cfg.overwrite:
             raise SystemExit(f"{PROG}: --resume {cfg.resume} continues that run and --overwrite would delete it")
         cfg = _resume_plan(cfg, rest)
+        _check_resumable(cfg.resume)
     cfg = cfg.validate()  # malformed options (camera, goals, schedules) fail here, before anything is built
     device = resolve_device(cfg.device)
     teacher, teacher_dir, teacher_ckpt, tcfg, hand = load_teacher(cfg, device)

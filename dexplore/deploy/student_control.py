@@ -38,7 +38,16 @@ class StudentControl:
         from dexplore.env.config import EnvConfigError
         from dexplore.env.student_obs import GOAL_GROUPS, parse_goals
 
+        import dexplore_kernels as dk
+
+        from .manifest import MANIFEST
+
         self.ctl, m = ctl, ctl.manifest
+        version = m["observation"].get("version", 1) if isinstance(m["observation"], dict) else None
+        if version != dk.STUDENT_OBS_VERSION:
+            raise DeployError(f"{ctl.export_dir / MANIFEST}: a student export of observation version {version!r}, this "
+                              f"dexplore makes version {dk.STUDENT_OBS_VERSION} (its inputs meant other things: "
+                              f"distill and export it again)")
         cam = m["camera"]
         if (intrinsics is None) != (image_size is None):
             raise DeployError("intrinsics and image_size: give both (another camera image) or neither (the manifest's)")

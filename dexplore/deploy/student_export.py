@@ -21,8 +21,9 @@ _UNITS = {"wrist_pos": "m, world (the palm root)", "wrist_rot": "6D rotation (tw
           "joint_pos": "rad (finger joints, model order)", "prev_action": "[-1, 1] applied action",
           "onset": "0/1: the reference manipulates the object at the current frame",
           "cloud_empty": "0/1: no filled point slot",
-          "keypoint_cloud": "m per robot keypoint (manifest hand.keypoints): the nearest filled cloud point "
-                            "(observation.points_frame) minus the keypoint (world), as the env computes it"}
+          "keypoint_cloud": "m per robot keypoint (manifest hand.keypoints): the nearest filled cloud point minus "
+                            "the keypoint, both in observation.points_frame (the keypoints, world, moved there "
+                            "with the palm root's pose, as the cloud is)"}
 
 
 def student_units(name: str) -> str:
@@ -94,7 +95,8 @@ def export_student(run: Path, fmt: str, out: Path | None, prog: str = "dexplore-
                "outputs": m["io"]["outputs"], "batch_axis": 0, "dtype": "float32"}
     m["teacher_observation"] = m.pop("observation")
     m["observation"] = {
-        "proprio_size": student.proprio_dim, "history": obs_cfg.history, "num_points": N,
+        "version": dk.STUDENT_OBS_VERSION, "proprio_size": student.proprio_dim, "history": obs_cfg.history,
+        "num_points": N,
         "points_frame": obs_cfg.camera.frame,
         "blocks": [{"name": n, "start": s, "size": k, "units": student_units(n)} for n, s, k in blocks],
         "goal_groups": [{"name": g, "size": student.goal_dims[g], "teacher_columns": cols[g]} for g in GOAL_GROUPS],

@@ -23,6 +23,7 @@ from typing import Any
 
 import torch
 
+import dexplore_kernels as dk
 from dexplore.learn.checkpoint import (atomic_write, capture_rng_state, latest_checkpoint, load_checkpoint,
                                        restore_rng_state, save_checkpoint, write_latest)
 from dexplore.learn.distill_config import DistillConfig, distill_config_to_json
@@ -32,7 +33,7 @@ from dexplore.learn.logger import METRICS_FILE, RunLogger, truncate_lines
 from dexplore.learn.runner import seed_everything
 from dexplore.learn.student import StudentPolicy
 
-__all__ = ["DaggerTrainer", "STUDENT_KIND", "student_dims"]
+__all__ = ["DaggerTrainer", "STUDENT_KIND", "student_dims", "check_dims", "check_observation_version"]
 
 STUDENT_KIND = "dexplore-student"
 """``kind`` of a student checkpoint (a teacher checkpoint has none)."""
@@ -41,14 +42,26 @@ STUDENT_KIND = "dexplore-student"
 def student_dims(sobs, env) -> dict:
     """The input and output sizes a student of this env and observation has (checkpoints keep
     them; a student is refused by an env that makes other sizes)."""
-    return {"hand": env.hand.name, "proprio_dim": int(sobs.proprio_dim), "priv_dim": int(env.num_obs),
+    return {"hand": env.hand.name, "observation_version": int(dk.STUDENT_OBS_VERSION),
+            "proprio_dim": int(sobs.proprio_dim), "priv_dim": int(env.num_obs),
             "goal_dims": {k: int(v) for k, v in sobs.goal_dims.items()}, "action_dim": int(env.num_actions),
             "num_points": int(sobs.num_points), "history": int(sobs.cfg.history),
             "horizons": [int(h) for h in env.cfg.horizons]}
 
 
+def check_observation_version(source, saved: dict) -> None:
+    """CheckpointError naming ``source`` when the student's ``saved`` dims record another
+    observation version than ``dexplore_kernels.STUDENT_OBS_VERSION`` (none recorded: version 1)."""
+    version = saved.get("observation_version", 1)
+    if version != dk.STUDENT_OBS_VERSION:
+        raise CheckpointError(f"{source}: the student was distilled on student observation version {version!r}, this "
+                              f"dexplore makes version {dk.STUDENT_OBS_VERSION} (its inputs meant other things: "
+                              f"distill it again)")
+
+
 def check_dims(source, saved: dict, want: dict) -> None:
-    """CheckpointError naming ``source`` and the first size that differs."""
+    """CheckpointError naming ``source`` and the observation version or first size that differs."""
+    check_observation_version(source, saved)
     for key in ("hand", "proprio_dim", "priv_dim", "goal_dims", "action_dim", "num_points", "history", "horizons"):
         if saved.get(key) != want[key]:
             raise CheckpointError(f"{source}: the student was distilled for {key} {saved.get(key)!r}, this env makes "

@@ -31,11 +31,17 @@ def _obs_config(d: dict) -> StudentObsConfig:
 
 def load_student(checkpoint: Path, device: str, hand: str | None = None) -> tuple[StudentPolicy, dict]:
     """The student module (eval mode, on ``device``) of a dexplore-distill checkpoint, and the
-    checkpoint; CheckpointError naming the file when it is not one, when its weights do not fit,
-    or (``hand`` given: the name of the task's hand) when it was distilled for another hand."""
+    checkpoint; CheckpointError naming the file when it is not one, when it was distilled on
+    another observation version (``dexplore_kernels.STUDENT_OBS_VERSION``), when its weights do not
+    fit, or (``hand`` given: the name of the task's hand) when it was distilled for another hand."""
     ck = load_checkpoint(checkpoint, map_location=device)
     if not is_student_checkpoint(ck):
         raise CheckpointError(f"{checkpoint}: not a dexplore-distill student checkpoint")
+    from dexplore.learn.dagger import check_observation_version
+
+    if not isinstance(ck.get("dims"), dict):
+        raise CheckpointError(f"{checkpoint}: a student checkpoint without its dims")
+    check_observation_version(checkpoint, ck["dims"])
     if hand is not None and ck["dims"].get("hand") != hand:
         raise CheckpointError(f"{checkpoint}: the student was distilled for hand {ck['dims'].get('hand')!r}, its task is "
                               f"{hand!r}")
