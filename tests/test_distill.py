@@ -192,3 +192,17 @@ def test_help_and_presets():
     for name in distill_preset_names():
         cfg = load_distill_preset(name).validate()
         assert cfg.world_count >= 1
+
+
+def test_presets_parse_without_warnings():
+    """Every preset's nested fields (e.g. student.sa_mlps, a tuple of tuples) load as the types
+    the config declares, so tyro parses them without a warning on stderr."""
+    import warnings
+
+    from dexplore.learn.distill_config import distill_preset_names
+
+    for name in distill_preset_names():
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            cfg, _, _ = distill_cli.parse_args(["--preset", name, "--teacher", "runs/x"])
+        assert all(type(w) is tuple for w in cfg.student.sa_mlps), (name, cfg.student.sa_mlps)

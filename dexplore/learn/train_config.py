@@ -91,8 +91,15 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESET_DIR.glob("*.toml")) if PRESET_DIR.is_dir() else []
 
 
+def _tupled(value):
+    """A TOML/JSON list, and every list inside it, as a tuple (the fields' type: e.g.
+    ``tuple[tuple[int, ...], ...]``); other values unchanged."""
+    return tuple(_tupled(v) for v in value) if isinstance(value, list | tuple) else value
+
+
 def _apply(obj, values: dict, where: str):
-    """dataclasses.replace, recursively, with type coercion of lists to tuples and checks."""
+    """dataclasses.replace, recursively, with type coercion of lists (nested ones too) to tuples
+    and checks."""
     fields = {f.name: f for f in dataclasses.fields(obj)}
     changes = {}
     hints = typing.get_type_hints(type(obj))
@@ -107,7 +114,7 @@ def _apply(obj, values: dict, where: str):
         else:
             hint = str(hints.get(key, ""))
             if isinstance(value, list):
-                value = tuple(value)
+                value = _tupled(value)
             if "Path" in hint and isinstance(value, str):
                 value = Path(value)
             changes[key] = value
