@@ -21,9 +21,10 @@ import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable
-import zipfile
 
 import numpy as np
+
+from dexplore.data.npz_fields import read_npz_fields
 
 __all__ = [
     "FORMAT_VERSION",
@@ -253,35 +254,19 @@ def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterab
 
 
 def _read_fields(path: Path) -> dict[str, np.ndarray]:
-    """Every key of the archive, each read on its own so that a field the file cannot give
-    without unpickling (an object array) is named; unknown and missing keys are refused."""
-    where = str(path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):  # a bare .npy array, not an archive of keys
-                raise ReferenceError(f"{where}: not an .npz archive of reference keys (a single {data.dtype} array)")
-            missing = [k for k in _REQUIRED_KEYS if k not in data.files]
-            if missing:
-                raise ReferenceError(f"{where}: missing keys {missing} (is this a dexplore reference?)")
-            unknown = [k for k in data.files if k not in _FILE_KEYS]
-            if unknown:
-                raise ReferenceError(f"{where}: unknown keys {unknown} (a reference holds {', '.join(_FILE_KEYS)})")
-            raw = {}
-            for key in data.files:
-                try:
-                    raw[key] = data[key]
-                except ValueError as exc:
-                    if "allow_pickle" not in str(exc):
-                        raise
-                    what = (f"a float array of shape (T, {', '.join(map(str, _ARRAY_SHAPES[key]))})"
-                            if key in _ARRAY_SHAPES else _SCALAR_EXPECTED[_SCALAR_KINDS[key]])
-                    raise ReferenceError(f"{where}: {key} must be {what}, got an object array "
-                                         f"(readable only by unpickling)") from None
-    except ReferenceError:
-        raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ReferenceError(f"{where}: cannot read the file (truncated or corrupt?): {exc}") from None
-    return raw
+    """Every key of the archive (:func:`read_npz_fields`): unknown and missing keys and object
+    arrays are refused."""
+
+    def object_array(key: str) -> str:
+        what = (f"a float array of shape (T, {', '.join(map(str, _ARRAY_SHAPES[key]))})"
+                if key in _ARRAY_SHAPES else _SCALAR_EXPECTED[_SCALAR_KINDS[key]])
+        return f"{key} must be {what}, got an object array (readable only by unpickling)"
+
+    return read_npz_fields(
+        path, required=_REQUIRED_KEYS, allowed=_FILE_KEYS, error=ReferenceError,
+        not_archive="not an .npz archive of reference keys (a single {dtype} array)",
+        missing_hint=" (is this a dexplore reference?)",
+        unknown_hint=f" (a reference holds {', '.join(_FILE_KEYS)})", object_array=object_array)
 
 
 def _scalar(raw: dict[str, np.ndarray], key: str, where: str):

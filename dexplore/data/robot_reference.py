@@ -24,12 +24,13 @@ Arrays (float32, world frame, metres, radians, quaternions ``(x, y, z, w)``), ``
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from dexplore.data.npz_fields import read_npz_fields
 
 __all__ = ["ROBOT_FORMAT_VERSION", "MIMIC_TOLERANCE", "RobotReferenceError", "RobotReference",
            "save_robot_reference", "load_robot_reference", "load_robot_references"]
@@ -203,28 +204,11 @@ def load_robot_reference(path: str | Path) -> RobotReference:
     where = str(path)
     if not path.is_file():
         raise RobotReferenceError(f"{where}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):
-                raise RobotReferenceError(f"{where}: not an .npz archive of robot-reference keys")
-            missing = [k for k in _FILE_KEYS if k not in data.files]
-            if missing:
-                raise RobotReferenceError(f"{where}: missing keys {missing} (is this a dexplore robot reference?)")
-            unknown = [k for k in data.files if k not in _FILE_KEYS]
-            if unknown:
-                raise RobotReferenceError(f"{where}: unknown keys {unknown}")
-            raw = {}
-            for k in data.files:
-                try:
-                    raw[k] = data[k]
-                except ValueError as exc:
-                    if "allow_pickle" not in str(exc):
-                        raise
-                    raise RobotReferenceError(f"{where}: {k}: an object array (readable only by unpickling)") from None
-    except RobotReferenceError:
-        raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise RobotReferenceError(f"{where}: cannot read the file (truncated or corrupt?): {exc}") from None
+    raw = read_npz_fields(
+        path, required=_FILE_KEYS, allowed=_FILE_KEYS, error=RobotReferenceError,
+        not_archive="not an .npz archive of robot-reference keys",
+        missing_hint=" (is this a dexplore robot reference?)", unknown_hint="",
+        object_array=lambda key: f"{key}: an object array (readable only by unpickling)")
 
     def scalar(key: str, kinds: str):
         a = raw[key]
