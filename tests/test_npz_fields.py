@@ -48,3 +48,16 @@ def test_truncated_file(tmp_path):
     cut.write_bytes(good.read_bytes()[:200])
     with pytest.raises(RobotReferenceError, match=r"cut\.npz: cannot read the file \(truncated or corrupt\?\)"):
         load_robot_reference(cut)
+
+
+def test_bare_npy_array_is_refused_by_both_readers(tmp_path):
+    from dexplore.data.reference import ReferenceError, load_reference
+
+    bare = tmp_path / "bare.npz"
+    with open(bare, "wb") as f:
+        np.save(f, np.zeros(3, np.float32))
+    with pytest.raises(RobotReferenceError, match=r"bare\.npz: not an \.npz archive of robot-reference keys$"):
+        load_robot_reference(bare)
+    with pytest.raises(ReferenceError,
+                       match=r"bare\.npz: not an \.npz archive of reference keys \(a single float32 array\)$"):
+        load_reference(bare)

@@ -26,9 +26,10 @@ def read_npz_fields(path: Path, *, required: Sequence[str], allowed: Sequence[st
     """
     where = str(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):  # a bare .npy array, not an archive of keys
-                raise error(f"{where}: {not_archive.format(dtype=data.dtype)}")
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):  # a bare .npy array (no context manager), not an archive
+            raise error(f"{where}: {not_archive.format(dtype=data.dtype)}")
+        with data:
             missing = [k for k in required if k not in data.files]
             if missing:
                 raise error(f"{where}: missing keys {missing}{missing_hint}")
