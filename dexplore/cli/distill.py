@@ -22,6 +22,8 @@ from pathlib import Path
 __all__ = ["main", "parse_args", "run_distill", "load_teacher", "distill_task", "build_trainer"]
 
 PROG = "dexplore-distill"
+DISTILL_RUN_FILES = ("metrics.jsonl", "distill_config.json", "teacher_task.json")
+"""Files of a student run folder (beside RUN_FOLDERS) that ``--overwrite`` deletes."""
 _RESUME_FLAGS = ("--iterations", "--time-budget-s", "--evaluate", "--no-evaluate", "--device", "--progress-bar",
                  "--no-progress-bar", "--resume")
 
@@ -103,26 +105,6 @@ def load_teacher(cfg, device: str):
     return getattr(policy, "__wrapped__", policy), run_dir, ckpt, tcfg, hand
 
 
-def _claim(run_dir: Path, overwrite: bool) -> None:
-    import shutil
-
-    from dexplore.learn.run_folder import RUN_FOLDERS, held_run
-
-    files = ("metrics.jsonl", "distill_config.json", "teacher_task.json")
-    found = held_run(run_dir) + [f for f in files if (run_dir / f).is_file() and f not in held_run(run_dir)]
-    if not found:
-        return
-    if not overwrite:
-        raise SystemExit(f"{PROG}: {run_dir} already holds a run ({', '.join(found)}): pass --resume {run_dir} to "
-                         f"continue it, --overwrite to replace it, or another --run-dir")
-    for name in files:
-        (run_dir / name).unlink(missing_ok=True)
-    for name in RUN_FOLDERS:
-        if (run_dir / name).is_dir():
-            shutil.rmtree(run_dir / name)
-    print(f"{PROG}: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
-
-
 def build_trainer(cfg, task, sequences, hand, teacher, run_dir: Path):
     """The distillation env (the teacher's task on ``sequences``), its student observation and
     the `DaggerTrainer` writing to ``run_dir``."""
@@ -162,7 +144,9 @@ def run_distill(cfg, rest: list[str]) -> Path:
     corpus = load_run_corpus(task.corpus, task.references)
     train = corpus.subset(task.split, task.max_sequences)
     if cfg.resume is None:
-        _claim(run_dir, cfg.overwrite)
+        from dexplore.learn.run_folder import claim_run_folder
+
+        claim_run_folder(run_dir, cfg.overwrite, PROG, files=DISTILL_RUN_FILES)
     print(f"{PROG}: teacher {teacher_ckpt} ({hand.name}), {len(train)} sequences, {cfg.world_count} worlds on "
           f"{device} ({wp.get_device(device).name}) -> {run_dir}", flush=True)
     trainer = build_trainer(cfg, task, train, hand, teacher, run_dir)

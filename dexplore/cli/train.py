@@ -108,28 +108,6 @@ def source_revision(path: Path | None = None) -> dict | None:
         return None
 
 
-def _claim_run_dir(run_dir: Path, overwrite: bool, rank: int) -> None:
-    """Refuse a fresh run in a folder that holds one (unless ``overwrite``: then rank 0 deletes
-    that run's files, and only those)."""
-    import shutil
-
-    from dexplore.learn.run_folder import RUN_FILES, RUN_FOLDERS, held_run
-
-    found = held_run(run_dir)
-    if not found:
-        return
-    if not overwrite:
-        raise SystemExit(f"dexplore-train: {run_dir} already holds a run ({', '.join(found)}): pass "
-                         f"--resume {run_dir} to continue it, --overwrite to replace it, or another --run-dir")
-    if rank == 0:
-        for name in RUN_FILES:
-            (run_dir / name).unlink(missing_ok=True)
-        for name in RUN_FOLDERS:
-            if (run_dir / name).is_dir():
-                shutil.rmtree(run_dir / name)
-        print(f"dexplore-train: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
-
-
 def _write_config(path: Path, cfg) -> None:
     """The run's resolved config, written atomically (what --resume and dexplore-eval read)."""
     from dexplore.learn.checkpoint import atomic_write
@@ -205,7 +183,9 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         corpus = load_run_corpus(cfg.corpus, cfg.references)
     train = corpus.subset(cfg.split, cfg.max_sequences)
     if cfg.resume is None:  # after the inputs are checked, before anything is written
-        _claim_run_dir(run_dir, cfg.overwrite, rank)
+        from dexplore.learn.run_folder import claim_run_folder
+
+        claim_run_folder(run_dir, cfg.overwrite, "dexplore-train", delete=rank == 0)
         # every rank checks the folder before rank 0 writes into it (else a later rank finds
         # the fresh run's own files and refuses it)
         distributed.barrier()

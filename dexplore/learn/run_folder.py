@@ -4,9 +4,11 @@ run's checkpoint and task settings from a folder or a checkpoint file."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
+from typing import Sequence
 
-__all__ = ["RUN_FILES", "RUN_FOLDERS", "held_run", "resolve_run"]
+__all__ = ["RUN_FILES", "RUN_FOLDERS", "held_run", "claim_run_folder", "resolve_run"]
 
 RUN_FILES = ("metrics.jsonl", "train_config.json", "provenance.json", "config.json")
 """Files of a run folder (beside the folders RUN_FOLDERS) that ``--overwrite`` deletes."""
@@ -21,6 +23,31 @@ def held_run(run_dir: Path) -> list[str]:
     if checkpoints:
         found.append(f"{checkpoints} checkpoint(s)")
     return found
+
+
+def claim_run_folder(run_dir: Path, overwrite: bool, prog: str, *, files: Sequence[str] = RUN_FILES,
+                     delete: bool = True) -> None:
+    """Refuse a fresh run in ``run_dir`` when it holds one (:func:`held_run`, or any of ``files``):
+    exits with ``prog: RUN already holds a run (...)`` naming --resume / --overwrite / --run-dir.
+
+    With ``overwrite`` it deletes that run's ``files`` and RUN_FOLDERS, and only those, and says
+    so; ``delete=False`` (every rank but 0 of a multi-process run) checks without deleting."""
+    run_dir = Path(run_dir)
+    held = held_run(run_dir)
+    found = held + [f for f in files if (run_dir / f).is_file() and f not in held]
+    if not found:
+        return
+    if not overwrite:
+        raise SystemExit(f"{prog}: {run_dir} already holds a run ({', '.join(found)}): pass --resume {run_dir} to "
+                         f"continue it, --overwrite to replace it, or another --run-dir")
+    if not delete:
+        return
+    for name in files:
+        (run_dir / name).unlink(missing_ok=True)
+    for name in RUN_FOLDERS:
+        if (run_dir / name).is_dir():
+            shutil.rmtree(run_dir / name)
+    print(f"{prog}: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
 
 
 def resolve_run(target: Path, prog: str, config: Path | None = None):
