@@ -20,20 +20,23 @@ from dexplore.learn.train_config import PresetError, load_preset, preset_names
 from conftest import TINY_TRAIN as TINY
 
 
-def _console_modules() -> list[str]:
-    """The module of every console script pyproject.toml declares, so a new command is covered."""
+def _console_scripts() -> list[tuple[str, str]]:
+    """(name, module) of every console script pyproject.toml declares, so a new command is covered."""
     import tomllib
     from pathlib import Path
 
     scripts = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
-    return sorted({target.split(":")[0] for target in scripts.values()})
+    return sorted((name, target.split(":")[0]) for name, target in scripts.items())
 
 
-@pytest.mark.parametrize("module", _console_modules())
-def test_help(module):
+@pytest.mark.parametrize("script,module", _console_scripts())
+def test_help(script, module):
+    """--help works and names the command as its console script, not the module's file path
+    (``python -m`` runs it with sys.argv[0] = the file)."""
     out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "usage" in out.stdout.lower()
+    first = out.stdout.lstrip().splitlines()[0]
+    assert first.startswith(f"usage: {script} "), first
 
 
 @pytest.mark.parametrize("name", preset_names())

@@ -10,7 +10,7 @@ __all__ = ["main"]
 def main(argv: list[str] | None = None) -> int:
     from dexplore.data.synthetic.__main__ import main as generate
 
-    generate(argv)
+    generate(argv, prog="dexplore-corpus")
     return 0
 
 

@@ -42,7 +42,7 @@ def parse_args(argv: list[str]):
     preset, rest = _split_preset(argv)
     base = load_distill_preset(preset) if preset else DistillConfig()
     desc = (__doc__ or "") + f"\nPresets (--preset NAME): {', '.join(distill_preset_names())}."
-    return tyro.cli(DistillConfig, default=base, args=rest, description=desc), preset, rest
+    return tyro.cli(DistillConfig, prog=PROG, default=base, args=rest, description=desc), preset, rest
 
 
 def _named_flags(argv: list[str]) -> list[str]:

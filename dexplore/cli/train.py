@@ -46,7 +46,7 @@ def parse_args(argv: list[str] | None = None):
     preset, rest = _split_preset(argv)
     base = load_preset(preset) if preset else TrainConfig()
     desc = (__doc__ or "") + f"\nPresets (--preset NAME): {', '.join(preset_names())}."
-    cfg = tyro.cli(TrainConfig, default=base, args=rest, description=desc)
+    cfg = tyro.cli(TrainConfig, prog="dexplore-train", default=base, args=rest, description=desc)
     named = flags_given(rest)
     taken = [f"{_flag(('sim', k))} (use {_flag(('env', k))})" for k in SET_BY_CALLER if ("sim", k) in named]
     if taken:  # the world is built from the task's values, so these would be silently ignored

@@ -51,8 +51,9 @@ class CorpusArgs:
     """Object lag behind the hand [frames] (0 = clean)."""
 
 
-def main(argv: list[str] | None = None) -> Path:
-    args = tyro.cli(CorpusArgs, args=argv)
+def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.synthetic") -> Path:
+    """Generate the corpus the arguments ``argv`` ask for (``prog`` names the command in --help)."""
+    args = tyro.cli(CorpusArgs, prog=prog, args=argv)
     noise = MocapNoise(args.jitter, args.penetration_offset, args.time_offset)
     preset = corpus_preset(args.preset) if args.preset else None
     objects = list(args.objects) or (list(preset.objects) if preset else None)
