@@ -56,3 +56,24 @@ def test_playback_controls_without_browser():
         np.testing.assert_allclose(v.scene.handles["/object"].position,
                                    r.object_pose[v.frame, :3], atol=0.02)
     assert not port_open(port)
+
+
+def test_scene_builds_without_warnings():
+    """Showing a rollout draws every handle with viser's current API: no DeprecationWarning
+    (the skeleton's width is 3 screen pixels, as ``line_width=3`` drew it)."""
+    import warnings
+
+    import viser
+
+    from dexplore.viewer.scene import RolloutScene
+
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        scene = RolloutScene(server)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            scene.show(toy_rollout(T=5), 2)
+        skeleton = scene.handles["/reference/skeleton"]
+        assert skeleton.thickness == 3.0 and skeleton.thickness_units == "screen"
+    finally:
+        server.stop()

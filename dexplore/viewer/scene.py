@@ -102,7 +102,7 @@ class RolloutScene:
                 receive_shadow=False)
         bones = np.zeros((20, 2, 3), np.float32)
         self.handles["/reference/skeleton"] = scene.add_line_segments(
-            "/reference/skeleton", bones, colors=GHOST_COLOR, line_width=3.0)
+            "/reference/skeleton", bones, colors=GHOST_COLOR, thickness=3.0, thickness_units="screen")
         self.handles["/reference/keypoints"] = scene.add_point_cloud(
             "/reference/keypoints", np.zeros((21, 3), np.float32), colors=GHOST_COLOR,
             point_size=0.005, point_shape="circle")
