@@ -101,8 +101,11 @@ def test_distill_checkpoint_resume_evaluate(teacher, tmp_path, capsys):
     summary = json.loads((run / "eval/summary.json").read_text())["splits"]["train"]
     assert 0.0 <= summary["success_rate"] <= 100.0 and 0.0 <= summary["contact_ratio"] <= 100.0
     assert "vision_success_rate" in summary and (run / "eval/table2.md").is_file()
+    capsys.readouterr()
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu",
                           "--latent-samples", "2", "--out", str(tmp_path / "samples")]) == 0
+    said = capsys.readouterr().out
+    assert "standard error over 2 prior samples per sequence) over 1 sequences" in said and "palm" not in said
     out = json.loads((tmp_path / "samples/eval/train.json").read_text())
     assert out["overall"]["rollouts"] == 2 and out["overall"]["fingertip_spread_cm"] > 0.0
     # a student is no teacher

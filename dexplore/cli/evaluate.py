@@ -172,7 +172,8 @@ def _evaluate_student(a, p) -> int:
     actor = StudentActor(student, ck, goals=goals, seed=a.seed, source=ckpt)
     out = a.out or run_dir
     evaluate_run(out, actor, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
-                 repeats=a.latent_samples, perturb=0.0, seed=a.seed, method=f"Dexplore (vision, goals {a.goal})")
+                 repeats=a.latent_samples, perturb=0.0, seed=a.seed, method=f"Dexplore (vision, goals {a.goal})",
+                 latent_samples=True)
     return 0
 
 

@@ -16,13 +16,13 @@ from .phases import corpus_phases, format_failure_phases, write_failure_phases
 from .rollout import evaluate, table1_markdown, table2_markdown, write_eval
 from .tracking import hand_tracking, write_tracking
 
-__all__ = ["evaluate_noisy_run", "evaluate_run"]
+__all__ = ["evaluate_noisy_run", "evaluate_run", "split_summary_line"]
 
 
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
                  repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
                  tracking: bool = False, export_references: Path | None = None, source: str = "",
-                 method: str | None = None) -> dict:
+                 method: str | None = None, latent_samples: bool = False) -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
     ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
     ``perturb`` / ``seed``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
@@ -32,7 +32,8 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
     ``<split>_tracking.json`` / ``.txt`` (`dexplore.eval.tracking`). ``export_references``: a folder
     the rollouts are written to as robot references (`dexplore.eval.export_references`; ``source``
     names the policy). ``method``: the tables' method name (default: from ``cfg.env.rse`` and
-    ``cfg.env.task``)."""
+    ``cfg.env.task``). ``latent_samples``: the ``repeats`` are a student's prior samples of its
+    latent (no palm offset), which the printed summary line says (:func:`split_summary_line`)."""
     out = Path(run_dir) / "eval"
     splits = splits or cfg.eval_splits
     max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
@@ -66,14 +67,7 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         if tracking:
             write_tracking(out, split, hand_tracking(result, phases))
         summary["splits"][split] = result["overall"]
-        o = result["overall"]
-        spread = (f" (+- {o['success_rate_sem']:.1f} standard error over {o['repeats']} rollouts each, palm moved "
-                  f"up to {1000 * o['perturb_m']:.0f} mm)" if repeats > 1 else "")
-        print(f"dexplore-eval: {split}: success {o['success_rate']:.1f}%{spread} over {o['sequences']} sequences, "
-              f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm; "
-              f"vision success {o['vision_success_rate']:.1f}%, contact ratio {o['contact_ratio']:.1f}%"
-              + (f"; fingertip spread over repeats {o['fingertip_spread_cm']:.2f} cm" if "fingertip_spread_cm" in o
-                 else ""), flush=True)
+        print(split_summary_line(split, result["overall"], latent_samples), flush=True)
         ended = collections.Counter(r["ended_by"] for r in result["sequences"] if not r["success"])
         if ended:
             print(f"dexplore-eval: {split}: failed rollouts ended by "
@@ -89,6 +83,25 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
     (out / "table2.md").write_text(table2_markdown(summary["splits"], hand.name, method) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def split_summary_line(split: str, o: dict, latent_samples: bool = False) -> str:
+    """The one line dexplore-eval prints per split from its overall results ``o`` (the rollout
+    summary of `dexplore.eval.rollout.evaluate`). With several rollouts per sequence
+    (``o["repeats"]`` > 1; absent: 1) it gives the success rate's standard error and how the rollouts differ: palm offsets up to
+    ``o["perturb_m"]`` (--repeats), or ``latent_samples``: prior samples of a student's latent."""
+    k, spread = o.get("repeats", 1), ""
+    if k > 1:
+        how = (f"{k} prior samples per sequence" if latent_samples
+               else f"{k} rollouts each, palm moved up to {1000 * o['perturb_m']:.0f} mm")
+        spread = f" (+- {o['success_rate_sem']:.1f} standard error over {how})"
+    line = (f"dexplore-eval: {split}: success {o['success_rate']:.1f}%{spread} over {o['sequences']} sequences, "
+            f"T_err {o['T_err_all']:.2f} cm, R_err {o['R_err_all']:.3f} rad, E_finger {o['E_finger_all']:.2f} cm; "
+            f"vision success {o['vision_success_rate']:.1f}%, contact ratio {o['contact_ratio']:.1f}%")
+    if "fingertip_spread_cm" in o:
+        line += (f"; fingertip spread over {'prior samples' if latent_samples else 'repeats'} "
+                 f"{o['fingertip_spread_cm']:.2f} cm")
+    return line
 
 
 def evaluate_noisy_run(run_dir: Path, inference, learned_std, cfg, hand, corpus, device: str, scales, *,
