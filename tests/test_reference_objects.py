@@ -118,3 +118,16 @@ def test_open_user_mesh_is_refused_unless_the_env_repairs_it(tmp_path):
     assert env.objects[0].mesh.is_watertight
     with pytest.raises(EnvConfigError, match="object_mesh_repair must be"):
         EnvConfig(object_mesh_repair="voxel").validate()
+
+
+def test_family_object_reference_loads_without_known_objects(tmp_path):
+    """load_reference's default knows the family objects beside the library (a family-object
+    file needed known_objects= before); an unknown name is still refused, naming the library."""
+    from dexplore.data.reference import ReferenceError
+
+    ref = load_corpus().get("box_000").replace(object_id="mug_r040_h090")
+    assert load_reference(save_reference(ref, tmp_path / "fam.npz")).object_id == "mug_r040_h090"
+    save_reference(ref.replace(object_id="mug_r041_h090"), tmp_path / "bad.npz")
+    with pytest.raises(ReferenceError, match=r"bad\.npz: object_id: unknown object 'mug_r041_h090': not a library "
+                                             r"object \(.*box.*; or one of the 55 family objects\)"):
+        load_reference(tmp_path / "bad.npz")

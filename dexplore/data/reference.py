@@ -82,8 +82,8 @@ class Reference:
     object_quat: np.ndarray
     """Object frame orientation, unit quaternions xyzw, (T, 4) float32."""
     object_id: str
-    """Object mesh: a library name (``dexplore.assets.objects.object_names()``) or a mesh file
-    path (relative paths are relative to the reference file's folder)."""
+    """Object mesh: a library or family object name (``dexplore.assets.objects.known_object_names()``)
+    or a mesh file path (relative paths are relative to the reference file's folder)."""
     fps: float
     """Frame rate [Hz], > 0."""
     side: str = "right"
@@ -232,14 +232,20 @@ def save_reference(ref: Reference, path: str | Path) -> Path:
 
 
 def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterable[str] | None) -> None:
-    """Raise :class:`ReferenceError` unless ``object_id`` is a known library name or an
+    """Raise :class:`ReferenceError` unless ``object_id`` is a known object name or an
     existing mesh file (absolute, or relative to ``base_dir``).
 
-    ``known_objects=None`` uses the bundled library (``dexplore.assets.objects``)."""
+    ``known_objects=None`` knows every object loadable by name: the bundled library and the
+    family objects (``dexplore.assets.objects.known_object_names``)."""
     if known_objects is None:
-        from dexplore.assets.objects import object_names
+        from dexplore.assets.object_families import family_object_names
+        from dexplore.assets.objects import known_object_names, object_names
 
-        known_objects = object_names()
+        known_objects = known_object_names()
+        listed = f"{', '.join(sorted(object_names()))}; or one of the {len(family_object_names())} family objects"
+    else:
+        known_objects = list(known_objects)
+        listed = ", ".join(sorted(known_objects))
     if object_id in set(known_objects):
         return
     p = Path(object_id)
@@ -248,7 +254,7 @@ def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterab
     if p.is_file():
         return
     raise ReferenceError(
-        f"object_id: unknown object {object_id!r}: not a library object ({', '.join(sorted(known_objects))})"
+        f"object_id: unknown object {object_id!r}: not a library object ({listed})"
         f" and not an existing mesh file ({p})"
     )
 
@@ -283,8 +289,8 @@ def load_reference(path: str | Path, *, known_objects: Iterable[str] | None = No
 
     Args:
         path: the ``.npz`` file.
-        known_objects: library object names accepted as ``object_id``; ``None`` = the bundled
-            library. A non-library id must be an existing mesh path (relative ones are taken
+        known_objects: object names accepted as ``object_id``; ``None`` = the bundled library
+            and the family objects. Any other id must be an existing mesh path (relative ones are taken
             relative to the file's folder).
     Raises:
         ReferenceError: one line naming the file, the key and what it should hold: a
