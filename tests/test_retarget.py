@@ -155,3 +155,14 @@ def test_one_retargeter_retargets_sequence_after_sequence(retargeted, human):
     third = r.retarget(human)
     np.testing.assert_array_equal(third.joint_q, robot.joint_q)
     np.testing.assert_array_equal(third.root_pose, robot.root_pose)
+
+
+def test_object_penetration_of_a_family_object():
+    """A family object is found by name (it was taken for a mesh path and failed to load):
+    a point at its centroid is inside by the half-width, one beside it is not."""
+    from dexplore.baselines.retarget import object_penetration
+
+    pts = np.array([[[0.0, 0.0, 0.0]], [[0.5, 0.0, 0.0]]])   # (T=2, P=1, 3), object at the origin
+    pose_q = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
+    depth = object_penetration(pts, np.zeros((2, 3)), pose_q, "box_060x060x060", source="/nowhere/ref.npz")
+    assert depth[1] == 0.0 and depth[0] == pytest.approx(0.03, abs=1e-6)

@@ -211,14 +211,15 @@ def _object_id(ref: Reference) -> str:
 def object_penetration(points: np.ndarray, obj_pos: np.ndarray, obj_quat: np.ndarray, object_id: str,
                        source: str | None = None) -> np.ndarray:
     """Deepest point of ``points`` (T, P, 3) [m, world] inside the object mesh at each frame's pose
-    (T,) [m]; 0 where every point is outside."""
+    (T,) [m]; 0 where every point is outside. ``object_id``: a library or family object name, or a
+    mesh path (relative to the folder of ``source``, the reference file)."""
     import trimesh
 
     from dexplore.assets.meshes import load_mesh
-    from dexplore.assets.objects import object_mesh, object_names
+    from dexplore.assets.objects import known_object_names, object_mesh
     from dexplore.data.rotations import quat_conj
 
-    if object_id in object_names():
+    if object_id in known_object_names():
         mesh = object_mesh(object_id)
     else:
         p = Path(object_id)
