@@ -13,7 +13,7 @@ from .contacts import contacts_from_mujoco
 from .depth import (LABEL_EMPTY, LABEL_HAND, LABEL_OBJECT, depth_to_points, mesh_depth, pinhole_rays,
                     sample_camera_poses)
 from .frames import body_poses, keypoints_from_bodies, world_bodies
-from .joint_tracking import joint_tracking_reward
+from .joint_tracking import build_strict_observations, joint_tracking_reward, strict_observation_layout
 from .points import farthest_points, points_to_root
 from .observations import build_observations, obs_dim, observation_layout
 from .reference import KeypointMap, ReferenceArrays
@@ -32,6 +32,7 @@ __all__ = [
     "world_bodies", "keypoints_from_bodies", "body_poses",
     "gather_joints", "check_divergence", "world_flags_to_mask", "world_flags_to_global_mask",
     "REWARD_TERMS", "ERROR_TERMS", "compute_rewards", "joint_tracking_reward",
+    "strict_observation_layout", "build_strict_observations",
     "TERMINATION_CRITERIA", "compute_terminations",
     "scope_reset", "scope_record", "scope_record_rollouts", "scope_update", "start_weights", "sample_start_frames", "draw_uniforms",
     "observation_layout", "obs_dim", "build_observations",

@@ -152,6 +152,24 @@ def test_d_is_queried_at_the_keypoints_and_every_hand_body(env):
     assert dict((n, z) for n, _, z in layout)["surf_vec"] == 3 * pts.shape[1]
 
 
+def test_main_observation_is_the_observation_kernels_row(env):
+    """The main task's row is exactly build_observations' (bit for bit) and holds no strict-task
+    block: the strict tracker's targets are appended only with task="strict"."""
+    from dexplore.env.hand_points import observation_layout
+
+    env.reset()
+    env.step(torch.zeros(env.num_envs, env.num_actions))
+    assert not env.strict and env.main_obs is env.obs and not any(n.startswith("strict") for n, _, _ in env.obs_layout)
+    assert env.obs_layout == observation_layout(env.hand, env.cfg.horizons)
+    w = env.world
+    with wp.ScopedDevice("cpu"):
+        again = wp.zeros(env.obs.shape, dtype=float)
+        dk.build_observations(w.joint_q, w.joint_qd, env.prev_action, w.keypoints, env.root_pose, env.root_vel,
+                              env.obj_pose, env.obj_vel, env.surf_vec, env.contact, env.seq, env.frame,
+                              env.bank.arrays, env.kmap, env.horizons, again, heading_only=env.cfg.heading_only)
+    np.testing.assert_array_equal(again.numpy(), env.obs.numpy())
+
+
 def test_scope_counts_rollouts_in_the_step(env):
     """Rollouts that end inside the step are credited to the frames they visited."""
     env.reset()

@@ -1,5 +1,6 @@
 """The strict tracker (EnvConfig.task = "strict"): its terminations fire at its fixed thresholds in a
-hand-computed case, and a tiny strict-tracking run trains on CPU through dexplore-train."""
+hand-computed case, its observation shows the robot reference's joint and root targets, and a tiny
+strict-tracking run trains on CPU through dexplore-train."""
 
 from __future__ import annotations
 
@@ -75,6 +76,39 @@ def retarget_env(retargeted):
     return env, shifts
 
 
+def test_observation_shows_the_joint_and_root_targets(retarget_env, retargeted):
+    """After the main row (unchanged), each goal horizon's strict block holds the robot reference's
+    joint angles minus the hand's and its root position minus the hand's (root frame), at the
+    clamped frame ahead: checked against the robot reference itself."""
+    from scipy.spatial.transform import Rotation
+
+    from dexplore.env.hand_points import observation_layout
+
+    env, _ = retarget_env
+    spec, (rob, _) = retargeted
+    env.reset_for_evaluation(np.arange(env.num_envs))
+    for _ in range(2):
+        env.step(torch.zeros(env.num_envs, env.num_actions))
+    main = observation_layout(spec, env.cfg.horizons)
+    J, H = spec.num_finger_dofs, len(env.cfg.horizons)
+    assert env.obs_layout[:len(main)] == main and env.main_obs_dim == main[-1][1] + main[-1][2]
+    assert env.num_obs == env.main_obs_dim + H * (J + 3) == env.obs.shape[1]
+    blocks = {n: (s, k) for n, s, k in env.obs_layout}
+    obs, q, root, frame = env.obs.numpy(), env.world.joint_q.numpy(), env.world.wrist_pose.numpy(), env.frame.numpy()
+    assert not env.cfg.heading_only and frame.min() >= 1
+    seen = 0.0
+    for w in range(env.num_envs):  # every world tracks rob's joints and root (only keypoints / object shifted)
+        inv = Rotation.from_quat(root[w, 3:]).inv()
+        for j, k in enumerate(env.cfg.horizons):
+            f = min(frame[w] + k, rob.num_frames - 1)
+            s, z = blocks[f"strict{j}/joint_delta"]
+            np.testing.assert_allclose(obs[w, s:s + z], rob.joint_q[f] - q[w], atol=1e-5)
+            s, z = blocks[f"strict{j}/root_pos_delta"]
+            np.testing.assert_allclose(obs[w, s:s + z], inv.apply(rob.root_pose[f, :3] - root[w, :3]), atol=1e-5)
+            seen = max(seen, float(np.abs(rob.joint_q[f] - q[w]).max()))
+    assert seen > 1e-3  # the targets are not where the hand already is
+
+
 def test_tiny_strict_run_trains(retargeted, tmp_path):
     from dexplore.cli import train as train_cli
 
@@ -101,3 +135,11 @@ def test_tiny_strict_run_trains(retargeted, tmp_path):
     assert "strict tracker" in (run / "eval" / "table1.md").read_text()
     (exported,) = load_robot_references(out)
     np.testing.assert_array_equal(exported.human_fingertips, robots[0].human_fingertips)
+    # its policy takes the strict row (joint and root targets after the main row): evaluation built
+    # that env above; dexplore-export, whose observer builds the main row only, refuses it in one line
+    from dexplore.deploy.errors import DeployError
+    from dexplore.deploy.export import export_run
+
+    with pytest.raises(DeployError, match=r"model_\d+\.pt: a strict-tracker policy \(--task strict\)"):
+        export_run(run, "torchscript", tmp_path / "export")
+    assert not (tmp_path / "export").exists()

@@ -101,7 +101,7 @@ def load_teacher(cfg, device: str):
         raise CheckpointError(f"{ckpt}: a dexplore-distill student checkpoint, not a dexplore-train teacher")
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(tcfg.env.hand)
-    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, tcfg.env.horizons)
+    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, tcfg.env.horizons, tcfg.env.task)
     return getattr(policy, "__wrapped__", policy), run_dir, ckpt, tcfg, hand
 
 

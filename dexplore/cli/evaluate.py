@@ -128,7 +128,8 @@ def _main(argv: list[str] | None) -> int:
     device = resolve_device(a.device)
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
-    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons)  # before the env is built
+    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons,
+                        cfg.env.task)  # before the env is built
     if cfg.env.task == "strict":  # the strict tracker's corpus is a folder of robot references
         from dexplore.env.strict import load_robot_corpus
 

@@ -114,6 +114,9 @@ def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None
     policy, ck = load_policy(ckpt, "cpu")
     policy = getattr(policy, "__wrapped__", policy)
     hand = load_hand(cfg.env.hand)
+    if cfg.env.task == "strict":  # the deployed observer builds the main task's row only
+        raise DeployError(f"{ckpt}: a strict-tracker policy (--task strict) observes robot-reference joint targets "
+                          f"that the exported observer does not build; export a Dexplore policy")
     num_obs = int(ck["model"]["actor.0.weight"].shape[1])
     check_policy_inputs(ckpt, num_obs, hand, cfg.env.horizons)
     if ck["model"]["log_std"].shape[0] != hand.num_actions:

@@ -63,21 +63,27 @@ def keypoint_map(hand, device) -> dk.KeypointMap:
     return kmap
 
 
-def observation_layout(hand, horizons) -> list[tuple[str, int, int]]:
-    """The env's observation layout for ``hand`` and goal ``horizons`` (`dexplore_kernels.observation_layout`)."""
+def observation_layout(hand, horizons, task: str = "dexplore") -> list[tuple[str, int, int]]:
+    """The env's observation layout for ``hand`` and goal ``horizons`` (`dexplore_kernels.observation_layout`);
+    ``task="strict"`` appends the strict tracker's joint and root targets
+    (`dexplore_kernels.strict_observation_layout`)."""
     k = len(hand.keypoints)
-    return dk.observation_layout(hand.num_finger_dofs, hand.num_actions, k, len(hand.contact_bodies), k,
-                                 len(contact_pairs(hand)), REF_KEYPOINTS, horizons,
-                                 surface_point_count=len(surface_points(hand)))
+    layout = dk.observation_layout(hand.num_finger_dofs, hand.num_actions, k, len(hand.contact_bodies), k,
+                                   len(contact_pairs(hand)), REF_KEYPOINTS, horizons,
+                                   surface_point_count=len(surface_points(hand)))
+    if task == "strict":
+        layout += dk.strict_observation_layout(hand.num_finger_dofs, horizons, layout[-1][1] + layout[-1][2])
+    return layout
 
 
-def check_policy_inputs(source, num_obs: int, hand, horizons) -> None:
+def check_policy_inputs(source, num_obs: int, hand, horizons, task: str = "dexplore") -> None:
     """Raise `EnvConfigError` naming ``source`` (a checkpoint file) unless a policy of ``num_obs``
-    inputs fits the env's observation row for ``hand`` and ``horizons``."""
-    layout = observation_layout(hand, horizons)
+    inputs fits the env's observation row for ``hand``, ``horizons`` and ``task``."""
+    layout = observation_layout(hand, horizons, task)
     want = layout[-1][1] + layout[-1][2]
     if int(num_obs) != want:
         d = next(size for name, _, size in layout if name == "surf_vec") // 3
-        raise EnvConfigError(f"{source}: the policy takes {num_obs} observations, the {hand.name} env with horizons "
+        what = "strict-task env" if task == "strict" else "env"
+        raise EnvConfigError(f"{source}: the policy takes {num_obs} observations, the {hand.name} {what} with horizons "
                              f"{tuple(horizons)} makes {want} (D at {d} points: {len(hand.keypoints)} keypoints and "
                              f"the hand bodies' joints); it was trained with another observation layout")

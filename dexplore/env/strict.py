@@ -13,6 +13,9 @@ RSE's scopes. Against :class:`DexploreEnv`'s own task it changes only inputs and
   (:func:`apply_robot_targets`).
 - A joint-angle term, ``strict_joint_weight * exp(-strict_joint_lambda * e_q^2)``, is added to the
   reward (``dexplore_kernels.joint_tracking_reward``).
+- The observation row is the main task's followed by, per goal horizon, the robot reference's
+  joint angles minus the hand's and its root position minus the hand's in the root frame
+  (``dexplore_kernels.build_strict_observations``; layout in ``docs/table1-baselines.md``).
 - :func:`strict_env_config`: terminations I-III only, at ``strict_thresholds`` (frozen envelopes),
   D and contact terms and criteria off, uniform kinematic weight, no start cache, uniform starts.
 """

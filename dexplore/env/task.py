@@ -193,9 +193,13 @@ class DexploreEnv:
             if (J, A, K, B) != spec:  # the layout below is computed from the spec alone
                 raise ValueError(f"{hand.name}: the world has {(J, A, K, B)} finger DoFs, actions, keypoints and "
                                  f"contact bodies; its spec names {spec}")
-            self.obs_layout = hp.observation_layout(hand, cfg.horizons)
+            self.obs_layout = hp.observation_layout(hand, cfg.horizons, cfg.task)
             self.num_obs = self.obs_layout[-1][1] + self.obs_layout[-1][2]
             self.obs = wp.zeros((n, self.num_obs), dtype=float)
+            main = hp.observation_layout(hand, cfg.horizons)
+            self.main_obs_dim = main[-1][1] + main[-1][2]
+            # the strict task's targets follow the main row: the main kernel writes a view of its columns
+            self.main_obs = self.obs[:, :self.main_obs_dim] if self.strict else self.obs
             # sim-to-real options (off: none of this runs, the step is what it was without them)
             std = obs_noise_std(self.obs_layout, cfg.obs_noise)
             self.obs_noise_on = bool(std.any())
@@ -378,7 +382,12 @@ class DexploreEnv:
         self._sense(changed)
         dk.build_observations(w.joint_q, w.joint_qd, self.prev_action, w.keypoints, self.root_pose, self.root_vel,
                               self.obj_pose, self.obj_vel, self.surf_vec, self.contact, self.seq, self.frame,
-                              self.bank.arrays, self.kmap, self.horizons, self.obs, heading_only=self.cfg.heading_only)
+                              self.bank.arrays, self.kmap, self.horizons, self.main_obs,
+                              heading_only=self.cfg.heading_only)
+        if self.strict:
+            dk.build_strict_observations(self.seq, self.frame, w.joint_q, self.root_pose, self.ref_joint_q,
+                                         self.ref_root, self.bank.arrays.length, self.horizons, self.obs,
+                                         self.main_obs_dim, heading_only=self.cfg.heading_only)
         if self.obs_noise_on:
             wp.launch(s2r.add_obs_noise, dim=self.obs.shape, inputs=[self.obs_noise_std, self.noise_counter,
                                                                      self.cfg.seed + 3], outputs=[self.obs])
