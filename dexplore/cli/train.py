@@ -46,7 +46,7 @@ def parse_args(argv: list[str] | None = None):
     preset, rest = _split_preset(argv)
     base = load_preset(preset) if preset else TrainConfig()
     desc = (__doc__ or "") + f"\nPresets (--preset NAME): {', '.join(preset_names())}."
-    cfg = tyro.cli(TrainConfig, default=base, args=rest, description=desc)
+    cfg = tyro.cli(TrainConfig, prog="dexplore-train", default=base, args=rest, description=desc)
     named = flags_given(rest)
     taken = [f"{_flag(('sim', k))} (use {_flag(('env', k))})" for k in SET_BY_CALLER if ("sim", k) in named]
     if taken:  # the world is built from the task's values, so these would be silently ignored
@@ -106,28 +106,6 @@ def source_revision(path: Path | None = None) -> dict | None:
         return {"commit": head.stdout.strip(), "dirty": bool(dirty.stdout.strip()) if dirty.returncode == 0 else None}
     except (OSError, subprocess.SubprocessError):
         return None
-
-
-def _claim_run_dir(run_dir: Path, overwrite: bool, rank: int) -> None:
-    """Refuse a fresh run in a folder that holds one (unless ``overwrite``: then rank 0 deletes
-    that run's files, and only those)."""
-    import shutil
-
-    from dexplore.learn.run_folder import RUN_FILES, RUN_FOLDERS, held_run
-
-    found = held_run(run_dir)
-    if not found:
-        return
-    if not overwrite:
-        raise SystemExit(f"dexplore-train: {run_dir} already holds a run ({', '.join(found)}): pass "
-                         f"--resume {run_dir} to continue it, --overwrite to replace it, or another --run-dir")
-    if rank == 0:
-        for name in RUN_FILES:
-            (run_dir / name).unlink(missing_ok=True)
-        for name in RUN_FOLDERS:
-            if (run_dir / name).is_dir():
-                shutil.rmtree(run_dir / name)
-        print(f"dexplore-train: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
 
 
 def _write_config(path: Path, cfg) -> None:
@@ -205,7 +183,9 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         corpus = load_run_corpus(cfg.corpus, cfg.references)
     train = corpus.subset(cfg.split, cfg.max_sequences)
     if cfg.resume is None:  # after the inputs are checked, before anything is written
-        _claim_run_dir(run_dir, cfg.overwrite, rank)
+        from dexplore.learn.run_folder import claim_run_folder
+
+        claim_run_folder(run_dir, cfg.overwrite, "dexplore-train", delete=rank == 0)
         # every rank checks the folder before rank 0 writes into it (else a later rank finds
         # the fresh run's own files and refuses it)
         distributed.barrier()
