@@ -55,10 +55,13 @@ def closure_grid(hand_name: str, kind: str = "closures") -> list[tuple[np.ndarra
     return grid
 
 
-def run_sequence(hand, ref, grid, substeps: int, close_frames: int, lead: int, before: int) -> dict:
+def run_sequence(hand, ref, grid, substeps: int, close_frames: int, lead: int, before: int,
+                 sim_overrides: dict | None = None) -> dict:
+    """The search on one sequence; ``sim_overrides`` (`SimConfig` fields) change its physics."""
     n = len(grid)
     env = DexploreEnv(hand, Corpus((ref,)), EnvConfig(hand=hand.name, world_count=n, device="cpu"),
-                      SimConfig(world_count=n, substeps=substeps, wrist_frame="world", randomize=False),
+                      SimConfig(world_count=n, substeps=substeps, wrist_frame="world", randomize=False,
+                                **(sim_overrides or {})),
                       world_sequences=np.zeros(n, int))
     w, bank = env.world, env.bank
     length = int(bank.lengths[0])

@@ -21,6 +21,7 @@ import warp as wp
 import newton
 from newton import JointTargetMode
 
+from .collision_filter import filtered_hand_shapes
 from .config import SimConfig
 from .randomize import Randomization, restitution_solref, restitution_to_damping_ratio, solref_to_ke_kd
 
@@ -237,7 +238,10 @@ def _hull_meshes(obj) -> list[newton.Mesh]:
     return [newton.Mesh(np.asarray(v, np.float32), np.asarray(f, np.int32).flatten()) for v, f in obj.hulls]
 
 
-def _env_builder(hb, meshes, obj, scale: float, cfg: SimConfig, hand_init_pos) -> newton.ModelBuilder:
+def _env_builder(hb, meshes, obj, scale: float, cfg: SimConfig, hand_init_pos,
+                 table_filtered: Sequence[int] = ()) -> newton.ModelBuilder:
+    """One world: the hand, the object on its hulls at ``scale``, the table; the hand shapes
+    ``table_filtered`` (indices into ``hb``) get no contact with the table."""
     eb = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(eb)
     eb.rigid_gap = cfg.contact_gap
@@ -256,8 +260,10 @@ def _env_builder(hb, meshes, obj, scale: float, cfg: SimConfig, hand_init_pos) -
         eb.add_shape_convex_hull(body, mesh=m, scale=(scale, scale, scale), cfg=sc, label=f"{OBJECT_LABEL}_hull{k}",
                                  custom_attributes={"mujoco:geom_priority": 1})
     hx, hy, hz = cfg.table_half_extents
-    eb.add_shape_box(-1, xform=wp.transform((0.0, 0.0, -hz), wp.quat_identity()), hx=hx, hy=hy, hz=hz,
-                     label=TABLE_LABEL)
+    table = eb.add_shape_box(-1, xform=wp.transform((0.0, 0.0, -hz), wp.quat_identity()), hx=hx, hy=hy, hz=hz,
+                             label=TABLE_LABEL)
+    for s in table_filtered:  # add_builder put the hand's shapes first, in hb's order
+        eb.add_shape_collision_filter_pair(int(s), table)
     return eb
 
 
@@ -277,6 +283,7 @@ def build_model(hand, objects, object_index: np.ndarray, rnd: Randomization, cfg
     hb = build_hand_builder(hand, cfg)
     n_hand_bodies = hb.body_count
     layout = hand_layout(hand, hb, n_hand_bodies)
+    table_filtered = filtered_hand_shapes(hb, layout.root_body, cfg.collision_filter)
     meshes = {}
     envs = {}
     group = object_index.astype(np.int64) * cfg.shape_scale_bins + rnd.shape_bin
@@ -296,7 +303,8 @@ def build_model(hand, objects, object_index: np.ndarray, rnd: Randomization, cfg
             o = int(object_index[start])
             if o not in meshes:
                 meshes[o] = _hull_meshes(objects[o])
-            envs[g] = _env_builder(hb, meshes[o], objects[o], float(rnd.shape_scale[start]), cfg, hand_init_pos)
+            envs[g] = _env_builder(hb, meshes[o], objects[o], float(rnd.shape_scale[start]), cfg, hand_init_pos,
+                                   table_filtered)
         scene.replicate(envs[g], stop - start)
         start = stop
     t1 = time.perf_counter()

@@ -5,6 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 
+COLLISION_FILTERS = ("none", "palm_table", "hand_table")
+"""The values of `SimConfig.collision_filter` (`dexplore.sim.collision_filter` says what each removes)."""
+
+
 class SimConfigError(ValueError):
     """A `SimConfig` field is out of range or inconsistent."""
 
@@ -61,6 +65,12 @@ class SimConfig:
     rollouts identically with either (`experiments/results/h200-2026-12-14-rse-to-1260s/gap1_repeats4/`),
     while MuJoCo Warp carries a third fewer contacts and late training runs 1.11x faster
     (`bench_train/` there, H200)."""
+
+    collision_filter: str = "none"
+    """Contact pairs removed at build (`dexplore.sim.collision_filter`): "none", "palm_table"
+    (the palm's shapes against the table) or "hand_table" (every hand shape against the
+    table). Each is a task change (every hand shape can reach the table), to be checked with
+    ``dexplore-eval --sim collision_filter=...`` before use."""
 
     wrist_armature: float = 0.01
     """Armature [kg m^2] added to the three wrist hinges (at least this much). The rx-ry-rz
@@ -162,6 +172,8 @@ class SimConfig:
         need(0.0 < self.min_damping_ratio <= 1.0, "min_damping_ratio must be in (0, 1]")
         need(not self.restitution_to_damping or self.contact_timeconst >= 2.0 * self.control_dt / self.substeps,
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
+        need(self.collision_filter in COLLISION_FILTERS,
+             f"collision_filter {self.collision_filter!r} is not one of {', '.join(COLLISION_FILTERS)}")
         need(self.density > 0.0, "density must be > 0")
         need(self.wrist_armature >= 0.0, "wrist_armature must be >= 0")
         for name in ("pd_gain_scale", "effort_limit_scale"):
