@@ -55,6 +55,12 @@ class SimConfig:
     """Constraint rows per world (contacts x cone rows + joint limits)."""
     nconmax: int = 96
     """Contacts per world (MuJoCo Warp's pool is nconmax * world_count)."""
+    capacity_file: str = ""
+    """A peak-count measurement (JSON of ``experiments/measure_capacity.py``, see
+    `dexplore.sim.peak_counts`); when given, `nconmax` and `njmax` are replaced at build by its
+    peaks times (1 + `capacity_margin`). Empty (default): `nconmax` and `njmax` as set."""
+    capacity_margin: float = 0.25
+    """Head-room over the measured peaks when `capacity_file` sizes the buffers."""
     multiccd: bool = True
     """MuJoCo multi-point convex collision: several contacts per flat hull-table / hull-box
     pair instead of one (a box on one contact point rocks and sinks)."""
@@ -166,6 +172,14 @@ class SimConfig:
         need(self.iterations >= 1 and self.ls_iterations >= 1, "iterations and ls_iterations must be >= 1")
         need(self.impratio >= 1.0, "impratio must be >= 1")
         need(self.njmax >= 1 and self.nconmax >= 1, "njmax and nconmax must be >= 1")
+        need(self.capacity_margin >= 0.0, "capacity_margin must be >= 0")
+        if self.capacity_file:
+            from .peak_counts import read_peaks  # reads a small JSON; warp only on use
+
+            try:
+                read_peaks(self.capacity_file)
+            except ValueError as e:
+                raise SimConfigError(f"SimConfig: capacity_file {e}") from None
         need(0.0 <= self.contact_gap < 0.05, "contact_gap must be in [0, 0.05) m")
         need(self.friction > 0.0, "friction must be > 0")
         need(0.0 < self.restitution < 1.0, "restitution must be in (0, 1)")

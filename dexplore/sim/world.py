@@ -27,6 +27,7 @@ from . import control as ck
 from . import readout as rk
 from .builder import apply_material, build_model
 from .config import SimConfig
+from .peak_counts import read_peaks, sizes_from_peaks
 from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
                         scale_hand_drives)
 from .reset import write_reset_state
@@ -74,6 +75,10 @@ class HandObjectWorld:
         """
         self = object.__new__(cls)
         cfg.validate()
+        if cfg.capacity_file:
+            nconmax, njmax = sizes_from_peaks(read_peaks(cfg.capacity_file), cfg.capacity_margin)
+            _log.info(f"contact buffers from {cfg.capacity_file}: nconmax {nconmax}, njmax {njmax}")
+            cfg = dataclasses.replace(cfg, nconmax=nconmax, njmax=njmax)
         self.cfg, self.hand, self.objects = cfg, hand, list(objects)
         self.object_index = np.asarray(object_index).copy()
         self.rng = np.random.default_rng(cfg.seed)
@@ -108,6 +113,9 @@ class HandObjectWorld:
             self._collide()
             self._readouts()
         self.graph = None
+        self.substep_probe = None
+        """Called after every physics substep when set (device work only, e.g. a
+        `dexplore.sim.peak_counts.PeakCounter`); set it before the first step, which captures it."""
         self.build_times["total_s"] = time.perf_counter() - t0
         _log.info(f"built {n} worlds in {self.build_times['total_s']:.1f} s")
         return self
@@ -223,6 +231,8 @@ class HandObjectWorld:
         s0, s1 = self.state, self._state_1
         for _ in range(cfg.substeps):
             self.solver.step(s0, s1, self.control, None, cfg.physics_dt)
+            if self.substep_probe is not None:
+                self.substep_probe()
             s0, s1 = s1, s0
         if s0 is not self.state:  # odd substeps: bring the result back into self.state
             for name in ("joint_q", "joint_qd", "body_q", "body_qd"):

@@ -1,0 +1,105 @@
+"""Peak contact / constraint counts (dexplore.sim.peak_counts) on CPU: the kernels against NumPy,
+a 2-world rollout's peaks, buffers sized from them, and the measuring script."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import warp as wp
+
+from dexplore.assets.hands import load_hand
+from dexplore.assets.objects import load_object
+from dexplore.sim.config import SimConfig, SimConfigError
+from dexplore.sim.peak_counts import PeakCounter, count_world_contacts, fold_peaks, sizes_from_peaks
+from dexplore.sim.world import HandObjectWorld
+
+REPO = Path(__file__).resolve().parents[1]
+PALM_DOWN = np.array([0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)])
+
+
+def test_kernels_keep_running_maxima_like_numpy():
+    rng = np.random.default_rng(0)
+    nworld, pool = 3, 16
+    counts = wp.zeros(nworld, dtype=int)
+    peak_c, peak_e, totals = (wp.zeros(n, dtype=int) for n in (nworld, nworld, 2))
+    want_c, want_e, want_t = np.zeros(nworld, int), np.zeros(nworld, int), np.zeros(2, int)
+    for nacon in (5, 16, 0, 20):  # 20: more wanted than the pool holds (only 16 stored)
+        world = rng.integers(0, nworld, pool)
+        nefc = rng.integers(0, 50, nworld)
+        ncol = int(rng.integers(0, 30))
+        a_nacon, a_ncol = wp.array([nacon], dtype=int), wp.array([ncol], dtype=int)
+        wp.launch(count_world_contacts, dim=pool, inputs=[a_nacon, wp.array(world, dtype=int)], outputs=[counts])
+        wp.launch(fold_peaks, dim=nworld, inputs=[counts, wp.array(nefc, dtype=int), a_nacon, a_ncol],
+                  outputs=[peak_c, peak_e, totals])
+        want_c = np.maximum(want_c, np.bincount(world[:min(nacon, pool)], minlength=nworld))
+        want_e = np.maximum(want_e, nefc)
+        want_t = np.maximum(want_t, [nacon, ncol])
+        assert counts.numpy().tolist() == [0] * nworld  # cleared for the next substep
+    assert peak_c.numpy().tolist() == want_c.tolist()
+    assert peak_e.numpy().tolist() == want_e.tolist()
+    assert totals.numpy().tolist() == want_t.tolist()
+
+
+def _rollout(cfg: SimConfig) -> dict:
+    """Both worlds' palms pressed on their object (box, sphere), then 8 steps of seeded random
+    actions, the peaks counted after every substep."""
+    hand = load_hand("inspire")
+    w = HandObjectWorld.build(hand, [load_object("box"), load_object("sphere")], np.array([0, 1]), cfg)
+    counter = PeakCounter(w.solver)
+    w.substep_probe = counter
+    n = cfg.world_count
+    r = np.array([o.rest_height for o in w.objects])
+    wrist = np.stack([[-0.12, 0.0, ri + 0.061 - 0.024, *PALM_DOWN] for ri in r])
+    fq = np.tile(np.clip(0.0, w.layout.finger_lower, w.layout.finger_upper), (n, 1))
+    obj = np.stack([[0, 0, ri, 0, 0, 0, 1.0] for ri in r])
+    w.reset(np.ones(n, bool), wrist, fq, obj)
+    rng = np.random.default_rng(1)
+    for _ in range(8):
+        w.actions.assign(rng.uniform(-1, 1, (n, w.action_dim)).astype(np.float32))
+        w.step()
+    return counter.summary()
+
+
+def test_a_rollout_fits_buffers_sized_from_its_own_peaks(tmp_path):
+    base_cfg = SimConfig(world_count=2, substeps=2, randomize=False)
+    peaks = _rollout(base_cfg)
+    assert peaks["nconmax"] == base_cfg.nconmax and peaks["njmax"] == base_cfg.njmax
+    # hulls on the table and the palm on the object: several contacts per world, 3 rows each
+    assert min(peaks["contacts_per_world"]) >= 2 and peaks["peak_constraints_per_world"] >= 6
+    assert peaks["peak_contacts_total"] < peaks["naconmax"] and peaks["peak_constraints_per_world"] < peaks["njmax"]
+    assert not peaks["overflow"]
+    f = tmp_path / "peaks.json"
+    f.write_text(json.dumps(peaks))
+    nconmax, njmax = sizes_from_peaks(peaks, 0.25)
+    assert nconmax < base_cfg.nconmax and njmax < base_cfg.njmax
+    sized = _rollout(SimConfig(world_count=2, substeps=2, randomize=False, capacity_file=str(f)))
+    assert (sized["nconmax"], sized["njmax"]) == (nconmax, njmax)  # the file set the buffers
+    assert not sized["overflow"]
+    assert sized["peak_contacts_total"] <= sized["naconmax"]
+    # a pool of one contact per world is too small for the same rollout, and the counter says so
+    tiny = _rollout(SimConfig(world_count=2, substeps=2, randomize=False, nconmax=1))
+    assert tiny["overflow"] and tiny["peak_contacts_total"] > tiny["naconmax"]
+
+
+def test_a_bad_capacity_file_is_refused_in_one_line(tmp_path):
+    bad = tmp_path / "peaks.json"
+    bad.write_text('{"worlds": 2}')
+    with pytest.raises(SimConfigError, match=f"capacity_file {bad}: a capacity measurement needs"):
+        SimConfig(world_count=1, capacity_file=str(bad)).validate()
+    with pytest.raises(SimConfigError, match="cannot read"):
+        SimConfig(world_count=1, capacity_file=str(tmp_path / "missing.json")).validate()
+    bad.write_text("{")
+    with pytest.raises(SimConfigError, match="not JSON"):
+        SimConfig(world_count=1, capacity_file=str(bad)).validate()
+
+
+def test_measure_capacity_script_writes_the_peaks(tmp_path):
+    out = tmp_path / "peaks.json"
+    subprocess.run([sys.executable, str(REPO / "experiments" / "measure_capacity.py"), "--device", "cpu", "--worlds",
+                    "2", "--steps", "2", "--out", str(out)], check=True, capture_output=True, timeout=600)
+    peaks = json.loads(out.read_text())
+    assert peaks["worlds"] == 2 and peaks["steps"] == 2 and peaks["policy"] is None
+    assert 0 < peaks["peak_contacts_total"] < peaks["naconmax"] and len(peaks["constraints_per_world"]) == 2
