@@ -126,6 +126,9 @@ class DexploreEnv:
                       f"{np.bincount(self.latency_np, minlength=cfg.action_latency + 1).tolist()} worlds at 0..{cfg.action_latency} steps")
         self._setup_adr(sim_cfg)
         self._graph = None
+        self.use_graph = True
+        """On CUDA, capture the step into one graph on its first call and replay it (off: every
+        step launches its kernels eagerly, as on CPU, e.g. to time its phases)."""
         self.auto_reset = True
         """Reset done worlds inside the step (training). Evaluation turns it off (before the
         first step: the CUDA graph is captured then) so finished worlds hold their last state."""
@@ -454,7 +457,7 @@ class DexploreEnv:
         """Apply ``actions`` (N, num_actions) in [-1, 1]; returns (obs, reward, done, extras)."""
         self._t_actions.copy_(actions.clamp(-1.0, 1.0))
         with self._on_device():
-            if self._cuda:
+            if self._cuda and self.use_graph:
                 if self._graph is None:
                     self._simulate_step()  # warm-up: compile kernels and allocate outside capture
                     with wp.ScopedCapture() as cap:
