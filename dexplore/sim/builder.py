@@ -21,6 +21,8 @@ import warp as wp
 import newton
 from newton import JointTargetMode
 
+from dexplore.assets.hull_rule import HullRule, rule_hulls
+
 from .collision_filter import filtered_hand_shapes
 from .config import SimConfig
 from .randomize import Randomization, restitution_solref, restitution_to_damping_ratio, solref_to_ke_kd
@@ -234,8 +236,13 @@ def hand_only_layout(hand, cfg: SimConfig) -> HandLayout:
     return hand_layout(hand, hb, hb.body_count)
 
 
-def _hull_meshes(obj) -> list[newton.Mesh]:
-    return [newton.Mesh(np.asarray(v, np.float32), np.asarray(f, np.int32).flatten()) for v, f in obj.hulls]
+def _hull_meshes(obj, cfg: SimConfig) -> list[newton.Mesh]:
+    """The object's collision hulls as Newton meshes: its own, or those `cfg.hull_rule` "shape" picks."""
+    hulls = obj.hulls
+    if cfg.hull_rule == "shape":
+        rule = HullRule(cfg.hull_convex_solidity, cfg.hull_tolerance, cfg.hull_max)
+        hulls = rule_hulls(obj.mesh, obj.hulls, rule, name=obj.name)
+    return [newton.Mesh(np.asarray(v, np.float32), np.asarray(f, np.int32).flatten()) for v, f in hulls]
 
 
 def _env_builder(hb, meshes, obj, scale: float, cfg: SimConfig, hand_init_pos,
@@ -302,7 +309,7 @@ def build_model(hand, objects, object_index: np.ndarray, rnd: Randomization, cfg
         if g not in envs:
             o = int(object_index[start])
             if o not in meshes:
-                meshes[o] = _hull_meshes(objects[o])
+                meshes[o] = _hull_meshes(objects[o], cfg)
             envs[g] = _env_builder(hb, meshes[o], objects[o], float(rnd.shape_scale[start]), cfg, hand_init_pos,
                                    table_filtered)
         scene.replicate(envs[g], stop - start)

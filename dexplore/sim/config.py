@@ -6,6 +6,8 @@ from dataclasses import dataclass, fields
 
 
 COLLISION_FILTERS = ("none", "palm_table", "hand_table")
+HULL_RULES = ("pinned", "shape")
+"""The values of `SimConfig.hull_rule`."""
 """The values of `SimConfig.collision_filter` (`dexplore.sim.collision_filter` says what each removes)."""
 
 
@@ -82,6 +84,19 @@ class SimConfig:
     """Armature [kg m^2] added to the three wrist hinges (at least this much). The rx-ry-rz
     chain is singular at ry = +-pi/2 (rx and rz axes align); without armature MuJoCo's mass
     matrix is then singular and the world turns NaN in one step."""
+
+    # --- object collision geometry -------------------------------------------------------------
+    hull_rule: str = "pinned"
+    """Which convex hulls collide: "pinned" (default: each object's own, the shipped library
+    hulls, bit-identical on every install) or "shape" (chosen per object from its shape by the
+    rule of `dexplore.assets.hull_rule`, with the three parameters below). "shape" changes
+    the physics of the objects it re-hulls: check it with ``dexplore-eval --sim hull_rule=shape``."""
+    hull_convex_solidity: float = 0.95
+    """With hull_rule "shape": one hull for an object whose mesh volume / convex-hull volume is at least this."""
+    hull_tolerance: float = 0.0
+    """With hull_rule "shape": CoACD concavity tolerance [m] for the other objects; 0 keeps their own hulls."""
+    hull_max: int = 20
+    """With hull_rule "shape" and hull_tolerance > 0: at most this many hulls per object."""
 
     # --- object material (paper table) ----------------------------------------------------
     friction: float = 0.9
@@ -188,6 +203,9 @@ class SimConfig:
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
         need(self.collision_filter in COLLISION_FILTERS,
              f"collision_filter {self.collision_filter!r} is not one of {', '.join(COLLISION_FILTERS)}")
+        need(self.hull_rule in HULL_RULES, f"hull_rule {self.hull_rule!r} is not one of {', '.join(HULL_RULES)}")
+        need(0.0 < self.hull_convex_solidity <= 1.0, "hull_convex_solidity must be in (0, 1]")
+        need(self.hull_tolerance >= 0.0 and self.hull_max >= 1, "hull_tolerance must be >= 0 and hull_max >= 1")
         need(self.density > 0.0, "density must be > 0")
         need(self.wrist_armature >= 0.0, "wrist_armature must be >= 0")
         for name in ("pd_gain_scale", "effort_limit_scale"):
