@@ -1,5 +1,6 @@
 """Peak contact / constraint counts (dexplore.sim.peak_counts) on CPU: the kernels against NumPy,
-a 2-world rollout's peaks, buffers sized from them, and the measuring script."""
+a 2-world rollout's peaks, buffers sized from them, the measuring script; the solver tolerances
+that go with the buffer sizes among the solver's options."""
 
 import json
 import subprocess
@@ -103,3 +104,14 @@ def test_measure_capacity_script_writes_the_peaks(tmp_path):
     peaks = json.loads(out.read_text())
     assert peaks["worlds"] == 2 and peaks["steps"] == 2 and peaks["policy"] is None
     assert 0 < peaks["peak_contacts_total"] < peaks["naconmax"] and len(peaks["constraints_per_world"]) == 2
+
+
+def test_solver_tolerances_reach_mujoco_warp():
+    """SimConfig.tolerance / ls_tolerance: 0 keeps MuJoCo Warp's own (1e-6 and 0.01), a value is passed through."""
+    hand, box = load_hand("inspire"), [load_object("box")]
+    for kw, want in (({}, (1e-6, 0.01)), ({"tolerance": 1e-4, "ls_tolerance": 0.05}, (1e-4, 0.05))):
+        w = HandObjectWorld.build(hand, box, np.array([0]), SimConfig(world_count=1, substeps=2, **kw))
+        opt = w.solver.mjw_model.opt
+        assert (float(opt.tolerance.numpy()[0]), float(opt.ls_tolerance.numpy()[0])) == pytest.approx(want)
+    with pytest.raises(SimConfigError, match="tolerance and ls_tolerance must be >= 0"):
+        SimConfig(world_count=1, tolerance=-1.0).validate()

@@ -49,6 +49,12 @@ class SimConfig:
     """Constraint-solver iterations per physics step."""
     ls_iterations: int = 10
     """Line-search iterations per solver iteration."""
+    tolerance: float = 0.0
+    """Constraint-solver tolerance: a world stops iterating once its cost improves by less than
+    this (relative), and on CUDA the solve ends when every world has; 0 (default): MuJoCo's
+    1e-8, which MuJoCo Warp raises to 1e-6 (float32)."""
+    ls_tolerance: float = 0.0
+    """Line-search tolerance (relative); 0 (default): MuJoCo's 0.01."""
     cone: str = "elliptic"
     """Friction cone: "elliptic" (less slip in grasps) or "pyramidal"."""
     impratio: float = 10.0
@@ -186,6 +192,7 @@ class SimConfig:
         need(self.cone in ("elliptic", "pyramidal"), f"cone {self.cone!r} is not elliptic/pyramidal")
         need(self.iterations >= 1 and self.ls_iterations >= 1, "iterations and ls_iterations must be >= 1")
         need(self.impratio >= 1.0, "impratio must be >= 1")
+        need(self.tolerance >= 0.0 and self.ls_tolerance >= 0.0, "tolerance and ls_tolerance must be >= 0")
         need(self.njmax >= 1 and self.nconmax >= 1, "njmax and nconmax must be >= 1")
         need(self.capacity_margin >= 0.0, "capacity_margin must be >= 0")
         if self.capacity_file:

@@ -97,6 +97,7 @@ class HandObjectWorld:
             self.solver = newton.solvers.SolverMuJoCo(
                 model, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone, impratio=cfg.impratio,
                 iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, njmax=cfg.njmax,
+                tolerance=cfg.tolerance or None, ls_tolerance=cfg.ls_tolerance or None,
                 nconmax=cfg.nconmax, use_mujoco_contacts=True, enable_multiccd=cfg.multiccd)
             # MuJoCo Warp prints a line per overflowing world and step from inside its kernels;
             # iteration limits are expected to bind during contact-rich exploration, so the
