@@ -172,7 +172,15 @@ def main():
     overrides = sim_overrides(args.sim)
     steps = args.steps or (6 if args.device == "cpu" else 60)
     obj_asset = load_object(args.object, max_hulls=20)
-    print(f"object {args.object}: {len(obj_asset.hulls)} convex hulls; device {wp.get_device(args.device).name}"
+    hulls = len(obj_asset.hulls)
+    if overrides.get("hull_rule") == "shape":
+        from dexplore.assets.hull_rule import HullRule, rule_hulls
+
+        d = SimConfig(world_count=1)
+        rule = HullRule(overrides.get("hull_convex_solidity", d.hull_convex_solidity),
+                        overrides.get("hull_tolerance", d.hull_tolerance), overrides.get("hull_max", d.hull_max))
+        hulls = len(rule_hulls(obj_asset.mesh, obj_asset.hulls, rule, name=obj_asset.name))
+    print(f"object {args.object}: {hulls} convex hulls; device {wp.get_device(args.device).name}"
           + (f"; solver overrides {overrides}" if overrides else ""))
     radius = float(np.linalg.norm(obj_asset.mesh.extents[:2]) / 2)
     results = []
