@@ -95,6 +95,7 @@ class PhaseProfiler:
         self.stack: list[_Frame] = []
         self.roots: list[_Frame] = []
         self._patched: list[tuple[object, str, object, bool]] = []
+        self._torch_stream = None
         self.active = False
 
     def _mark(self, torch_side: bool):
@@ -104,7 +105,14 @@ class PhaseProfiler:
             ev = torch.cuda.Event(enable_timing=True)
             ev.record()
             return ev
-        return wp.get_stream(self.device).record_event(wp.Event(self.device, enable_timing=True))
+        if self._torch_stream is None:  # made once, as DexploreEnv._streams does
+            self._torch_stream = wp.stream_from_torch(torch.cuda.current_stream(torch.device(self.device)))
+            self._order = wp.Event(self.device)
+        ws = wp.get_stream(self.device)
+        # start (and end) only after torch's queued work (the policy), so that the time Warp's
+        # stream waits for it is not counted in a Warp-side phase as well
+        ws.wait_event(self._torch_stream.record_event(self._order))
+        return ws.record_event(wp.Event(self.device, enable_timing=True))
 
     def _seconds(self, f: _Frame) -> float:
         if not self.cuda:

@@ -6,9 +6,9 @@ from dataclasses import dataclass, fields
 
 
 COLLISION_FILTERS = ("none", "palm_table", "hand_table")
-HULL_RULES = ("pinned", "shape")
-"""The values of `SimConfig.hull_rule`."""
 """The values of `SimConfig.collision_filter` (`dexplore.sim.collision_filter` says what each removes)."""
+HULL_RULES = ("pinned", "shape")
+"""The values of `SimConfig.hull_rule` (`dexplore.assets.hull_rule` says what "shape" picks)."""
 
 
 class SimConfigError(ValueError):
