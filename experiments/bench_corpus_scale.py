@@ -201,12 +201,12 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     if min(a.sizes) < 1 or a.base < 0 or a.worlds < 0 or a.steps < 1:
         raise SystemExit(f"{PROG}: --sizes and --steps must be >= 1, --base and --worlds >= 0")
-    cfg = load_preset(a.preset) if a.preset else TrainConfig()
-    cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, device=a.device,
-                                                           world_count=a.worlds or cfg.env.world_count)).validate()
-    try:
+    try:  # load_preset and load_corpus name the file and the problem
+        cfg = load_preset(a.preset) if a.preset else TrainConfig()
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, device=a.device,
+                                                               world_count=a.worlds or cfg.env.world_count)).validate()
         base = load_corpus(a.corpus).split(a.split)
-    except (OSError, ValueError) as e:  # load_corpus names the file and the problem
+    except (OSError, ValueError) as e:
         raise SystemExit(f"{PROG}: {e}") from None
     if a.base:
         if a.base > len(base):
@@ -214,8 +214,9 @@ def main(argv: list[str] | None = None) -> None:
         base = Corpus(base.references[:a.base], base.splits[:a.base], base.info)
     if len(base) == 0:
         raise SystemExit(f"{PROG}: the corpus has no {a.split!r} sequences")
-    if a.device.startswith("cuda"):  # freed blocks go back to the card, so total - free follows the live arrays
-        wp.set_mempool_release_threshold(a.device, 0)
+    wp.init()
+    if a.device.startswith("cuda") and wp.is_mempool_enabled(a.device):
+        wp.set_mempool_release_threshold(a.device, 0)  # freed blocks go back: total - free follows the live arrays
     hand = load_hand(cfg.env.hand)
     source = str(a.corpus or "the bundled corpus")
     print(f"{PROG}: {hand.name}, {cfg.env.world_count} worlds on {a.device}; base: {len(base)} sequences of "
@@ -230,14 +231,17 @@ def main(argv: list[str] | None = None) -> None:
               flush=True)
     with open(a.out, "w") as f:
         json.dump(rows, f, indent=1)
-    mem_key = "device_used_bytes" if a.device.startswith("cuda") else "process_rss_bytes"
-    mem_name = "card used" if a.device.startswith("cuda") else "RSS"
-    print(f"\n{'device':<28} {'worlds':>6} {'N':>6} {'F':>5} {'bank MiB':>9} {'per-seq MiB':>11} "
-          f"{mem_name + ' MiB':>13} {'build s':>8} {'step ms':>8} {'env-steps/s':>12}")
+    cuda = a.device.startswith("cuda")
+    mem_key, mem_name = ("device_used_bytes", "card used") if cuda else ("process_rss_bytes", "RSS")
+    print(f"\n{'device':<28} {'worlds':>6} {'N':>6} {'objects':>7} {'F':>5} {'bank MiB':>9} {'per-seq MiB':>11} "
+          f"{'warp MiB':>9} {mem_name + ' MiB':>13} {'build s':>8} {'step ms':>8} {'env-steps/s':>12}")
     for r in rows:
-        print(f"{r['device']:<28} {r['worlds']:>6} {r['sequences']:>6} {r['frames_max']:>5} {_mib(r['bank_bytes']):>9} "
-              f"{_mib(r['per_sequence_bytes']):>11} {_mib(r['memory_after_steps'].get(mem_key)):>13} "
-              f"{r['build_s']:>8.1f} {1e3 * r['step_s_median']:>8.2f} {r['env_steps_per_s']:>12,.0f}")
+        m = r["memory_after_steps"]
+        print(f"{r['device']:<28} {r['worlds']:>6} {r['sequences']:>6} {r['objects']:>7} {r['frames_max']:>5} "
+              f"{_mib(r['bank_bytes']):>9} {_mib(r['per_sequence_bytes']):>11} {_mib(m.get('warp_mempool_bytes')):>9} "
+              f"{_mib(m.get(mem_key)):>13} {r['build_s']:>8.1f} {1e3 * r['step_s_median']:>8.2f} "
+              f"{r['env_steps_per_s']:>12,.0f}")
+    print("(memory after the timed steps; warp: Warp's mempool in use, CUDA only)")
     print(f"(wrote {a.out})")
 
 

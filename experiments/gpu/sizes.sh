@@ -10,6 +10,7 @@ size() { local s=0 p; for p in "$@"; do [ -e "$p" ] && s=$((s + $(du -sb "$p" | 
 echo "working tree (travels with every call): $(mib "$tree") MiB"
 if [ -s .gpu3/part3 ]; then calls=(".gpu1" ".gpu2" ".gpu3 .whl"); else calls=(".gpu1" ".gpu2 .whl"); fi
 for d in .ckpt*/; do [ -d "$d" ] && calls+=("${d%/}"); done  # a run staged by pack_run.py, one call per folder
+[ -d .corpus ] && calls+=(".corpus")  # the large corpus for bench_corpus_scale.py (experiments/gpu/README.md)
 worst=0
 for i in "${!calls[@]}"; do
   # shellcheck disable=SC2086
