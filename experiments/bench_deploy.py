@@ -145,7 +145,7 @@ def time_student_parts(export_dir: Path, fmt: str, device: str, inputs: dict, st
     and the head (prior, latent, decoder, post-processing)."""
     import time
 
-    from dexplore.deploy.export import write_model
+    from dexplore.deploy.export_files import write_model
     from dexplore.deploy.graph import OUTPUTS
     from dexplore.deploy.runtime import load_runtime
     from dexplore.deploy.student_graph import HeadPart, PointsPart, StudentGraph

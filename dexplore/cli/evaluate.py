@@ -128,7 +128,8 @@ def _main(argv: list[str] | None) -> int:
     device = resolve_device(a.device)
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
-    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons)  # before the env is built
+    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons,
+                        cfg.env.task)  # before the env is built
     if cfg.env.task == "strict":  # the strict tracker's corpus is a folder of robot references
         from dexplore.env.strict import load_robot_corpus
 
@@ -172,7 +173,8 @@ def _evaluate_student(a, p) -> int:
     actor = StudentActor(student, ck, goals=goals, seed=a.seed, source=ckpt)
     out = a.out or run_dir
     evaluate_run(out, actor, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
-                 repeats=a.latent_samples, perturb=0.0, seed=a.seed, method=f"Dexplore (vision, goals {a.goal})")
+                 repeats=a.latent_samples, perturb=0.0, seed=a.seed, method=f"Dexplore (vision, goals {a.goal})",
+                 latent_samples=True)
     return 0
 
 

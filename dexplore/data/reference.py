@@ -21,9 +21,10 @@ import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable
-import zipfile
 
 import numpy as np
+
+from dexplore.data.npz_fields import read_npz_fields
 
 __all__ = [
     "FORMAT_VERSION",
@@ -81,8 +82,8 @@ class Reference:
     object_quat: np.ndarray
     """Object frame orientation, unit quaternions xyzw, (T, 4) float32."""
     object_id: str
-    """Object mesh: a library name (``dexplore.assets.objects.object_names()``) or a mesh file
-    path (relative paths are relative to the reference file's folder)."""
+    """Object mesh: a library or family object name (``dexplore.assets.objects.known_object_names()``)
+    or a mesh file path (relative paths are relative to the reference file's folder)."""
     fps: float
     """Frame rate [Hz], > 0."""
     side: str = "right"
@@ -231,14 +232,20 @@ def save_reference(ref: Reference, path: str | Path) -> Path:
 
 
 def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterable[str] | None) -> None:
-    """Raise :class:`ReferenceError` unless ``object_id`` is a known library name or an
+    """Raise :class:`ReferenceError` unless ``object_id`` is a known object name or an
     existing mesh file (absolute, or relative to ``base_dir``).
 
-    ``known_objects=None`` uses the bundled library (``dexplore.assets.objects``)."""
+    ``known_objects=None`` knows every object loadable by name: the bundled library and the
+    family objects (``dexplore.assets.objects.known_object_names``)."""
     if known_objects is None:
-        from dexplore.assets.objects import object_names
+        from dexplore.assets.object_families import family_object_names
+        from dexplore.assets.objects import known_object_names, object_names
 
-        known_objects = object_names()
+        known_objects = known_object_names()
+        listed = f"{', '.join(sorted(object_names()))}; or one of the {len(family_object_names())} family objects"
+    else:
+        known_objects = list(known_objects)
+        listed = ", ".join(sorted(known_objects))
     if object_id in set(known_objects):
         return
     p = Path(object_id)
@@ -247,41 +254,25 @@ def check_object_id(object_id: str, base_dir: Path | None, known_objects: Iterab
     if p.is_file():
         return
     raise ReferenceError(
-        f"object_id: unknown object {object_id!r}: not a library object ({', '.join(sorted(known_objects))})"
+        f"object_id: unknown object {object_id!r}: not a library object ({listed})"
         f" and not an existing mesh file ({p})"
     )
 
 
 def _read_fields(path: Path) -> dict[str, np.ndarray]:
-    """Every key of the archive, each read on its own so that a field the file cannot give
-    without unpickling (an object array) is named; unknown and missing keys are refused."""
-    where = str(path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):  # a bare .npy array, not an archive of keys
-                raise ReferenceError(f"{where}: not an .npz archive of reference keys (a single {data.dtype} array)")
-            missing = [k for k in _REQUIRED_KEYS if k not in data.files]
-            if missing:
-                raise ReferenceError(f"{where}: missing keys {missing} (is this a dexplore reference?)")
-            unknown = [k for k in data.files if k not in _FILE_KEYS]
-            if unknown:
-                raise ReferenceError(f"{where}: unknown keys {unknown} (a reference holds {', '.join(_FILE_KEYS)})")
-            raw = {}
-            for key in data.files:
-                try:
-                    raw[key] = data[key]
-                except ValueError as exc:
-                    if "allow_pickle" not in str(exc):
-                        raise
-                    what = (f"a float array of shape (T, {', '.join(map(str, _ARRAY_SHAPES[key]))})"
-                            if key in _ARRAY_SHAPES else _SCALAR_EXPECTED[_SCALAR_KINDS[key]])
-                    raise ReferenceError(f"{where}: {key} must be {what}, got an object array "
-                                         f"(readable only by unpickling)") from None
-    except ReferenceError:
-        raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ReferenceError(f"{where}: cannot read the file (truncated or corrupt?): {exc}") from None
-    return raw
+    """Every key of the archive (:func:`read_npz_fields`): unknown and missing keys and object
+    arrays are refused."""
+
+    def object_array(key: str) -> str:
+        what = (f"a float array of shape (T, {', '.join(map(str, _ARRAY_SHAPES[key]))})"
+                if key in _ARRAY_SHAPES else _SCALAR_EXPECTED[_SCALAR_KINDS[key]])
+        return f"{key} must be {what}, got an object array (readable only by unpickling)"
+
+    return read_npz_fields(
+        path, required=_REQUIRED_KEYS, allowed=_FILE_KEYS, error=ReferenceError,
+        not_archive="not an .npz archive of reference keys (a single {dtype} array)",
+        missing_hint=" (is this a dexplore reference?)",
+        unknown_hint=f" (a reference holds {', '.join(_FILE_KEYS)})", object_array=object_array)
 
 
 def _scalar(raw: dict[str, np.ndarray], key: str, where: str):
@@ -298,8 +289,8 @@ def load_reference(path: str | Path, *, known_objects: Iterable[str] | None = No
 
     Args:
         path: the ``.npz`` file.
-        known_objects: library object names accepted as ``object_id``; ``None`` = the bundled
-            library. A non-library id must be an existing mesh path (relative ones are taken
+        known_objects: object names accepted as ``object_id``; ``None`` = the bundled library
+            and the family objects. Any other id must be an existing mesh path (relative ones are taken
             relative to the file's folder).
     Raises:
         ReferenceError: one line naming the file, the key and what it should hold: a

@@ -56,7 +56,7 @@ def export_student(run: Path, fmt: str, out: Path | None, prog: str = "dexplore-
 
     import dexplore_kernels as dk
 
-    from .export import build_manifest, check_out, write_folder, write_model
+    from .export_files import build_manifest, check_out, write_folder, write_model
 
     run_dir, ckpt, cfg = resolve_student_run(run, prog)
     out = Path(out) if out is not None else run_dir / f"export-{fmt}"

@@ -126,6 +126,9 @@ class DexploreEnv:
                       f"{np.bincount(self.latency_np, minlength=cfg.action_latency + 1).tolist()} worlds at 0..{cfg.action_latency} steps")
         self._setup_adr(sim_cfg)
         self._graph = None
+        self.use_graph = True
+        """On CUDA, capture the step into one graph on its first call and replay it (off: every
+        step launches its kernels eagerly, as on CPU, e.g. to time its phases)."""
         self.auto_reset = True
         """Reset done worlds inside the step (training). Evaluation turns it off (before the
         first step: the CUDA graph is captured then) so finished worlds hold their last state."""
@@ -193,9 +196,13 @@ class DexploreEnv:
             if (J, A, K, B) != spec:  # the layout below is computed from the spec alone
                 raise ValueError(f"{hand.name}: the world has {(J, A, K, B)} finger DoFs, actions, keypoints and "
                                  f"contact bodies; its spec names {spec}")
-            self.obs_layout = hp.observation_layout(hand, cfg.horizons)
+            self.obs_layout = hp.observation_layout(hand, cfg.horizons, cfg.task)
             self.num_obs = self.obs_layout[-1][1] + self.obs_layout[-1][2]
             self.obs = wp.zeros((n, self.num_obs), dtype=float)
+            main = hp.observation_layout(hand, cfg.horizons)
+            self.main_obs_dim = main[-1][1] + main[-1][2]
+            # the strict task's targets follow the main row: the main kernel writes a view of its columns
+            self.main_obs = self.obs[:, :self.main_obs_dim] if self.strict else self.obs
             # sim-to-real options (off: none of this runs, the step is what it was without them)
             std = obs_noise_std(self.obs_layout, cfg.obs_noise)
             self.obs_noise_on = bool(std.any())
@@ -378,7 +385,12 @@ class DexploreEnv:
         self._sense(changed)
         dk.build_observations(w.joint_q, w.joint_qd, self.prev_action, w.keypoints, self.root_pose, self.root_vel,
                               self.obj_pose, self.obj_vel, self.surf_vec, self.contact, self.seq, self.frame,
-                              self.bank.arrays, self.kmap, self.horizons, self.obs, heading_only=self.cfg.heading_only)
+                              self.bank.arrays, self.kmap, self.horizons, self.main_obs,
+                              heading_only=self.cfg.heading_only)
+        if self.strict:
+            dk.build_strict_observations(self.seq, self.frame, w.joint_q, self.root_pose, self.ref_joint_q,
+                                         self.ref_root, self.bank.arrays.length, self.horizons, self.obs,
+                                         self.main_obs_dim, heading_only=self.cfg.heading_only)
         if self.obs_noise_on:
             wp.launch(s2r.add_obs_noise, dim=self.obs.shape, inputs=[self.obs_noise_std, self.noise_counter,
                                                                      self.cfg.seed + 3], outputs=[self.obs])
@@ -454,7 +466,7 @@ class DexploreEnv:
         """Apply ``actions`` (N, num_actions) in [-1, 1]; returns (obs, reward, done, extras)."""
         self._t_actions.copy_(actions.clamp(-1.0, 1.0))
         with self._on_device():
-            if self._cuda:
+            if self._cuda and self.use_graph:
                 if self._graph is None:
                     self._simulate_step()  # warm-up: compile kernels and allocate outside capture
                     with wp.ScopedCapture() as cap:

@@ -5,6 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 
+COLLISION_FILTERS = ("none", "palm_table", "hand_table")
+"""The values of `SimConfig.collision_filter` (`dexplore.sim.collision_filter` says what each removes)."""
+HULL_RULES = ("pinned", "shape")
+"""The values of `SimConfig.hull_rule` (`dexplore.assets.hull_rule` says what "shape" picks)."""
+
+
 class SimConfigError(ValueError):
     """A `SimConfig` field is out of range or inconsistent."""
 
@@ -43,6 +49,12 @@ class SimConfig:
     """Constraint-solver iterations per physics step."""
     ls_iterations: int = 10
     """Line-search iterations per solver iteration."""
+    tolerance: float = 0.0
+    """Constraint-solver tolerance: a world stops iterating once its cost improves by less than
+    this (relative), and on CUDA the solve ends when every world has; 0 (default): MuJoCo's
+    1e-8, which MuJoCo Warp raises to 1e-6 (float32)."""
+    ls_tolerance: float = 0.0
+    """Line-search tolerance (relative); 0 (default): MuJoCo's 0.01."""
     cone: str = "elliptic"
     """Friction cone: "elliptic" (less slip in grasps) or "pyramidal"."""
     impratio: float = 10.0
@@ -51,6 +63,12 @@ class SimConfig:
     """Constraint rows per world (contacts x cone rows + joint limits)."""
     nconmax: int = 96
     """Contacts per world (MuJoCo Warp's pool is nconmax * world_count)."""
+    capacity_file: str = ""
+    """A peak-count measurement (JSON of ``experiments/measure_capacity.py``, see
+    `dexplore.sim.peak_counts`); when given, `nconmax` and `njmax` are replaced at build by its
+    peaks times (1 + `capacity_margin`). Empty (default): `nconmax` and `njmax` as set."""
+    capacity_margin: float = 0.25
+    """Head-room over the measured peaks when `capacity_file` sizes the buffers."""
     multiccd: bool = True
     """MuJoCo multi-point convex collision: several contacts per flat hull-table / hull-box
     pair instead of one (a box on one contact point rocks and sinks)."""
@@ -62,10 +80,29 @@ class SimConfig:
     while MuJoCo Warp carries a third fewer contacts and late training runs 1.11x faster
     (`bench_train/` there, H200)."""
 
+    collision_filter: str = "none"
+    """Contact pairs removed at build (`dexplore.sim.collision_filter`): "none", "palm_table"
+    (the palm's shapes against the table) or "hand_table" (every hand shape against the
+    table). Each is a task change (every hand shape can reach the table), to be checked with
+    ``dexplore-eval --sim collision_filter=...`` before use."""
+
     wrist_armature: float = 0.01
     """Armature [kg m^2] added to the three wrist hinges (at least this much). The rx-ry-rz
     chain is singular at ry = +-pi/2 (rx and rz axes align); without armature MuJoCo's mass
     matrix is then singular and the world turns NaN in one step."""
+
+    # --- object collision geometry -------------------------------------------------------------
+    hull_rule: str = "pinned"
+    """Which convex hulls collide: "pinned" (default: each object's own, the shipped library
+    hulls, bit-identical on every install) or "shape" (chosen per object from its shape by the
+    rule of `dexplore.assets.hull_rule`, with the three parameters below). "shape" changes
+    the physics of the objects it re-hulls: check it with ``dexplore-eval --sim hull_rule=shape``."""
+    hull_convex_solidity: float = 0.95
+    """With hull_rule "shape": one hull for an object whose mesh volume / convex-hull volume is at least this."""
+    hull_tolerance: float = 0.0
+    """With hull_rule "shape": CoACD concavity tolerance [m] for the other objects; 0 keeps their own hulls."""
+    hull_max: int = 20
+    """With hull_rule "shape" and hull_tolerance > 0: at most this many hulls per object."""
 
     # --- object material (paper table) ----------------------------------------------------
     friction: float = 0.9
@@ -155,13 +192,27 @@ class SimConfig:
         need(self.cone in ("elliptic", "pyramidal"), f"cone {self.cone!r} is not elliptic/pyramidal")
         need(self.iterations >= 1 and self.ls_iterations >= 1, "iterations and ls_iterations must be >= 1")
         need(self.impratio >= 1.0, "impratio must be >= 1")
+        need(self.tolerance >= 0.0 and self.ls_tolerance >= 0.0, "tolerance and ls_tolerance must be >= 0")
         need(self.njmax >= 1 and self.nconmax >= 1, "njmax and nconmax must be >= 1")
+        need(self.capacity_margin >= 0.0, "capacity_margin must be >= 0")
+        if self.capacity_file:
+            from .peak_counts import read_peaks  # reads a small JSON; warp only on use
+
+            try:
+                read_peaks(self.capacity_file)
+            except ValueError as e:
+                raise SimConfigError(f"SimConfig: capacity_file {e}") from None
         need(0.0 <= self.contact_gap < 0.05, "contact_gap must be in [0, 0.05) m")
         need(self.friction > 0.0, "friction must be > 0")
         need(0.0 < self.restitution < 1.0, "restitution must be in (0, 1)")
         need(0.0 < self.min_damping_ratio <= 1.0, "min_damping_ratio must be in (0, 1]")
         need(not self.restitution_to_damping or self.contact_timeconst >= 2.0 * self.control_dt / self.substeps,
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
+        need(self.collision_filter in COLLISION_FILTERS,
+             f"collision_filter {self.collision_filter!r} is not one of {', '.join(COLLISION_FILTERS)}")
+        need(self.hull_rule in HULL_RULES, f"hull_rule {self.hull_rule!r} is not one of {', '.join(HULL_RULES)}")
+        need(0.0 < self.hull_convex_solidity <= 1.0, "hull_convex_solidity must be in (0, 1]")
+        need(self.hull_tolerance >= 0.0 and self.hull_max >= 1, "hull_tolerance must be >= 0 and hull_max >= 1")
         need(self.density > 0.0, "density must be > 0")
         need(self.wrist_armature >= 0.0, "wrist_armature must be >= 0")
         for name in ("pd_gain_scale", "effort_limit_scale"):
