@@ -1,13 +1,14 @@
 """`StudentObservation`: what the vision student sees, from the same env state as the teacher's
 observation of the same step.
 
-- ``proprio`` (N, Dp): the wrist pose (world position, 6D rotation) and finger joint positions
-  now and at the ``history`` previous control steps, the previous action, the reference's
-  manipulation-onset flag at the current frame, an empty-cloud flag, and every robot keypoint's
-  vector to its nearest cloud point (the paper's deployment mapping); layout
-  ``dexplore_kernels.student_layout``. No velocities, contacts or object state.
-- ``points`` (N, P, 3), ``point_mask`` (N, P): the world's depth camera's object-and-hand cloud
-  (`dexplore.sim.camera.WorldCamera`), re-drawn camera pose at every reset of a world.
+- ``proprio`` (N, Dp): the wrist pose (world position [m], 6D rotation) and finger joint
+  positions [rad] now and at the ``history`` previous control steps, the previous action, the
+  reference's manipulation-onset flag at the current frame, an empty-cloud flag, and every robot
+  keypoint's vector [m] to its nearest cloud point, in the cloud's frame (the paper's deployment
+  mapping); layout ``dexplore_kernels.student_layout``. No velocities, contacts or object state.
+- ``points`` (N, P, 3) [m], ``point_mask`` (N, P): the world's depth camera's object-and-hand
+  cloud (`dexplore.sim.camera.WorldCamera`) in ``cfg.camera.frame`` (default "root": origin at
+  the palm root, rotated by its rotation), re-drawn camera pose at every reset of a world.
 - ``goals`` {group: (N, H * d)}: parts of the reference at the env's goal horizons, as the
   teacher's observation holds them (robot-root frame): ``wrist`` (reference wrist position and
   6D rotation, d = 9), ``fingertips`` (the five MANO fingertips, d = 15), ``object`` (reference
