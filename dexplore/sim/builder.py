@@ -106,7 +106,11 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
         elif hand.model_format == "urdf":
             hb.add_urdf(path, enable_self_collisions=True, **kw)
         elif hand.model_format == "usd":
-            hb.add_usd(path, enable_self_collisions=True, **kw)
+            try:
+                hb.add_usd(path, enable_self_collisions=True, **kw)
+            except ImportError as exc:  # Newton's USD importer needs the newton-usd-schemas plugin
+                raise SimBuildError(f"{path}: building a USD hand needs newton-usd-schemas "
+                                    f"(pip install newton-usd-schemas==0.6.0): {exc}") from None
         else:
             raise SimBuildError(f"{path}: unknown model_format {hand.model_format!r}")
     for w in caught:
@@ -115,6 +119,11 @@ def build_hand_builder(hand, cfg: SimConfig) -> newton.ModelBuilder:
             raise SimBuildError(f"{path}: {w.message}")
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if hand.wrist_joints is None:
+        if hb.joint_count == 0 or hb.joint_parent[0] != -1:
+            # Newton's USD importer adds a root joint (here: the wrist) only to an articulation
+            raise SimBuildError(f"{path}: the hand's root body has no joint to the world, so the wrist cannot be added"
+                                + ("; apply UsdPhysics.ArticulationRootAPI to the hand's root prim"
+                                   if hand.model_format == "usd" else ""))
         _place_added_wrist(hb, hand, path)
     _no_self_collisions(hb)
     # Mimic joints follow their drivers through the PD targets (HandSpec), as in our MJCFs; the
