@@ -176,3 +176,17 @@ def test_synthesized_grasps_oppose(sphere_refs):
         # recomputed from the stored keypoints (float32) at mid-lift
         q = reference_grasp_quality(ref, mesh)
         assert q.opposes and q.opposition_deg == pytest.approx(meta["opposition_deg"], abs=2.0)
+
+
+def test_clearance_queries_in_chunks_give_the_same_sequences(monkeypatch, sphere_refs):
+    """The grasp search queries the mesh a few approach steps / finger-closing rows at a time and
+    stops at the first contact (speed): one query over every row gives the same sequences, bit
+    for bit, as do chunks of one row."""
+    from dexplore.data.synthetic import grasp
+
+    for chunk in (10_000, 1):
+        monkeypatch.setattr(grasp, "_EVENT_CHUNK", chunk)
+        monkeypatch.setattr(grasp, "_APPROACH_CHUNK", chunk)
+        for a, b in zip(generate_object_sequences(OBJECT, 2, seed=5, tries=4), sphere_refs):
+            np.testing.assert_array_equal(a.keypoints, b.keypoints, err_msg=f"chunk {chunk}")
+            np.testing.assert_array_equal(a.object_pos, b.object_pos, err_msg=f"chunk {chunk}")

@@ -46,6 +46,11 @@ THUMB_OPEN_OPPOSITION = 0.3
 _SCAN = 32
 _REFINE = 16
 _LINK_SAMPLES = 3
+_EVENT_CHUNK = 8
+"""Rows of a finger trajectory whose clearances are queried together (speed only: any
+chunk gives the same grasps)."""
+_APPROACH_CHUNK = 10
+"""Steps of the palm's approach whose clearances are queried together (speed only)."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +117,12 @@ class _Scene:
         return out.reshape(shape)
 
     def clearance(self, pts: np.ndarray) -> np.ndarray:
-        return np.minimum(self.object_distance(pts), pts[..., 2] - self.table_z)
+        return self.clearance_and_object_distance(pts)[0]
+
+    def clearance_and_object_distance(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(clearance, object distance) of ``pts`` from one mesh query."""
+        d = self.object_distance(pts)
+        return np.minimum(d, pts[..., 2] - self.table_z), d
 
 
 def _hand_rotation(c: GraspCandidate) -> np.ndarray:
@@ -199,14 +209,17 @@ def _first_event(scene, model, wrist_pos, wrist_quat, params, finger, flex_traj,
     pts, clear, link = _finger_points(model, kp, finger)
     if relaxed:
         clear = np.where(link == 2, 0.0, clear)
-    margin = scene.clearance(pts) - clear
-    tip_obj = scene.object_distance(pts[:, -1])
-    for i in range(len(flex_traj)):
-        if tip_obj[i] <= 0.0:
-            return i, "tip", 2
-        bad = np.flatnonzero(margin[i, :-1] < 0.0)
-        if bad.size:
-            return i, "link", int(link[bad].max())
+    # the mesh queries are the cost and the event comes early (a third of the way on
+    # average): query rows a chunk at a time, so the rows after the event are never queried
+    for start in range(0, len(flex_traj), _EVENT_CHUNK):
+        clearance, d_obj = scene.clearance_and_object_distance(pts[start : start + _EVENT_CHUNK])
+        margin = clearance - clear
+        for i in range(len(margin)):
+            if d_obj[i, -1] <= 0.0:  # the last point is the tip
+                return start + i, "tip", 2
+            bad = np.flatnonzero(margin[i, :-1] < 0.0)
+            if bad.size:
+                return start + i, "link", int(link[bad].max())
     return None
 
 
@@ -237,10 +250,17 @@ def close_hand(
     wrists = np.asarray(c.target)[None] - n[None] * lam[:, None] - palm_ref[None]
     kp = rest_kp[None] + wrists[:, None, :]
     fingers = np.concatenate([_finger_points(model, kp, f)[0] for f in range(5)], axis=-2)
-    ok = np.concatenate(
-        [scene.clearance(_palm_points(kp)) > PALM_CLEARANCE, scene.clearance(fingers) > FINGER_RADIUS * 0.5],
-        axis=1,
-    ).all(axis=1)
+    palm = _palm_points(kp)
+    ok = np.ones(len(lam), bool)
+    # query the approach a chunk of steps at a time, up to the first step that touches
+    for start in range(0, len(lam), _APPROACH_CHUNK):
+        rows = slice(start, start + _APPROACH_CHUNK)
+        ok[rows] = np.concatenate(
+            [scene.clearance(palm[rows]) > PALM_CLEARANCE, scene.clearance(fingers[rows]) > FINGER_RADIUS * 0.5],
+            axis=1,
+        ).all(axis=1)
+        if not ok[rows].all():
+            break
     if not ok[0]:
         return None  # the open hand already collides far away (e.g. with the table)
     stop = int(np.argmin(ok)) - 1 if not ok.all() else len(lam) - 1
