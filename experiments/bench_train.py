@@ -154,19 +154,20 @@ class TrainedPolicy:
     normalizer (``load_policy``'s checkpoint formats, read once), checked against each env by
     ``bind``."""
 
-    def __init__(self, path, device: str):
+    def __init__(self, path, device: str, prog: str = "bench_train.py"):
         from dexplore.learn.policy_file import load_policy
         from dexplore.learn.run_folder import resolve_run
         from dexplore.learn import CheckpointError
 
+        self.prog = prog
         target = Path(path)
-        ckpt = target if target.is_file() else resolve_run(target, "bench_train.py")[1]
+        ckpt = target if target.is_file() else resolve_run(target, prog)[1]
         try:
             self.act, ck = load_policy(ckpt, device)
             sd, ppo = ck["model"], ck["config"]["ppo"]
             self.num_obs, self.num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
         except CheckpointError as e:  # load_policy names the file and the problem
-            raise SystemExit(f"bench_train.py: {e}") from None
+            raise SystemExit(f"{prog}: {e}") from None
         self.path, self.iteration = str(ckpt), ck.get("iteration")
         self.model = {k: v for k, v in sd.items() if not k.startswith("critic.")}
         self.normalizer_state = ck["normalizer"]
@@ -177,7 +178,7 @@ class TrainedPolicy:
     def bind(self, env) -> None:
         """Act on ``env``'s observation buffer (zero-copy); refused when the sizes differ."""
         if (self.num_obs, self.num_actions) != (env.num_obs, env.num_actions):
-            raise SystemExit(f"bench_train.py: {self.path}: the policy takes {self.num_obs} observations and gives "
+            raise SystemExit(f"{self.prog}: {self.path}: the policy takes {self.num_obs} observations and gives "
                              f"{self.num_actions} actions, the env has {env.num_obs} and {env.num_actions} "
                              "(another hand or observation layout?)")
         self.obs = wp.to_torch(env.obs)
@@ -190,8 +191,63 @@ class TrainedPolicy:
         """Start ``runner``'s learner from this policy (actor, std, normalizer; its critic stays)."""
         missing, unexpected = runner.actor_critic.load_state_dict(self.model, strict=False)
         if unexpected or any(not k.startswith("critic.") for k in missing):
-            raise SystemExit(f"bench_train.py: {self.path}: the policy does not fit the learner's network")
+            raise SystemExit(f"{self.prog}: {self.path}: the policy does not fit the learner's network")
         runner.normalizer.load_state_dict(self.normalizer_state)
+
+
+def add_env_arguments(p: argparse.ArgumentParser) -> None:
+    """The options every env benchmark shares (this script's, ``profile_step.py``'s and
+    ``measure_capacity.py``'s): device, hand, substeps, solver overrides and ``--policy``."""
+    p.add_argument("--device", default="cuda:0")
+    p.add_argument("--hand", default="inspire")
+    p.add_argument("--substeps", type=int, default=4)
+    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="SimConfig overrides (not world_count/device/substeps/seed)")
+    p.add_argument("--policy", default=None, metavar="RUN",
+                   help="a trained run or checkpoint: the late-training regime (see bench_train.py's doc)")
+    p.add_argument("--policy-warmup", type=int, default=50,
+                   help="with --policy: untimed policy steps before anything is measured")
+
+
+def read_env_arguments(a: argparse.Namespace, prog: str) -> tuple[dict, "TrainedPolicy | None"]:
+    """(SimConfig overrides, the ``--policy`` read once) of ``add_env_arguments``' options,
+    checked before any env is built: a bad value exits in one line starting with ``prog``."""
+    if a.policy is not None and not Path(a.policy).exists():
+        raise SystemExit(f"{prog}: --policy {a.policy}: no such run folder or checkpoint")
+    if a.policy_warmup < 0:
+        raise SystemExit(f"{prog}: --policy-warmup must be >= 0, got {a.policy_warmup}")
+    try:
+        overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
+        SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
+    except SimConfigError as e:
+        raise SystemExit(f"{prog}: {e}") from None
+    return overrides, None if a.policy is None else TrainedPolicy(a.policy, a.device, prog)
+
+
+def build_env(hand, a: argparse.Namespace, worlds: int, overrides: dict, seed: int = 0) -> DexploreEnv:
+    """The training env of ``a.hand`` on the bundled corpus' train split at ``worlds`` worlds."""
+    return DexploreEnv(hand, load_corpus().split("train"),
+                       EnvConfig(hand=a.hand, world_count=worlds, device=a.device, seed=seed),
+                       SimConfig(world_count=worlds, substeps=a.substeps, **overrides))
+
+
+def policy_record(trained: "TrainedPolicy | None", warmup: int) -> dict | None:
+    """The ``policy`` entry of a benchmark's JSON: the checkpoint, its iteration and the warm-up steps."""
+    if trained is None:
+        return None
+    return {"checkpoint": trained.path, "iteration": trained.iteration, "warmup_steps": warmup}
+
+
+def policy_warm_up(env, trained: "TrainedPolicy | None", steps: int):
+    """Bind ``trained`` to ``env`` and take ``steps`` of its actions; its action function (None
+    without a policy)."""
+    if trained is None:
+        return None
+    trained.bind(env)
+    with torch.no_grad():
+        for _ in range(steps):
+            env.step(trained.action())
+    return trained.action
 
 
 def train_rate(env, iterations: int, ppo: PPOConfig, init=None) -> tuple[float, dict, float]:
@@ -214,54 +270,32 @@ def train_rate(env, iterations: int, ppo: PPOConfig, init=None) -> tuple[float, 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cuda:0")
+    add_env_arguments(p)
     p.add_argument("--worlds", type=int, nargs="+", default=[4096])
-    p.add_argument("--hand", default="inspire")
-    p.add_argument("--substeps", type=int, default=4)
     p.add_argument("--steps", type=int, default=200, help="timed env / bare steps")
     p.add_argument("--iterations", type=int, default=10, help="timed PPO iterations")
     p.add_argument("--rollout-steps", type=int, nargs="+", default=[24],
                    help="PPO rollout lengths to time training at (the first is the table's 'train')")
     p.add_argument("--out", default="bench_train.json")
-    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="SimConfig overrides (not world_count/device/substeps/seed)")
-    p.add_argument("--policy", default=None, metavar="RUN",
-                   help="a trained run or checkpoint: time the late-training regime (see the module doc)")
-    p.add_argument("--policy-warmup", type=int, default=50,
-                   help="with --policy: untimed policy steps before the env rate is measured")
     a = p.parse_args()
-    if a.policy is not None and not Path(a.policy).exists():
-        raise SystemExit(f"bench_train.py: --policy {a.policy}: no such run folder or checkpoint")
-    if a.policy_warmup < 0:
-        raise SystemExit(f"bench_train.py: --policy-warmup must be >= 0, got {a.policy_warmup}")
-    try:
-        overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
-        SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
-    except SimConfigError as e:
-        raise SystemExit(f"bench_train.py: {e}") from None
+    overrides, trained = read_env_arguments(a, "bench_train.py")  # the policy read once, before any build
     if overrides:
         print(f"solver overrides {overrides}", flush=True)
-    trained = None if a.policy is None else TrainedPolicy(a.policy, a.device)  # read once, before any build
-    corpus = load_corpus().split("train")
     hand = load_hand(a.hand)
     rows = []
     for n in a.worlds:
         t0 = time.perf_counter()
-        env = DexploreEnv(hand, corpus, EnvConfig(hand=a.hand, world_count=n, device=a.device),
-                          SimConfig(world_count=n, substeps=a.substeps, **overrides))
+        env = build_env(hand, a, n, overrides)
         build = time.perf_counter() - t0
         print(f"built N={n} in {build:.0f} s (obs {env.num_obs})", flush=True)
         env.reset()
         ppo = PPOConfig() if n >= 256 else replace(PPOConfig(), actor_hidden_dims=(256, 256),
                                                     critic_hidden_dims=(256, 256), num_mini_batches=2)
-        action = init = None
+        action = policy_warm_up(env, trained, a.policy_warmup)
+        init = None
         if trained is not None:
-            trained.bind(env)
-            action, init = trained.action, trained.load_into
+            init = trained.load_into
             ppo = replace(ppo, **trained.network)  # the checkpoint's network, whatever the world count
-            with torch.no_grad():
-                for _ in range(a.policy_warmup):
-                    env.step(action())
             print(f"policy {trained.path} (iteration {trained.iteration}), {a.policy_warmup} warm-up steps", flush=True)
         with torch.no_grad():
             r_env = env_rate(env, a.steps, action)
@@ -283,8 +317,7 @@ def main() -> None:
         print(f"bare replay: {r_bare:,.0f}, bare hold: {r_hold:,.0f} env-steps/s", flush=True)
         row = {"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": n, "substeps": a.substeps,
                "sim_overrides": overrides,
-               "policy": None if trained is None else {"checkpoint": trained.path, "iteration": trained.iteration,
-                                                       "warmup_steps": a.policy_warmup},
+               "policy": policy_record(trained, a.policy_warmup),
                "bare_env_steps_per_s": r_bare, "bare_hold_env_steps_per_s": r_hold,
                "env_env_steps_per_s": r_env, "train_env_steps_per_s": r_train,
                "env_over_bare": r_env / r_bare, "train_over_bare": r_train / r_bare, "build_s": build,

@@ -26,10 +26,10 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 
 from dexplore.assets import load_hand  # noqa: E402
-from dexplore.data.corpus import load_corpus  # noqa: E402
-from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
-from dexplore.sim.config import SET_BY_CALLER, SimConfig, SimConfigError, parse_overrides  # noqa: E402
 from dexplore.sim.peak_counts import PeakCounter  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_train import add_env_arguments, build_env, policy_record, policy_warm_up, read_env_arguments  # noqa: E402
 
 
 def measure_peaks(env, steps: int, action=None, seed: int = 0) -> dict:
@@ -55,47 +55,21 @@ def measure_peaks(env, steps: int, action=None, seed: int = 0) -> dict:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cuda:0")
+    add_env_arguments(p)
     p.add_argument("--worlds", type=int, default=4096)
-    p.add_argument("--hand", default="inspire")
-    p.add_argument("--substeps", type=int, default=4)
     p.add_argument("--steps", type=int, default=200, help="measured env steps")
-    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
-    p.add_argument("--policy", default=None, metavar="RUN", help="a trained run or checkpoint (bench_train.py's)")
-    p.add_argument("--policy-warmup", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="peaks.json")
     a = p.parse_args(argv)
-    if a.policy is not None and not Path(a.policy).exists():
-        raise SystemExit(f"measure_capacity.py: --policy {a.policy}: no such run folder or checkpoint")
-    try:
-        overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
-        SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
-    except SimConfigError as e:
-        raise SystemExit(f"measure_capacity.py: {e}") from None
-    trained = None
-    if a.policy is not None:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from bench_train import TrainedPolicy
-
-        trained = TrainedPolicy(a.policy, a.device)
-    env = DexploreEnv(load_hand(a.hand), load_corpus().split("train"),
-                      EnvConfig(hand=a.hand, world_count=a.worlds, device=a.device, seed=a.seed),
-                      SimConfig(world_count=a.worlds, substeps=a.substeps, **overrides))
+    overrides, trained = read_env_arguments(a, "measure_capacity.py")
+    env = build_env(load_hand(a.hand), a, a.worlds, overrides, seed=a.seed)
     env.reset()
-    action = None
-    if trained is not None:
-        trained.bind(env)
-        action = trained.action
-        with torch.no_grad():
-            for _ in range(a.policy_warmup):
-                env.step(action())
+    action = policy_warm_up(env, trained, a.policy_warmup)
     t0 = time.perf_counter()
     peaks = measure_peaks(env, a.steps, action, a.seed)
     peaks.update({"hand": a.hand, "substeps": a.substeps, "steps": a.steps, "sim_overrides": overrides,
                   "device": wp.get_device(a.device).name, "wall_s": time.perf_counter() - t0,
-                  "policy": None if trained is None else {"checkpoint": trained.path, "iteration": trained.iteration,
-                                                          "warmup_steps": a.policy_warmup}})
+                  "policy": policy_record(trained, a.policy_warmup)})
     Path(a.out).write_text(json.dumps(peaks, indent=1))
     print(f"{a.hand} N={a.worlds}: contacts {peaks['peak_contacts_total']} in the pool of {peaks['naconmax']} "
           f"({peaks['peak_contacts_total'] / a.worlds:.1f} per world, nconmax {peaks['nconmax']}; one world at most "

@@ -59,10 +59,10 @@ import mujoco_warp._src.forward as mjw_forward  # noqa: E402
 import mujoco_warp._src.solver as mjw_solver  # noqa: E402
 
 from dexplore.assets import load_hand  # noqa: E402
-from dexplore.data.corpus import load_corpus  # noqa: E402
-from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
 from dexplore.learn.models import ActorCritic  # noqa: E402
-from dexplore.sim.config import SET_BY_CALLER, SimConfig, SimConfigError, parse_overrides  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_train import add_env_arguments, build_env, policy_record, policy_warm_up, read_env_arguments  # noqa: E402
 
 PHASES = ("policy", "env_actions_and_log", "task_kernels", "reset_collision", "actions_to_targets", "readouts",
           "newton_mujoco_copies", "kinematics_inertia", "collision_broadphase", "collision_narrowphase",
@@ -236,50 +236,25 @@ def profile(env, act, steps: int) -> dict:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cuda:0")
+    add_env_arguments(p)
     p.add_argument("--worlds", type=int, default=4096)
-    p.add_argument("--hand", default="inspire")
-    p.add_argument("--substeps", type=int, default=4)
     p.add_argument("--steps", type=int, default=20, help="profiled env steps")
-    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
-    p.add_argument("--policy", default=None, metavar="RUN", help="a trained run or checkpoint (bench_train.py's)")
-    p.add_argument("--policy-warmup", type=int, default=50)
     p.add_argument("--out", default="profile_step.json")
     a = p.parse_args(argv)
     if a.steps < 1:
         raise SystemExit(f"profile_step.py: --steps must be >= 1, got {a.steps}")
-    if a.policy is not None and not Path(a.policy).exists():
-        raise SystemExit(f"profile_step.py: --policy {a.policy}: no such run folder or checkpoint")
-    try:
-        overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
-        SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
-    except SimConfigError as e:
-        raise SystemExit(f"profile_step.py: {e}") from None
-    trained = None
-    if a.policy is not None:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from bench_train import TrainedPolicy
-
-        trained = TrainedPolicy(a.policy, a.device)
-    env = DexploreEnv(load_hand(a.hand), load_corpus().split("train"),
-                      EnvConfig(hand=a.hand, world_count=a.worlds, device=a.device),
-                      SimConfig(world_count=a.worlds, substeps=a.substeps, **overrides))
+    overrides, trained = read_env_arguments(a, "profile_step.py")
+    env = build_env(load_hand(a.hand), a, a.worlds, overrides)
     env.reset()
-    obs = wp.to_torch(env.obs)
-    if trained is not None:
-        trained.bind(env)
-        act = trained.action
-        with torch.no_grad():
-            for _ in range(a.policy_warmup):
-                env.step(act())
-    else:
+    act = policy_warm_up(env, trained, a.policy_warmup)
+    if act is None:
+        obs = wp.to_torch(env.obs)
         ac = ActorCritic(env.num_obs, env.num_actions).to(a.device)
         act = lambda: ac.act(obs)[0]  # noqa: E731  (the sampled actions of a fresh policy)
     res = profile(env, act, a.steps)
     res.update({"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": a.worlds, "substeps": a.substeps,
                 "steps": a.steps, "sim_overrides": overrides,
-                "policy": None if trained is None else {"checkpoint": trained.path, "iteration": trained.iteration,
-                                                        "warmup_steps": a.policy_warmup}})
+                "policy": policy_record(trained, a.policy_warmup)})
     Path(a.out).write_text(json.dumps(res, indent=1))
     total = res["total_s"]
     print(f"{res['device']}, {a.hand}, N={a.worlds}, {a.substeps} substeps, "

@@ -73,6 +73,22 @@ save_checkpoint(bad, ck)
                        capture_output=True, text=True, timeout=900, cwd=REPO)
     assert r.returncode != 0 and f"bench_train.py: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
     assert not (tmp_path / "x.json").exists()
+    # profile_step.py and measure_capacity.py take the same --policy (bench_train's set-up):
+    # the policy drives their worlds and is named in their JSON; a foreign one is refused by name
+    for script, extra in (("profile_step.py", ["--steps", "1"]), ("measure_capacity.py", ["--steps", "2"])):
+        out = tmp_path / f"{script}.json"
+        r = subprocess.run([sys.executable, str(REPO / "experiments" / script), "--device", "cpu", "--worlds", "2",
+                            *extra, "--policy", str(slim), "--policy-warmup", "2", "--out", str(out)],
+                           capture_output=True, text=True, timeout=900, cwd=REPO)
+        assert r.returncode == 0, r.stderr[-2000:]
+        res = json.loads(out.read_text())
+        assert res["policy"] == {"checkpoint": str(slim / "checkpoints" / "policy.pt"), "iteration": 1,
+                                 "warmup_steps": 2}, script
+        r = subprocess.run([sys.executable, str(REPO / "experiments" / script), "--device", "cpu", "--worlds", "2",
+                            *extra, "--policy", str(bad), "--out", str(tmp_path / "y.json")],
+                           capture_output=True, text=True, timeout=900, cwd=REPO)
+        assert r.returncode != 0 and f"{script}: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
+        assert not (tmp_path / "y.json").exists()
     missing = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--policy", str(tmp_path / "none")],
                              capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert missing.returncode != 0 and "no such run folder or checkpoint" in missing.stderr

@@ -268,3 +268,11 @@ def test_success_axis_zooms_on_small_rates():
     assert top(0.075) == pytest.approx(0.10)  # 0.094 rounded up to 0.05
     assert top(0.2) == pytest.approx(0.25) and top(0.4) == pytest.approx(0.5)
     assert top(0.41) == 1.0 and top(0.95) == 1.0  # near the target the whole range
+
+
+def test_first_line_says_when_max_sequences_leaves_sequences_out():
+    """A preset's --max-sequences (quickstart: 4) on a larger corpus is said on the run's first
+    line, with how to take all; a run on the whole split says only the count."""
+    assert train_cli.sequences_phrase(4, 378, "train") == \
+        "4 of 378 train sequences (--max-sequences 4; 0 takes all)"
+    assert train_cli.sequences_phrase(36, 36, "train") == "36 train sequences"

@@ -55,6 +55,14 @@ def parse_args(argv: list[str] | None = None):
     return cfg, preset
 
 
+def sequences_phrase(used: int, available: int, split: str) -> str:
+    """The run's first line names how many of the split's sequences it trains on, and says so
+    when ``--max-sequences`` (set by a preset, e.g. quickstart's 4) leaves some out."""
+    if used >= available:
+        return f"{used} {split} sequences"
+    return f"{used} of {available} {split} sequences (--max-sequences {used}; 0 takes all)"
+
+
 def make_env(cfg, corpus, hand, rank: int = 0, world_size: int = 1):
     """The training env. In a distributed run each rank gets world_count / world_size worlds
     dealt over its share of the sequences (every rank keeps the whole reference bank, so the
@@ -182,6 +190,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
     else:
         corpus = load_run_corpus(cfg.corpus, cfg.references)
     train = corpus.subset(cfg.split, cfg.max_sequences)
+    available = len(corpus.split(cfg.split))
     if cfg.resume is None:  # after the inputs are checked, before anything is written
         from dexplore.learn.run_folder import claim_run_folder
 
@@ -195,7 +204,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
             _write_provenance(run_dir, cfg, train, device, preset)
         elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
             _write_config(saved, plan)
-        print(f"dexplore-train: {hand.name}, {len(train)} sequences, {cfg.env.world_count} worlds on {device} "
+        print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split)}, {cfg.env.world_count} worlds on {device} "
               f"({wp.get_device(device).name}), RSE {'on' if cfg.env.rse else 'off'} -> {run_dir}", flush=True)
     t0 = time.time()
     env = make_env(cfg, train, hand, rank, distributed.world_size())

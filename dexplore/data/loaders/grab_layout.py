@@ -24,6 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from dexplore.data.loaders.units import fixed_unit_scale
 from dexplore.data.reference import ReferenceError
 
 __all__ = ["FRAMERATE_KEYS", "TRANSL_KEYS", "read_grab_file", "field_array", "param_array", "group_params", "translation_unit_scale"]
@@ -136,12 +137,9 @@ def translation_unit_scale(translations: list[np.ndarray], unit: str, where: str
     """Factor from the file's translation unit to metres: ``unit`` "m" (1), "mm" (0.001) or
     "auto" (metres when every |translation| is at most 5, millimetres when the largest is
     50 to 20000, else a one-line error)."""
-    if unit == "m":
-        return 1.0
-    if unit == "mm":
-        return 0.001
-    if unit != "auto":
-        raise ReferenceError(f"{where}: unit must be 'auto', 'm' or 'mm', got {unit!r}")
+    fixed = fixed_unit_scale(unit, where)
+    if fixed is not None:
+        return fixed
     reach = max(float(np.abs(a).max()) for a in translations)
     if reach <= METRE_TRANSLATIONS:
         return 1.0

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from dexplore.data.loaders.mano import MANO_TIP_VERTICES, MANO_TO_21
+from dexplore.data.loaders.units import fixed_unit_scale
 from dexplore.data.processing import CONTROL_FPS, resample
 from dexplore.data.reference import Reference, ReferenceError
 
@@ -73,12 +74,9 @@ def keypoints_from_mano_points(*, vertices=None, joints=None, side: str = "right
 
 
 def _unit_scale(kp: np.ndarray, unit: str, where: str) -> float:
-    if unit == "m":
-        return 1.0
-    if unit == "mm":
-        return 0.001
-    if unit != "auto":
-        raise ReferenceError(f"{where}: unit must be 'auto', 'm' or 'mm', got {unit!r}")
+    fixed = fixed_unit_scale(unit, where)
+    if fixed is not None:
+        return fixed
     size = float(np.median(np.linalg.norm(kp[:, 9] - kp[:, 0], axis=-1)))
     lo, hi = HAND_SIZE_M
     for scale in (1.0, 0.001):
