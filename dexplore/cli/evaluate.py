@@ -56,7 +56,7 @@ def _main(argv: list[str] | None) -> int:
     if argv and argv[0] in eval_tools.SUBCOMMANDS:
         return eval_tools.main(argv)
     from dexplore.assets import load_hand
-    from dexplore.data.corpus import load_run_corpus
+    from dexplore.data.corpus import SPLITS, load_run_corpus
     from dexplore.env import resolve_device
     from dexplore.env.hand_points import check_policy_inputs
     from dexplore.eval.run_report import evaluate_noisy_run, evaluate_run
@@ -66,7 +66,7 @@ def _main(argv: list[str] | None) -> int:
     p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
                                 epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
-    p.add_argument("--split", nargs="+", default=["train", "test"], help="splits to evaluate")
+    p.add_argument("--split", nargs="+", default=["train", "test"], choices=SPLITS, help="splits to evaluate")
     p.add_argument("--corpus", default=None, help="evaluate on another corpus folder")
     p.add_argument("--config", type=Path, default=None,
                    help="the run's train_config.json (default: the one in the run folder; needed for a "

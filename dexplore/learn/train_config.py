@@ -17,8 +17,10 @@ from typing import Annotated
 
 import tyro
 
+from dexplore.data.corpus import SPLITS
 from dexplore.env.config import EnvConfig
 from dexplore.learn.config import PPOConfig, RunnerConfig
+from dexplore.learn.errors import LearnConfigError
 from dexplore.sim.config import SET_BY_CALLER, SimConfig
 
 __all__ = ["TrainConfig", "PresetError", "PRESET_DIR", "load_preset", "read_preset_file", "preset_names", "config_to_json",
@@ -81,9 +83,13 @@ class TrainConfig:
         self.ppo.validate()
         self.runner.validate()
         if self.split not in ("train", "test", "all"):
-            raise ValueError(f"split must be train, test or all, got {self.split!r}")
+            raise LearnConfigError(f"--split must be train, test or all, got {self.split!r}")
+        bad = [s for s in self.eval_splits if s not in SPLITS]
+        if bad:  # here, not after training, where the final evaluation would first read them
+            raise LearnConfigError(f"--eval-splits: unknown split(s) {', '.join(map(repr, bad))} "
+                                   f"(known: {', '.join(SPLITS)})")
         if self.iterations < 0 or self.max_sequences < 0:
-            raise ValueError("iterations and max_sequences must be >= 0")
+            raise LearnConfigError("--iterations and --max-sequences must be >= 0")
         return self
 
 
