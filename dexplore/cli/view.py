@@ -126,7 +126,7 @@ def _main(argv: list[str] | None) -> int:
         rollouts = corpus_source(a.corpus, a.max_sequences, a.sequences, None if a.no_hand else a.hand)
     elif a.target is None:
         p.error("give a rollout file, a run folder / checkpoint, or --corpus")
-    elif a.target.is_file() and a.target.suffix.lower() in (".npz", ".usd", ".usda", ".usdc"):
+    elif a.target.suffix.lower() in (".npz", ".usd", ".usda", ".usdc"):  # a missing one is named by its loader
         rollouts = _load_any(a.target)
     else:
         from dexplore.learn.student_actor import student_run
