@@ -138,6 +138,20 @@ def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | Non
     atomic_write(run_dir / "provenance.json", lambda f: f.write(json.dumps(prov, indent=2).encode()))
 
 
+def absolute_inputs(cfg):
+    """``cfg`` with its hand spec file, corpus folder and reference files as absolute paths, so
+    that the run's train_config.json loads them from any working directory (dexplore-eval,
+    dexplore-distill, --resume); a bundled hand's name stays a name."""
+    from dexplore.assets.hands import hand_names
+
+    hand = cfg.env.hand
+    if str(hand) not in hand_names():
+        hand = str(Path(hand).resolve())
+    corpus = str(Path(cfg.corpus).resolve()) if cfg.corpus else cfg.corpus
+    references = tuple(str(Path(r).resolve()) for r in cfg.references)
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, hand=hand), corpus=corpus, references=references)
+
+
 def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) -> Path:
     """Train (or with ``cfg.resume``, continue) a run; ``argv``, the command line ``cfg`` was
     parsed from, tells a resume which flags were given (see ``train_config.resume_config``)."""
@@ -167,6 +181,8 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         except ValueError as e:
             raise SystemExit(f"dexplore-train: {e}") from None
         cfg = dataclasses.replace(plan, resume=Path(saved.parent), run_dir=Path(saved.parent))
+    if cfg.resume is None:
+        cfg = absolute_inputs(cfg)
     device = resolve_device(cfg.env.device)
     distributed.init_from_env(device)
     rank = distributed.rank()
