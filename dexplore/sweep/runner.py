@@ -69,12 +69,12 @@ def run_sweep(
 ) -> list[RunOutcome]:
     """Run every run of ``spec`` under ``out_dir/<run name>``; returns their outcomes."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     devices = devices or [None]
-    if dry_run:
+    if dry_run:  # prints only: writes no folder
         for i, run in enumerate(spec.runs()):
             print(" ".join(trial_command(run, out_dir / run.name, devices[i % len(devices)])))
         return []
+    out_dir.mkdir(parents=True, exist_ok=True)
     todo, outcomes = pending_trials(spec, out_dir)
     pending = list(enumerate(todo))
     active: list[tuple[subprocess.Popen, SweepRun, Path, float, object]] = []
