@@ -153,6 +153,8 @@ def run_distill(cfg, rest: list[str]) -> Path:
             raise SystemExit(f"{PROG}: --resume {cfg.resume} continues that run and --overwrite would delete it")
         cfg = _resume_plan(cfg, rest)
         _check_resumable(cfg.resume)
+    elif cfg.teacher is not None:  # distill_config.json names it so that --resume works from any directory
+        cfg = dataclasses.replace(cfg, teacher=Path(cfg.teacher).resolve())
     cfg = cfg.validate()  # malformed options (camera, goals, schedules) fail here, before anything is built
     device = resolve_device(cfg.device)
     teacher, teacher_dir, teacher_ckpt, tcfg, hand = load_teacher(cfg, device)
