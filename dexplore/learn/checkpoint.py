@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import random
 import tempfile
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
@@ -54,6 +55,9 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: checkpoint file not found")
+    if not zipfile.is_zipfile(path):  # else torch's message suggests weights_only=False for a text or cut-off file
+        raise CheckpointError(f"{path}: not a checkpoint (torch.save writes a zip archive; this file is not one: "
+                              f"cut off, or another kind of file)")
     try:
         return torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises UnpicklingError, RuntimeError, EOFError ...
