@@ -125,7 +125,8 @@ def paper_student_run(root: Path, teacher_cfg: TrainConfig) -> Path:
     blocks = dk.student_layout(len(layout.finger_names), hand.num_actions, len(layout.keypoint_names),
                                cfg.student_obs.history)
     goal_dims = {g: len(c) for g, c in goal_columns(obs_layout, teacher_cfg.env.horizons).items()}
-    dims = {"hand": hand.name, "proprio_dim": blocks[-1][1] + blocks[-1][2], "priv_dim": num_obs, "goal_dims": goal_dims,
+    dims = {"hand": hand.name, "observation_version": int(dk.STUDENT_OBS_VERSION),
+            "proprio_dim": blocks[-1][1] + blocks[-1][2], "priv_dim": num_obs, "goal_dims": goal_dims,
             "action_dim": hand.num_actions, "num_points": cfg.student_obs.camera.num_points,
             "history": cfg.student_obs.history, "horizons": list(teacher_cfg.env.horizons)}
     student = StudentPolicy(cfg.student, dims["proprio_dim"], num_obs, goal_dims, hand.num_actions)
