@@ -44,6 +44,8 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--fps", type=float, default=RetargetSettings.fps, help="rate to resample to [Hz]")
     p.add_argument("--normal-delta", type=float, default=RetargetSettings.normal_delta)
     p.add_argument("--huber-delta", type=float, default=RetargetSettings.huber_delta)
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the robot references (*.npz) and quality.json already in --out")
     a = p.parse_args(argv)
     if a.fps <= 0 or a.max_frames < 0 or a.max_sequences < 0:
         p.error("--fps must be > 0, --max-frames and --max-sequences >= 0")
@@ -55,6 +57,7 @@ def _main(argv: list[str] | None) -> int:
     splits = {r.name: s for r, s in zip(corpus.references, corpus.splits)}
     if a.max_sequences:
         refs = refs[:a.max_sequences]
+    _clear_out(a.out, a.overwrite)
     rows = {}
     for ref in refs:
         if a.max_frames:
@@ -73,6 +76,22 @@ def _main(argv: list[str] | None) -> int:
     (a.out / "quality.json").write_text(json.dumps({"hand": a.hand, "settings": retargeter.config_dict,
                                                     "overall_mean": overall, "sequences": rows}, indent=1))
     return 0
+
+
+def _clear_out(out: Path, overwrite: bool) -> None:
+    """Refuse (RobotReferenceError) an ``out`` that already holds robot references, or with
+    ``overwrite`` delete them: the strict tracker trains on every ``*.npz`` of the folder, so a
+    second retargeting into it would otherwise mix its references with the first one's."""
+    from dexplore.data.robot_reference import RobotReferenceError
+
+    old = sorted(out.glob("*.npz")) + [out / "quality.json"] if out.is_dir() else []
+    old = [f for f in old if f.is_file()]
+    if old and not overwrite:
+        raise RobotReferenceError(f"{out}: already holds {len(old)} file(s) of an earlier retargeting "
+                                  f"({', '.join(f.name for f in old[:3])}{', ...' if len(old) > 3 else ''}): "
+                                  f"pass --overwrite to replace them, or another --out")
+    for f in old:
+        f.unlink()
 
 
 if __name__ == "__main__":

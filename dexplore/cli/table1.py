@@ -152,7 +152,7 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
         argv = train + corpus + ["--no-rse"]
     elif row == "dextrack-anyteleop":
         refs = out / "refs" / f"{hand}-anyteleop"
-        _check(retarget_cli.main(["--hand", hand, "--out", str(refs)] + corpus + (TOY_RETARGET if a.toy else [])),
+        _check(retarget_cli.main(["--hand", hand, "--out", str(refs), "--overwrite"] + corpus + (TOY_RETARGET if a.toy else [])),
                f"{hand}: dexplore-retarget")
         argv = train + ["--task", "strict", "--corpus", str(refs)]
     else:
