@@ -164,7 +164,7 @@ def test_hull_repair_closes_what_filling_cannot(tmp_path):
     raw = trimesh.load(sheet, force="mesh")
     assert hull.is_watertight and hull.volume == pytest.approx(raw.convex_hull.volume, rel=1e-9)
     assert np.allclose(hull.center_mass, 0.0, atol=1e-12)
-    with pytest.raises(MeshError, match="not watertight.*--env.object-mesh-repair"):
+    with pytest.raises(MeshError, match="not watertight.*--object-mesh-repair"):
         load_mesh(sheet)
     with pytest.raises(MeshError, match="repair must be one of"):
         load_mesh(sheet, repair="voxel")

@@ -68,7 +68,7 @@ def _left_capture():
 def test_left_reference_on_a_right_hand_is_refused_unless_mirrored():
     corpus = Corpus((_left_capture(),))
     with pytest.raises(EnvConfigError, match=r"box_000\.npz: a left-hand reference \(1 of 1 in the corpus\) cannot "
-                                             r"drive a right robot hand; mirror them with --env.mirror-references"):
+                                             r"drive a right robot hand; mirror them with --mirror-references"):
         DexploreEnv(load_hand("inspire"), corpus, EnvConfig(world_count=1, device="cpu"), SIM)
 
 
@@ -111,7 +111,7 @@ def test_open_user_mesh_is_refused_unless_the_env_repairs_it(tmp_path):
     sheet = tmp_path / "sheet.obj"  # an open surface, as scans come
     sheet.write_text("v 0 0 0\nv 0.06 0 0\nv 0 0.06 0\nv 0.06 0.06 0.03\nf 1 2 3\nf 2 4 3\n")
     ref = load_corpus().get("box_000").replace(object_id=str(sheet))
-    with pytest.raises(MeshError, match=r"sheet\.obj: the mesh is not watertight.*--env.object-mesh-repair"):
+    with pytest.raises(MeshError, match=r"sheet\.obj: the mesh is not watertight.*--object-mesh-repair"):
         DexploreEnv(load_hand("inspire"), Corpus((ref,)), EnvConfig(world_count=1, device="cpu"), SIM)
     env = DexploreEnv(load_hand("inspire"), Corpus((ref,)),
                       EnvConfig(world_count=1, device="cpu", object_mesh_repair="hull"), SIM)

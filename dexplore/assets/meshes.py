@@ -109,8 +109,8 @@ def finalize_mesh(mesh: trimesh.Trimesh, source: str, *, repair: bool | str = Fa
         mesh = mesh.convex_hull
     if not mesh.is_watertight:
         hint = (" even after repair (filling holes); repair='hull' uses its convex hull" if mode == "fill" else
-                "; repair='fill' (--env.object-mesh-repair fill) fills small holes, repair='hull' "
-                "(--env.object-mesh-repair hull) uses the convex hull")
+                "; repair='fill' (--object-mesh-repair fill) fills small holes, repair='hull' "
+                "(--object-mesh-repair hull) uses the convex hull")
         raise MeshError(f"{source}: the mesh is not watertight (closed){hint}")
     if not mesh.is_winding_consistent:
         if mode != "none":

@@ -37,7 +37,7 @@ def match_hand_side(refs: list, side: str, mirror_references: bool) -> list:
         r = other[0]
         raise EnvConfigError(
             f"{r.source or r.name}: a {r.side}-hand reference ({len(other)} of {len(refs)} in the corpus) cannot drive a "
-            f"{side} robot hand; mirror them with --env.mirror-references (EnvConfig.mirror_references: keypoints, "
+            f"{side} robot hand; mirror them with --mirror-references (EnvConfig.mirror_references: keypoints, "
             f"rotations, object pose and mesh reflected) or use a {r.side} hand")
     return [mirror(r) if r.side != side else r for r in refs]
 
