@@ -138,6 +138,14 @@ def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | Non
     atomic_write(run_dir / "provenance.json", lambda f: f.write(json.dumps(prov, indent=2).encode()))
 
 
+def task_phrase(env_cfg) -> str:
+    """What the run's first line says of its task: RSE on or off, or the strict tracker, whose
+    env turns RSE off whatever --rse says (``dexplore.env.strict.strict_env_config``)."""
+    if env_cfg.task == "strict":
+        return "strict tracker (fixed envelopes, no RSE)"
+    return f"RSE {'on' if env_cfg.rse else 'off'}"
+
+
 def absolute_inputs(cfg):
     """``cfg`` with its hand spec file, corpus folder and reference files as absolute paths, so
     that the run's train_config.json loads them from any working directory (dexplore-eval,
@@ -221,7 +229,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
             _write_config(saved, plan)
         print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split)}, {cfg.env.world_count} worlds on {device} "
-              f"({wp.get_device(device).name}), RSE {'on' if cfg.env.rse else 'off'} -> {run_dir}", flush=True)
+              f"({wp.get_device(device).name}), {task_phrase(cfg.env)} -> {run_dir}", flush=True)
     t0 = time.time()
     env = make_env(cfg, train, hand, rank, distributed.world_size())
     if rank == 0:
