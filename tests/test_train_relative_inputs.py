@@ -34,4 +34,3 @@ def test_run_with_relative_spec_and_corpus_evaluates_from_elsewhere(tmp_path, mo
     monkeypatch.chdir(elsewhere)
     assert eval_cli.main([str(tmp_path / "run"), "--split", "all", "--max-sequences", "1", "--device", "cpu"]) == 0
     assert (tmp_path / "run" / "eval" / "all.json").is_file()
-
