@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    p = argparse.ArgumentParser(prog="dexplore-info", description=(__doc__ or "").splitlines()[0])
+    p = argparse.ArgumentParser(prog="dexplore-info", description=" ".join((__doc__ or "").split("\n\n")[0].split()))
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
     p.add_argument("--hands", nargs="*", default=None, help="hands (default: the built-in ones)")
     p.add_argument("--sequences", action="store_true", help="also list every sequence")
