@@ -86,6 +86,25 @@ def _unit_scale(kp: np.ndarray, unit: str, where: str) -> float:
                          f"([{lo}, {hi}] m); wrong joint order or units?")
 
 
+OBJECT_NEAR_HAND_M = 2.0
+"""Largest median wrist-to-object distance [m] of a recording: a hand that grasps the object is
+well within it, and object positions in millimetres beside metre keypoints are far beyond it."""
+
+
+def _check_object_near_hand(kp: np.ndarray, object_pos, where: str) -> None:
+    """ReferenceError when ``object_pos`` (metres) lies implausibly far from the (metre) wrist:
+    the usual cause is object positions in millimetres, which unit detection reads for the hand
+    points only."""
+    pos = np.asarray(object_pos, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[-1] != 3 or len(pos) != len(kp) or not np.isfinite(pos).all():
+        return  # Reference names the malformed array
+    d = float(np.median(np.linalg.norm(pos - kp[:, 0], axis=-1)))
+    if d > OBJECT_NEAR_HAND_M:
+        raise ReferenceError(f"{where}: object_pos: the object is {d:.4g} m from the wrist (median over frames); "
+                             f"object_pos must be in metres (the hand points' unit is detected, the object's is "
+                             f"not): millimetres?")
+
+
 def reference_from_mano_points(name: str, object_pos, object_quat, object_id: str, fps: float, *,
                                vertices=None, joints=None, side: str = "right", joint_order: str = "openpose",
                                joint_regressor=None, unit: str = "auto", meta: dict | None = None,
@@ -95,6 +114,7 @@ def reference_from_mano_points(name: str, object_pos, object_quat, object_id: st
     where = where or f"reference {name!r}"
     kp = keypoints_from_mano_points(vertices=vertices, joints=joints, side=side, joint_order=joint_order,
                                     joint_regressor=joint_regressor, unit=unit, where=where)
+    _check_object_near_hand(kp, object_pos, where)
     rot = np.zeros((len(kp), 16, 4))
     rot[..., 3] = 1.0
     ref = Reference(name=name, keypoints=kp, joint_rotations=rot, object_pos=object_pos, object_quat=object_quat,
