@@ -160,6 +160,15 @@ def absolute_inputs(cfg):
     return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, hand=hand), corpus=corpus, references=references)
 
 
+def _unclaim_run_folder(run_dir: Path) -> None:
+    """Remove the files a fresh run wrote before its env was built (its config and provenance),
+    and the folder when that leaves it empty."""
+    for name in ("train_config.json", "provenance.json"):
+        (run_dir / name).unlink(missing_ok=True)
+    if run_dir.is_dir() and not any(run_dir.iterdir()):
+        run_dir.rmdir()
+
+
 def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) -> Path:
     """Train (or with ``cfg.resume``, continue) a run; ``argv``, the command line ``cfg`` was
     parsed from, tells a resume which flags were given (see ``train_config.resume_config``)."""
@@ -231,7 +240,14 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split)}, {cfg.env.world_count} worlds on {device} "
               f"({wp.get_device(device).name}), {task_phrase(cfg.env)} -> {run_dir}", flush=True)
     t0 = time.time()
-    env = make_env(cfg, train, hand, rank, distributed.world_size())
+    from .errors import user_errors
+
+    try:
+        env = make_env(cfg, train, hand, rank, distributed.world_size())
+    except user_errors():
+        if cfg.resume is None and rank == 0:  # a bad mesh found while building: the corrected rerun may take the folder
+            _unclaim_run_folder(run_dir)
+        raise
     if rank == 0:
         print(f"dexplore-train: env built in {time.time() - t0:.1f} s (obs {env.num_obs}, actions {env.num_actions})",
               flush=True)
