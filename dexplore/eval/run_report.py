@@ -73,6 +73,11 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
             print(f"dexplore-eval: {split}: failed rollouts ended by "
                   + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
         print(format_failure_phases(f"dexplore-eval: {split}", stops).splitlines()[0], flush=True)
+    if not summary["splits"]:  # else the empty tables below would replace the run's earlier ones
+        from .errors import EvalInputError
+
+        raise EvalInputError(f"{cfg.corpus or 'the bundled corpus'}: no sequences in split(s) {', '.join(splits)}; "
+                             f"nothing evaluated, {out} left as it was")
     if method is None:
         method = "Dexplore" if cfg.env.rse else "Dexplore (w/o RSE)"
         if cfg.env.task == "strict":
