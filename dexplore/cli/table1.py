@@ -158,6 +158,8 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
     else:
         refs = out / "refs" / f"{hand}-ours"
         source = out / "runs" / f"{hand}-dexplore"
+        for stale in refs.glob("*.npz"):  # an unfinished earlier try of this row: export afresh
+            stale.unlink()
         _check(eval_cli.main([str(source), "--export-references", str(refs), "--out", str(out / "runs" / f"{hand}-export")]
                              + corpus + (TOY_EXPORT if a.toy else ["--split", "train", "test"])),
                f"{hand}: dexplore-eval --export-references")

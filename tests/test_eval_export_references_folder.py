@@ -1,0 +1,24 @@
+"""dexplore-eval --export-references into a folder that already holds robot references refuses
+in one line and writes nothing there (the strict tracker would train on the mix)."""
+
+from __future__ import annotations
+
+from conftest import TINY_TRAIN
+
+from dexplore.cli import evaluate as eval_cli
+from dexplore.cli import train as train_cli
+
+
+def test_export_into_a_folder_of_earlier_references_is_refused(tmp_path, capsys):
+    run, refs = tmp_path / "run", tmp_path / "refs"
+    assert train_cli.main(TINY_TRAIN + ["--world-count", "2", "--iterations", "1", "--no-evaluate",
+                                        "--run-dir", str(run)]) == 0
+    args = [str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--export-references", str(refs)]
+    assert eval_cli.main(args) == 0
+    (first,) = refs.glob("*.npz")
+    before = first.read_bytes()
+    capsys.readouterr()
+    assert eval_cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert f"dexplore-eval: error: --export-references {refs}: already holds robot references (1 *.npz" in err
+    assert [p.name for p in refs.glob("*.npz")] == [first.name] and first.read_bytes() == before
