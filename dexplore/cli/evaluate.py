@@ -56,7 +56,7 @@ def _main(argv: list[str] | None) -> int:
     if argv and argv[0] in eval_tools.SUBCOMMANDS:
         return eval_tools.main(argv)
     from dexplore.assets import load_hand
-    from dexplore.data.corpus import load_run_corpus
+    from dexplore.data.corpus import SPLITS, load_run_corpus
     from dexplore.env import resolve_device
     from dexplore.env.hand_points import check_policy_inputs
     from dexplore.eval.run_report import evaluate_noisy_run, evaluate_run
@@ -66,7 +66,7 @@ def _main(argv: list[str] | None) -> int:
     p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
                                 epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
-    p.add_argument("--split", nargs="+", default=["train", "test"], help="splits to evaluate")
+    p.add_argument("--split", nargs="+", default=["train", "test"], choices=SPLITS, help="splits to evaluate")
     p.add_argument("--corpus", default=None, help="evaluate on another corpus folder")
     p.add_argument("--config", type=Path, default=None,
                    help="the run's train_config.json (default: the one in the run folder; needed for a "
@@ -114,6 +114,13 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.sim import parse_overrides
 
     overrides = parse_overrides(a.sim)  # a bad item fails here, before anything is built
+    if a.export_references is not None and any(Path(a.export_references).glob("*.npz")):
+        from dexplore.eval.errors import EvalInputError
+
+        # the strict tracker trains on every *.npz of the folder: an earlier export's would mix in
+        raise EvalInputError(f"--export-references {a.export_references}: already holds robot references "
+                             f"({len(list(Path(a.export_references).glob('*.npz')))} *.npz of an earlier export): "
+                             f"remove them or give another folder")
     run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval", a.config)
     if overrides:  # and a bad value before the policy is loaded
         from dexplore.sim import SimConfigError

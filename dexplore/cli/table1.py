@@ -152,12 +152,14 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
         argv = train + corpus + ["--no-rse"]
     elif row == "dextrack-anyteleop":
         refs = out / "refs" / f"{hand}-anyteleop"
-        _check(retarget_cli.main(["--hand", hand, "--out", str(refs)] + corpus + (TOY_RETARGET if a.toy else [])),
+        _check(retarget_cli.main(["--hand", hand, "--out", str(refs), "--overwrite"] + corpus + (TOY_RETARGET if a.toy else [])),
                f"{hand}: dexplore-retarget")
         argv = train + ["--task", "strict", "--corpus", str(refs)]
     else:
         refs = out / "refs" / f"{hand}-ours"
         source = out / "runs" / f"{hand}-dexplore"
+        for stale in refs.glob("*.npz"):  # an unfinished earlier try of this row: export afresh
+            stale.unlink()
         _check(eval_cli.main([str(source), "--export-references", str(refs), "--out", str(out / "runs" / f"{hand}-export")]
                              + corpus + (TOY_EXPORT if a.toy else ["--split", "train", "test"])),
                f"{hand}: dexplore-eval --export-references")

@@ -138,6 +138,37 @@ def _write_provenance(run_dir: Path, cfg, corpus, device: str, preset: str | Non
     atomic_write(run_dir / "provenance.json", lambda f: f.write(json.dumps(prov, indent=2).encode()))
 
 
+def task_phrase(env_cfg) -> str:
+    """What the run's first line says of its task: RSE on or off, or the strict tracker, whose
+    env turns RSE off whatever --rse says (``dexplore.env.strict.strict_env_config``)."""
+    if env_cfg.task == "strict":
+        return "strict tracker (fixed envelopes, no RSE)"
+    return f"RSE {'on' if env_cfg.rse else 'off'}"
+
+
+def absolute_inputs(cfg):
+    """``cfg`` with its hand spec file, corpus folder and reference files as absolute paths, so
+    that the run's train_config.json loads them from any working directory (dexplore-eval,
+    dexplore-distill, --resume); a bundled hand's name stays a name."""
+    from dexplore.assets.hands import hand_names
+
+    hand = cfg.env.hand
+    if str(hand) not in hand_names():
+        hand = str(Path(hand).resolve())
+    corpus = str(Path(cfg.corpus).resolve()) if cfg.corpus else cfg.corpus
+    references = tuple(str(Path(r).resolve()) for r in cfg.references)
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, hand=hand), corpus=corpus, references=references)
+
+
+def _unclaim_run_folder(run_dir: Path) -> None:
+    """Remove the files a fresh run wrote before its env was built (its config and provenance),
+    and the folder when that leaves it empty."""
+    for name in ("train_config.json", "provenance.json"):
+        (run_dir / name).unlink(missing_ok=True)
+    if run_dir.is_dir() and not any(run_dir.iterdir()):
+        run_dir.rmdir()
+
+
 def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) -> Path:
     """Train (or with ``cfg.resume``, continue) a run; ``argv``, the command line ``cfg`` was
     parsed from, tells a resume which flags were given (see ``train_config.resume_config``)."""
@@ -167,6 +198,8 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         except ValueError as e:
             raise SystemExit(f"dexplore-train: {e}") from None
         cfg = dataclasses.replace(plan, resume=Path(saved.parent), run_dir=Path(saved.parent))
+    if cfg.resume is None:
+        cfg = absolute_inputs(cfg)
     device = resolve_device(cfg.env.device)
     distributed.init_from_env(device)
     rank = distributed.rank()
@@ -205,9 +238,16 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
             _write_config(saved, plan)
         print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split)}, {cfg.env.world_count} worlds on {device} "
-              f"({wp.get_device(device).name}), RSE {'on' if cfg.env.rse else 'off'} -> {run_dir}", flush=True)
+              f"({wp.get_device(device).name}), {task_phrase(cfg.env)} -> {run_dir}", flush=True)
     t0 = time.time()
-    env = make_env(cfg, train, hand, rank, distributed.world_size())
+    from .errors import user_errors
+
+    try:
+        env = make_env(cfg, train, hand, rank, distributed.world_size())
+    except user_errors():
+        if cfg.resume is None and rank == 0:  # a bad mesh found while building: the corrected rerun may take the folder
+            _unclaim_run_folder(run_dir)
+        raise
     if rank == 0:
         print(f"dexplore-train: env built in {time.time() - t0:.1f} s (obs {env.num_obs}, actions {env.num_actions})",
               flush=True)
