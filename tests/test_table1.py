@@ -34,3 +34,18 @@ def test_toy_table_for_one_hand_then_resume(tmp_path, capsys):
     assert main(["--out", str(out), "--toy", "--hands", "inspire", "--budget-s", "120"]) == 0
     printed = capsys.readouterr().out
     assert printed.count("skipping") == 4
+
+
+def test_budget_cell_says_when_a_row_is_a_toy():
+    """A toy row trains one iteration whatever its cap: its Budget cell says so; a real row's is the cap."""
+    from dexplore.cli.table1 import table_markdown
+
+    split = {"R_err_success": 0.1, "R_err_all": 0.2, "T_err_success": 1.0, "T_err_all": 2.0,
+             "E_finger_success": 1.5, "E_finger_all": 2.5, "success_rate": 50.0}
+    rec = {"card": "NVIDIA H100", "budget_s": 1800.0, "commit": {"commit": "abc"}, "splits": {"train": split}}
+    real = table_markdown({("inspire", "dexplore"): dict(rec, toy=False)})
+    toy = table_markdown({("inspire", "dexplore"): dict(rec, toy=True)})
+    row = next(ln for ln in real.splitlines() if "| train |" in ln)
+    assert "| 1800 | abc |" in row
+    row = next(ln for ln in toy.splitlines() if "| train |" in ln)
+    assert "| 1800 (toy: 1 iteration) | abc |" in row

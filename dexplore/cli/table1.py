@@ -51,6 +51,12 @@ def _fmt(v: float, digits: int) -> str:
     return "-" if v != v else f"{v:.{digits}f}"
 
 
+def _budget(record: dict) -> str:
+    """The Budget cell: the wall-time cap; a toy row (one PPO iteration) says so, since it ends
+    long before its cap."""
+    return f"{record['budget_s']:g}" + (" (toy: 1 iteration)" if record.get("toy") else "")
+
+
 def table_markdown(rows: dict[tuple[str, str], dict], hands=HANDS) -> str:
     """Table 1 as markdown: per hand, method and split, ours and (below it) the paper's figures."""
     head = ("| Embodiment | Method | Split | R_err (rad) | T_err (cm) | E_finger (cm) | Success (%) | Card | Budget (s) | "
@@ -68,7 +74,7 @@ def table_markdown(rows: dict[tuple[str, str], dict], hands=HANDS) -> str:
                     lines.append(f"| {hand} | {label} | {split} | {_fmt(o['R_err_success'], 3)} / {_fmt(o['R_err_all'], 3)} | "
                                  f"{_fmt(o['T_err_success'], 2)} / {_fmt(o['T_err_all'], 2)} | "
                                  f"{_fmt(o['E_finger_success'], 2)} / {_fmt(o['E_finger_all'], 2)} | "
-                                 f"{o['success_rate']:.1f} | {r['card']} | {r['budget_s']:g} | {commit} |")
+                                 f"{o['success_rate']:.1f} | {r['card']} | {_budget(r)} | {commit} |")
             p = PAPER[(hand, row)]
             lines.append(f"| {hand} | {label} | paper (GRAB) | {p[0]} | {p[1]} | {p[2]} | {p[3]} | IsaacGym | - | - |")
     return "\n".join(lines) + ("\n\nErrors over successful rollouts / over all frames. The paper trains on GRAB; "
