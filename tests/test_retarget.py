@@ -145,6 +145,11 @@ def test_cli_writes_references_and_refuses_an_unretargetable_hand(tmp_path, caps
     assert main(["--hand", str(spec), "--out", str(tmp_path / "o2")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "wrist_only.toml" in err[0] and "cannot be retargeted" in err[0], err
+    # a split the corpus lacks (the bundled one has no unseen objects): one line, --out untouched
+    assert main(["--hand", "inspire", "--out", str(tmp_path / "o3"), "--split", "unseen_objects"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no 'unseen_objects' sequences to retarget" in err[0], err
+    assert not (tmp_path / "o3").exists()
 
 
 def test_one_retargeter_retargets_sequence_after_sequence(retargeted, human):

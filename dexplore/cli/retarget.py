@@ -29,7 +29,7 @@ def _main(argv: list[str] | None) -> int:
 
     from dexplore.assets import load_hand
     from dexplore.baselines.retarget import Retargeter, RetargetSettings
-    from dexplore.data.corpus import load_run_corpus
+    from dexplore.data.corpus import SPLITS, load_run_corpus
     from dexplore.data.processing import trim
     from dexplore.data.robot_reference import save_robot_reference
 
@@ -37,7 +37,7 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--hand", default="inspire", help="bundled hand name or a hand spec file")
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled corpus)")
     p.add_argument("--references", nargs="+", default=[], help="reference files instead of a corpus")
-    p.add_argument("--split", choices=["train", "test", "all"], default="all")
+    p.add_argument("--split", choices=SPLITS, default="all")
     p.add_argument("--out", type=Path, required=True, help="output folder of robot references")
     p.add_argument("--max-sequences", type=int, default=0, help="first N sequences (0: all)")
     p.add_argument("--max-frames", type=int, default=0, help="first N frames of each sequence at --fps (0: all)")
@@ -55,6 +55,10 @@ def _main(argv: list[str] | None) -> int:
     corpus = load_run_corpus(a.corpus, a.references)
     refs = [r for r, s in zip(corpus.references, corpus.splits) if a.split in ("all", s)]
     splits = {r.name: s for r, s in zip(corpus.references, corpus.splits)}
+    if not refs:  # before --out is touched
+        from dexplore.data.reference import ReferenceError
+
+        raise ReferenceError(f"{a.corpus or 'the bundled corpus'}: no {a.split!r} sequences to retarget")
     if a.max_sequences:
         refs = refs[:a.max_sequences]
     _clear_out(a.out, a.overwrite)
