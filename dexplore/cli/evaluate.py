@@ -114,13 +114,11 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.sim import parse_overrides
 
     overrides = parse_overrides(a.sim)  # a bad item fails here, before anything is built
-    if a.export_references is not None and any(Path(a.export_references).glob("*.npz")):
-        from dexplore.eval.errors import EvalInputError
+    if a.export_references is not None:
+        from dexplore.data.robot_reference import clear_reference_folder
 
-        # the strict tracker trains on every *.npz of the folder: an earlier export's would mix in
-        raise EvalInputError(f"--export-references {a.export_references}: already holds robot references "
-                             f"({len(list(Path(a.export_references).glob('*.npz')))} *.npz of an earlier export): "
-                             f"remove them or give another folder")
+        clear_reference_folder(a.export_references, replace=False, label="--export-references ",
+                               remedy="remove them or give another folder")
     run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval", a.config)
     if overrides:  # and a bad value before the policy is loaded
         from dexplore.sim import SimConfigError

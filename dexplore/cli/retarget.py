@@ -31,7 +31,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.baselines.retarget import Retargeter, RetargetSettings
     from dexplore.data.corpus import SPLITS, load_run_corpus
     from dexplore.data.processing import trim
-    from dexplore.data.robot_reference import save_robot_reference
+    from dexplore.data.robot_reference import clear_reference_folder, save_robot_reference
 
     p = argparse.ArgumentParser(prog="dexplore-retarget", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--hand", default="inspire", help="bundled hand name or a hand spec file")
@@ -61,7 +61,7 @@ def _main(argv: list[str] | None) -> int:
         raise ReferenceError(f"{a.corpus or 'the bundled corpus'}: no {a.split!r} sequences to retarget")
     if a.max_sequences:
         refs = refs[:a.max_sequences]
-    _clear_out(a.out, a.overwrite)
+    clear_reference_folder(a.out, replace=a.overwrite, remedy="pass --overwrite to replace them, or another --out")
     rows = {}
     for ref in refs:
         if a.max_frames:
@@ -80,22 +80,6 @@ def _main(argv: list[str] | None) -> int:
     (a.out / "quality.json").write_text(json.dumps({"hand": a.hand, "settings": retargeter.config_dict,
                                                     "overall_mean": overall, "sequences": rows}, indent=1))
     return 0
-
-
-def _clear_out(out: Path, overwrite: bool) -> None:
-    """Refuse (RobotReferenceError) an ``out`` that already holds robot references, or with
-    ``overwrite`` delete them: the strict tracker trains on every ``*.npz`` of the folder, so a
-    second retargeting into it would otherwise mix its references with the first one's."""
-    from dexplore.data.robot_reference import RobotReferenceError
-
-    old = sorted(out.glob("*.npz")) + [out / "quality.json"] if out.is_dir() else []
-    old = [f for f in old if f.is_file()]
-    if old and not overwrite:
-        raise RobotReferenceError(f"{out}: already holds {len(old)} file(s) of an earlier retargeting "
-                                  f"({', '.join(f.name for f in old[:3])}{', ...' if len(old) > 3 else ''}): "
-                                  f"pass --overwrite to replace them, or another --out")
-    for f in old:
-        f.unlink()
 
 
 if __name__ == "__main__":

@@ -144,6 +144,8 @@ def _check(rc: int, what: str) -> None:
 
 def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
     """Train (and evaluate) one row; returns its run folder."""
+    from dexplore.data.robot_reference import clear_reference_folder
+
     from . import evaluate as eval_cli
     from . import retarget as retarget_cli
     from . import train as train_cli
@@ -164,8 +166,7 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
     else:
         refs = out / "refs" / f"{hand}-ours"
         source = out / "runs" / f"{hand}-dexplore"
-        for stale in refs.glob("*.npz"):  # an unfinished earlier try of this row: export afresh
-            stale.unlink()
+        clear_reference_folder(refs, replace=True, remedy="")  # an unfinished earlier try of this row: export afresh
         _check(eval_cli.main([str(source), "--export-references", str(refs), "--out", str(out / "runs" / f"{hand}-export")]
                              + corpus + (TOY_EXPORT if a.toy else ["--split", "train", "test"])),
                f"{hand}: dexplore-eval --export-references")

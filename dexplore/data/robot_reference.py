@@ -194,6 +194,25 @@ def save_robot_reference(ref: RobotReference, path: str | Path) -> Path:
     return path
 
 
+def clear_reference_folder(folder: str | Path, *, replace: bool, remedy: str, label: str = "") -> None:
+    """Ready ``folder`` for a new set of robot references.
+
+    The strict tracker trains on every ``*.npz`` of a folder, so a second set written into a
+    folder that holds an earlier one would mix with it. The earlier set (its ``*.npz`` files
+    and ``quality.json``) is refused, a :class:`RobotReferenceError` of one line naming
+    ``label + folder``, the files and ``remedy``; with ``replace`` it is deleted instead. A
+    missing or empty folder passes; nothing else in the folder is touched."""
+    folder = Path(folder)
+    old = sorted(folder.glob("*.npz")) + [folder / "quality.json"] if folder.is_dir() else []
+    old = [f for f in old if f.is_file()]
+    if old and not replace:
+        raise RobotReferenceError(f"{label}{folder}: already holds {len(old)} file(s) of an earlier set of robot "
+                                  f"references ({', '.join(f.name for f in old[:3])}{', ...' if len(old) > 3 else ''}): "
+                                  f"{remedy}")
+    for f in old:
+        f.unlink()
+
+
 def load_robot_reference(path: str | Path) -> RobotReference:
     """Read and validate a file written by :func:`save_robot_reference`.
 
