@@ -31,6 +31,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.baselines.retarget import Retargeter, RetargetSettings
     from dexplore.data.corpus import SPLITS, load_run_corpus
     from dexplore.data.processing import trim
+    from dexplore.data.reference import ReferenceError
     from dexplore.data.robot_reference import clear_reference_folder, save_robot_reference
 
     p = argparse.ArgumentParser(prog="dexplore-retarget", description=(__doc__ or "").split("\n\n")[0])
@@ -53,14 +54,11 @@ def _main(argv: list[str] | None) -> int:
     settings = RetargetSettings(normal_delta=a.normal_delta, huber_delta=a.huber_delta, fps=a.fps)
     retargeter = Retargeter(spec, a.hand, settings)  # a hand that cannot be retargeted fails here
     corpus = load_run_corpus(a.corpus, a.references)
-    refs = [r for r, s in zip(corpus.references, corpus.splits) if a.split in ("all", s)]
-    splits = {r.name: s for r, s in zip(corpus.references, corpus.splits)}
-    if not refs:  # before --out is touched
-        from dexplore.data.reference import ReferenceError
-
-        raise ReferenceError(f"{a.corpus or 'the bundled corpus'}: no {a.split!r} sequences to retarget")
-    if a.max_sequences:
-        refs = refs[:a.max_sequences]
+    try:  # before --out is touched
+        corpus = corpus.subset(a.split, a.max_sequences)
+    except ReferenceError:
+        raise ReferenceError(f"{a.corpus or 'the bundled corpus'}: no {a.split!r} sequences to retarget") from None
+    refs, splits = corpus.references, dict(zip(corpus.names, corpus.splits))
     clear_reference_folder(a.out, replace=a.overwrite, remedy="pass --overwrite to replace them, or another --out")
     rows = {}
     for ref in refs:
