@@ -1,6 +1,6 @@
 """A fresh dexplore-train whose env build refuses an input (here an open user mesh) leaves no
 run behind, so the corrected command with the same --run-dir runs instead of being refused as
-'already holds a run'."""
+'already holds a run'; with --overwrite, the previous run stays as it was."""
 
 from __future__ import annotations
 
@@ -25,3 +25,9 @@ def test_a_refused_mesh_leaves_the_run_folder_free(tmp_path, capsys):
     assert not run.exists()
     assert train_cli.main(argv + ["--object-mesh-repair", "hull"]) == 0
     assert list((run / "checkpoints").glob("*.pt"))
+    # --overwrite of that run with the open mesh again: refused at the build, the run kept whole
+    before = {p.relative_to(run): p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert train_cli.main(argv + ["--overwrite"]) == 2
+    assert "sheet.obj: the mesh is not watertight" in capsys.readouterr().err
+    assert {p.relative_to(run): p.read_bytes() for p in run.rglob("*") if p.is_file()} == before

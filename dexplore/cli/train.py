@@ -160,15 +160,6 @@ def absolute_inputs(cfg):
     return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, hand=hand), corpus=corpus, references=references)
 
 
-def _unclaim_run_folder(run_dir: Path) -> None:
-    """Remove the files a fresh run wrote before its env was built (its config and provenance),
-    and the folder when that leaves it empty."""
-    for name in ("train_config.json", "provenance.json"):
-        (run_dir / name).unlink(missing_ok=True)
-    if run_dir.is_dir() and not any(run_dir.iterdir()):
-        run_dir.rmdir()
-
-
 def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) -> Path:
     """Train (or with ``cfg.resume``, continue) a run; ``argv``, the command line ``cfg`` was
     parsed from, tells a resume which flags were given (see ``train_config.resume_config``)."""
@@ -224,31 +215,27 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         corpus = load_run_corpus(cfg.corpus, cfg.references)
     train = corpus.subset(cfg.split, cfg.max_sequences)
     available = len(corpus.split(cfg.split))
-    if cfg.resume is None:  # after the inputs are checked, before anything is written
-        from dexplore.learn.run_folder import claim_run_folder
+    from dexplore.learn.run_folder import claim_run_folder
 
-        claim_run_folder(run_dir, cfg.overwrite, "dexplore-train", delete=rank == 0)
+    if cfg.resume is None:  # refused after the inputs are checked; with --overwrite deleted once the env is built
+        claim_run_folder(run_dir, cfg.overwrite, "dexplore-train", delete=False)
         # every rank checks the folder before rank 0 writes into it (else a later rank finds
         # the fresh run's own files and refuses it)
         distributed.barrier()
     if rank == 0:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        if cfg.resume is None:
-            _write_provenance(run_dir, cfg, train, device, preset)
-        elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
-            _write_config(saved, plan)
         print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split)}, {cfg.env.world_count} worlds on {device} "
               f"({wp.get_device(device).name}), {task_phrase(cfg.env)} -> {run_dir}", flush=True)
     t0 = time.time()
-    from .errors import user_errors
-
-    try:
-        env = make_env(cfg, train, hand, rank, distributed.world_size())
-    except user_errors():
-        if cfg.resume is None and rank == 0:  # a bad mesh found while building: the corrected rerun may take the folder
-            _unclaim_run_folder(run_dir)
-        raise
+    # built before the folder is touched: an input refused only here (a user mesh, say) leaves
+    # no new run behind, and an --overwrite leaves the previous run where it was
+    env = make_env(cfg, train, hand, rank, distributed.world_size())
     if rank == 0:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if cfg.resume is None:
+            claim_run_folder(run_dir, cfg.overwrite, "dexplore-train")
+            _write_provenance(run_dir, cfg, train, device, preset)
+        elif plan != saved_cfg:  # the run's plan is now the resumed one: a later plain --resume goes on with it
+            _write_config(saved, plan)
         print(f"dexplore-train: env built in {time.time() - t0:.1f} s (obs {env.num_obs}, actions {env.num_actions})",
               flush=True)
     runner_cfg = dataclasses.replace(cfg.runner, seed=cfg.env.seed, reset_env_on_resume=True)
