@@ -132,7 +132,7 @@ def test_noise_degrades_quality(sphere_refs):
     assert noisy.meta["noise"]["time_offset"] == 4
 
 
-def test_cli_writes_a_deterministic_corpus(tmp_path, sphere_refs):
+def test_cli_writes_a_deterministic_corpus(tmp_path, sphere_refs, capsys):
     out = corpus_main(["--out", str(tmp_path / "c"), "--per-object", "2", "--seed", "5", "--objects", OBJECT, "--tries", "4"])
     index = json.loads((out / "index.json").read_text())
     assert index["seed"] == 5 and index["generator_version"] == 2 and len(index["sequences"]) == 2
@@ -143,6 +143,21 @@ def test_cli_writes_a_deterministic_corpus(tmp_path, sphere_refs):
         assert a.name == b.name
         np.testing.assert_array_equal(a.keypoints, b.keypoints)
         np.testing.assert_array_equal(a.object_quat, b.object_quat)
+    # a second corpus into the same folder: refused in one line, the first one untouched
+    before = {f.name: f.read_bytes() for f in out.iterdir()}
+    capsys.readouterr()
+    args = ["--out", str(out), "--per-object", "1", "--seed", "6", "--objects", OBJECT, "--tries", "4"]
+    with pytest.raises(SystemExit) as exc:
+        corpus_main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and len(err) == 1 and "already holds a corpus (3 files" in err[0] and "--overwrite" in err[0]
+    assert {f.name: f.read_bytes() for f in out.iterdir()} == before
+    # --overwrite: the new corpus alone, nothing of the earlier one left, no staging folder beside it
+    corpus_main(args + ["--overwrite"])
+    (seq,) = json.loads((out / "index.json").read_text())["sequences"]
+    assert sorted(f.name for f in out.iterdir()) == sorted([seq["file"], "index.json"])
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["c"]
+    assert json.loads((out / "index.json").read_text())["seed"] == 6 and len(load_corpus(out)) == 1
 
 
 def test_grasp_quality_on_a_box_by_hand():

@@ -6,8 +6,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+import shutil
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
@@ -49,6 +51,16 @@ class CorpusArgs:
     """Constant hand offset [m] (0 = clean)."""
     time_offset: int = 0
     """Object lag behind the hand [frames] (0 = clean)."""
+    overwrite: bool = False
+    """Replace the corpus (its ``*.npz`` and ``index.json``) already in --out, once the new
+    one is written in full."""
+
+
+def _earlier_corpus(out: Path) -> list[Path]:
+    """The files of a corpus already in ``out``: its ``*.npz`` and ``index.json``."""
+    if not out.is_dir():
+        return []
+    return sorted(out.glob("*.npz")) + ([out / "index.json"] if (out / "index.json").is_file() else [])
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.synthetic") -> Path:
@@ -66,9 +78,17 @@ def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.syn
         what = f"unknown objects {', '.join(unknown)}" if unknown else "--workers must be >= 1"
         print(f"dexplore-corpus: error: {what}", file=sys.stderr)
         raise SystemExit(2)
+    earlier = _earlier_corpus(args.out)
+    if earlier and not args.overwrite:
+        print(f"dexplore-corpus: error: {args.out}: already holds a corpus ({len(earlier)} files: "
+              f"{', '.join(f.name for f in earlier[:3])}{', ...' if len(earlier) > 3 else ''}): pass --overwrite to "
+              f"replace it, or another --out", file=sys.stderr)
+        raise SystemExit(2)
+    # written beside --out, then moved in: a failed or interrupted run leaves the earlier corpus whole
+    staging = args.out.resolve().parent / f".{args.out.resolve().name}.partial-{os.getpid()}"
     try:
-        out = generate_corpus(
-            args.out,
+        generate_corpus(
+            staging,
             per_object=per_object,
             seed=args.seed,
             objects=objects,
@@ -83,6 +103,18 @@ def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.syn
     except (ValueError, RuntimeError) as exc:  # bad arguments; an object no grasp was found for
         print(f"dexplore-corpus: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
+    finally:
+        if not (staging / "index.json").is_file():
+            shutil.rmtree(staging, ignore_errors=True)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    for f in earlier:
+        f.unlink()
+    for f in sorted(staging.iterdir()):
+        f.replace(out / f.name)
+    staging.rmdir()
+    if earlier:
+        print(f"dexplore-corpus: --overwrite: replaced the {len(earlier)} files of the earlier corpus in {out}")
     print(f"wrote {out}")
     return out
 
