@@ -14,7 +14,9 @@ def test_export_into_a_folder_of_earlier_references_is_refused(tmp_path, capsys)
     assert train_cli.main(TINY_TRAIN + ["--world-count", "2", "--iterations", "1", "--no-evaluate",
                                         "--run-dir", str(run)]) == 0
     args = [str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--export-references", str(refs)]
+    capsys.readouterr()
     assert eval_cli.main(args) == 0
+    assert "dexplore-eval: built 1 worlds in " in capsys.readouterr().err  # its own progress lines
     (first,) = refs.glob("*.npz")
     before = first.read_bytes()
     capsys.readouterr()

@@ -41,7 +41,16 @@ __all__ = ["main"]
 def main(argv: list[str] | None = None) -> int:
     from .errors import run_cli
 
-    return run_cli("dexplore-eval", lambda: _main(argv))
+    def go() -> int:
+        import warp as wp
+
+        wp.config.log_level = wp.LOG_WARNING  # before the compile watcher initializes Warp
+        from dexplore.sim.progress import KernelCompileProgress, progress_on_stderr
+
+        with progress_on_stderr("dexplore-eval"), KernelCompileProgress():  # the world build, first compiles
+            return _main(argv)
+
+    return run_cli("dexplore-eval", go)
 
 
 def _main(argv: list[str] | None) -> int:
