@@ -17,6 +17,9 @@ from dexplore.deploy.runtime import load_runtime
 from dexplore.learn.checkpoint import latest_checkpoint
 from dexplore.learn.student_actor import load_student
 
+# the exporter's caveat on advanced indexing (wrong results for negative indices) must not apply
+pytestmark = pytest.mark.filterwarnings("error:Exporting aten")
+
 GOAL_SETTINGS = {"all": ("wrist", "fingertips", "object"), "wrist": ("wrist",)}
 
 

@@ -59,16 +59,16 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int, mask: torch.Tensor | N
         mask = torch.ones(b, n, dtype=torch.bool, device=xyz.device)
     if start is None:
         start = first_valid_index(mask)
-    rows = torch.arange(b, device=xyz.device)
     start = start.to(device=xyz.device, dtype=torch.long)
-    start = torch.where(mask[rows, start], start, first_valid_index(mask))
+    # gather, not mask[rows, start]: ONNX exports advanced indexing with a negative-index caveat
+    start = torch.where(mask.gather(1, start[:, None])[:, 0], start, first_valid_index(mask))
     xyz = torch.where(mask[..., None], xyz, 0.0)  # an empty slot may hold NaN; keep it out of the sums
     # dist: squared distance to the picked set for an unpicked valid point (>= 0), _PICKED or
     # _EMPTY otherwise; minimum() keeps the negative marks, so the loop needs no branch and no
     # host sync (CUDA-graph capturable), a handful of kernels per pick.
     dist = torch.where(mask, torch.inf, _EMPTY).to(xyz.dtype)
     xyz_t = xyz.transpose(1, 2).contiguous()  # (B, 3, N): the 3-wide sum runs over an outer axis
-    picks, bests = [start], [torch.where(mask[rows, start], 0.0, _EMPTY).to(xyz.dtype)]
+    picks, bests = [start], [torch.where(mask.gather(1, start[:, None])[:, 0], 0.0, _EMPTY).to(xyz.dtype)]
     current = start[:, None]
     for _ in range(npoint - 1):
         d = ((xyz_t - torch.gather(xyz_t, 2, current[:, None, :].expand(-1, 3, -1))) ** 2).sum(1)
