@@ -16,7 +16,9 @@ def test_export_into_a_folder_of_earlier_references_is_refused(tmp_path, capsys)
     args = [str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--export-references", str(refs)]
     capsys.readouterr()
     assert eval_cli.main(args) == 0
-    assert "dexplore-eval: built 1 worlds in " in capsys.readouterr().err  # its own progress lines
+    said = capsys.readouterr()
+    assert "dexplore-eval: train: 1 sequences x 1 rollouts each, 1 worlds\n" in said.out
+    assert "dexplore-eval: built 1 worlds in " in said.err  # its own progress lines
     (first,) = refs.glob("*.npz")
     before = first.read_bytes()
     capsys.readouterr()

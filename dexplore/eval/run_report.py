@@ -50,6 +50,9 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         except ReferenceError as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
+        what = "prior samples" if latent_samples else "rollouts"
+        print(f"dexplore-eval: {split}: {len(sub)} sequences x {repeats} {what} each, {len(sub) * repeats} worlds",
+              flush=True)  # before the build's progress lines, which a dexplore-train run prefixes with its own name
         result = evaluate(policy, hand, sub, env_cfg, sim_cfg, repeats=repeats, perturb=perturb, seed=seed,
                           record=tracking or export_references is not None)
         write_eval(out, split, result)
