@@ -3,10 +3,19 @@ a traceback: every "bad input" error type of the package, each naming the file a
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Callable
 
-__all__ = ["user_errors", "run_cli"]
+__all__ = ["user_errors", "run_cli", "CliParser"]
+
+
+class CliParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose errors are one line, ``prog: error: message (--help
+    lists the options)``, exit status 2, instead of the whole usage block above the message."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")
 
 
 def user_errors() -> tuple[type[BaseException], ...]:

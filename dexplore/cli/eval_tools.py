@@ -13,9 +13,10 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
+
+from .errors import CliParser
 
 __all__ = ["SUBCOMMANDS", "learned_std", "main", "policy_module"]
 
@@ -32,7 +33,7 @@ def _corpus_phases(corpus_dir: str | None) -> dict:
 def _compare(argv: list[str]) -> int:
     from dexplore.eval.per_sequence import compare, format_per_sequence, read_sequence_table, write_compare
 
-    p = argparse.ArgumentParser(prog="dexplore-eval compare", description=(
+    p = CliParser(prog="dexplore-eval compare", description=(
         "several policies side by side, one row per sequence, from their dexplore-eval tables"))
     p.add_argument("tables", nargs="+", type=Path, help="run folders (their eval/SPLIT.csv) or per-sequence CSVs")
     p.add_argument("--split", default="train", help="the split whose tables a run folder gives (default train)")
@@ -84,7 +85,7 @@ def _train_replay(argv: list[str]) -> int:
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
 
-    p = argparse.ArgumentParser(prog="dexplore-eval train-replay", description=(
+    p = CliParser(prog="dexplore-eval train-replay", description=(
         "the policy plays the training env (its RSE state from the checkpoint) and counts training's success"))
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a full training checkpoint")
     p.add_argument("--config", type=Path, default=None, help="the run's train_config.json (see dexplore-eval --help)")
@@ -124,7 +125,7 @@ def _envelopes(argv: list[str]) -> int:
 
     from .plot import _checkpoint_scopes, _read_scopes_file
 
-    p = argparse.ArgumentParser(prog="dexplore-eval envelopes", description=(
+    p = CliParser(prog="dexplore-eval envelopes", description=(
         "the RSE envelopes at the end of each run, by object group and reference phase"))
     p.add_argument("runs", nargs="+", type=Path, help="run folders (their newest checkpoint, or scopes.pt[.gz])")
     p.add_argument("--corpus", default=None, help="corpus folder of the runs (default: the bundled one)")

@@ -31,9 +31,10 @@ the same start) and reports their spread (``fingertip_spread_cm``) beside the po
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
+
+from .errors import CliParser
 
 __all__ = ["main"]
 
@@ -72,7 +73,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
 
-    p = argparse.ArgumentParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
+    p = CliParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
                                 epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
     p.add_argument("--split", nargs="+", default=["train", "test"], choices=SPLITS, help="splits to evaluate")

@@ -4,8 +4,9 @@ joint-target mapping) with a JSON manifest, for dexplore.deploy."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
+
+from .errors import CliParser
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,7 +21,7 @@ def _main(argv: list[str] | None) -> int:
     wp.config.log_level = wp.LOG_WARNING
     from dexplore.deploy.export import FORMATS, export_run
 
-    p = argparse.ArgumentParser(prog="dexplore-export", description=(__doc__ or "").split("\n\n")[0])
+    p = CliParser(prog="dexplore-export", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file: a dexplore-train or a dexplore-distill run")
     p.add_argument("--format", choices=FORMATS, default="onnx")
     p.add_argument("--out", type=Path, default=None, help="export folder (default: RUN/export-FORMAT); must not exist")

@@ -3,8 +3,9 @@ library and the robot hands."""
 
 from __future__ import annotations
 
-import argparse
 import json
+
+from .errors import CliParser
 
 __all__ = ["main", "markdown_table"]
 
@@ -29,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    p = argparse.ArgumentParser(prog="dexplore-info", description=" ".join((__doc__ or "").split("\n\n")[0].split()))
+    p = CliParser(prog="dexplore-info", description=" ".join((__doc__ or "").split("\n\n")[0].split()))
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
     p.add_argument("--hands", nargs="*", default=None, help="hands (default: the built-in ones)")
     p.add_argument("--sequences", action="store_true", help="also list every sequence")

@@ -23,11 +23,12 @@ as `experiments/results/` does to keep the tree small); both are read the same w
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+
+from .errors import CliParser
 
 __all__ = ["read_metrics", "plot_learning_curves", "plot_scopes", "failure_ratios", "plot_success_vs_time", "success_at",
            "format_success_at", "export_scopes", "main"]
@@ -359,7 +360,7 @@ def _read_scopes_file(run_dir: Path) -> dict | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="dexplore-plot", description=__doc__.splitlines()[0])
+    p = CliParser(prog="dexplore-plot", description=__doc__.splitlines()[0])
     p.add_argument("run", type=Path, help="run folder (holds metrics.jsonl and checkpoints/)")
     p.add_argument("--compare", type=Path, nargs="*", default=(),
                    help="more run folders: also plot success against time for RUN and these")

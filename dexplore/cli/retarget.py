@@ -11,9 +11,10 @@ fingertip error against the human's [m] and object penetration [m]); prints one 
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
+
+from .errors import CliParser
 
 __all__ = ["main"]
 
@@ -34,7 +35,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.data.reference import ReferenceError
     from dexplore.data.robot_reference import clear_reference_folder, save_robot_reference
 
-    p = argparse.ArgumentParser(prog="dexplore-retarget", description=(__doc__ or "").split("\n\n")[0])
+    p = CliParser(prog="dexplore-retarget", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--hand", default="inspire", help="bundled hand name or a hand spec file")
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled corpus)")
     p.add_argument("--references", nargs="+", default=[], help="reference files instead of a corpus")

@@ -10,9 +10,10 @@ written as ``results.{md,csv,json}`` and printed.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
+
+from .errors import CliParser
 
 __all__ = ["main"]
 
@@ -26,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     from dexplore.sweep import collect_results, load_sweep, results_markdown, run_sweep, write_results
 
-    p = argparse.ArgumentParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0],
+    p = CliParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0],
                                 usage="dexplore-sweep [options] experiment [-- dexplore-train arguments for every run]")
     p.add_argument("experiment", help="sweep name in experiments/sweeps, or a .toml path")
     p.add_argument("--out", type=Path, default=Path("runs") / "sweeps", help="parent folder of the sweep's runs")

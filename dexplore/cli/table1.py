@@ -16,10 +16,11 @@ Flags after ``--`` go to every ``dexplore-train`` call (e.g. ``-- --world-count 
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
+
+from .errors import CliParser
 
 __all__ = ["main", "ROWS", "PAPER", "table_markdown"]
 
@@ -93,7 +94,7 @@ def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
     own = argv[:argv.index("--")] if "--" in argv else argv
-    p = argparse.ArgumentParser(prog="dexplore-table1", description=(__doc__ or "").splitlines()[0])
+    p = CliParser(prog="dexplore-table1", description=(__doc__ or "").splitlines()[0])
     p.add_argument("--out", type=Path, required=True, help="output folder (runs/, refs/, rows/, table1.md)")
     p.add_argument("--hands", nargs="+", default=list(HANDS), choices=list(HANDS))
     p.add_argument("--budget-s", type=float, default=1800.0, help="training wall time of every row [s]")

@@ -12,10 +12,11 @@
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 from typing import Sequence
+
+from .errors import CliParser
 
 __all__ = ["checkpoint_source", "corpus_source", "main"]
 
@@ -97,7 +98,7 @@ def _main(argv: list[str] | None) -> int:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
-    p = argparse.ArgumentParser(prog="dexplore-view", description=(__doc__ or "").splitlines()[0])
+    p = CliParser(prog="dexplore-view", description=(__doc__ or "").splitlines()[0])
     p.add_argument("target", nargs="?", type=Path,
                    help="a rollout (.npz / .usd*), or a run folder / checkpoint to play live")
     p.add_argument("--corpus", nargs="?", const="", default=None,
