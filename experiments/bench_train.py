@@ -158,15 +158,17 @@ class TrainedPolicy:
         from dexplore.learn.policy_file import load_policy
         from dexplore.learn.run_folder import resolve_run
         from dexplore.learn import CheckpointError
+        from dexplore.learn.errors import RunFolderError
+        from dexplore.learn.train_config import PresetError
 
         self.prog = prog
         target = Path(path)
-        ckpt = target if target.is_file() else resolve_run(target, prog)[1]
         try:
+            ckpt = target if target.is_file() else resolve_run(target)[1]
             self.act, ck = load_policy(ckpt, device)
             sd, ppo = ck["model"], ck["config"]["ppo"]
             self.num_obs, self.num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
-        except CheckpointError as e:  # load_policy names the file and the problem
+        except (CheckpointError, RunFolderError, PresetError) as e:  # each names the file and the problem
             raise SystemExit(f"{prog}: {e}") from None
         self.path, self.iteration = str(ckpt), ck.get("iteration")
         self.model = {k: v for k, v in sd.items() if not k.startswith("critic.")}

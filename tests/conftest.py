@@ -18,6 +18,15 @@ TINY_TRAIN = ["--preset", "quickstart", "--world-count", "4", "--max-sequences",
 """`dexplore-train` flags of a CPU run small enough for a test (seconds per iteration)."""
 
 
+def user_error(err: str, prog: str) -> str:
+    """The message of the one line of ``err`` (a command's stderr) that reports a user error as
+    ``PROG: error: MESSAGE``; fails unless there is exactly one such line and no traceback."""
+    head = f"{prog}: error: "
+    lines = [line for line in err.splitlines() if line.startswith(head)]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0][len(head):]
+
+
 def _cuda_available() -> bool:
     try:
         import warp as wp

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+import re
 from pathlib import Path
 
 import numpy as np
@@ -147,32 +148,35 @@ def test_a_checkpoint_outside_its_run_asks_for_config(tmp_path: Path):
     # train_config.json, next to checkpoints/ or named with --config
     import dataclasses
 
+    from dexplore.learn.errors import RunFolderError
     from dexplore.learn.run_folder import resolve_run
-    from dexplore.learn.train_config import TrainConfig, config_to_json
+    from dexplore.learn.train_config import PresetError, TrainConfig, config_to_json
 
+    with pytest.raises(CheckpointError, match=rf"^no checkpoint found at {re.escape(str(tmp_path / 'none'))}$"):
+        resolve_run(tmp_path / "none")
     lone = tmp_path / "elsewhere/policy.pt"
     save_checkpoint(lone, {"format_version": 1, "iteration": 1, "model": {}})
-    with pytest.raises(SystemExit) as e:
-        resolve_run(lone, "dexplore-eval")
+    with pytest.raises(RunFolderError) as e:
+        resolve_run(lone)
     msg = str(e.value)
-    assert msg.startswith("dexplore-eval: ") and f"{lone} is not in a run folder" in msg
+    assert msg.startswith(f"{lone} is not in a run folder")
     assert str((lone.parent.parent / "train_config.json").resolve()) in msg and "--config" in msg
-    with pytest.raises(SystemExit, match=r"--config .*missing.json: no such file"):
-        resolve_run(lone, "dexplore-eval", tmp_path / "missing.json")
+    with pytest.raises(PresetError, match=r"^--config .*missing.json: no such file"):
+        resolve_run(lone, tmp_path / "missing.json")
     cfg = dataclasses.replace(TrainConfig(), max_sequences=7)
     (tmp_path / "kept.json").write_text(config_to_json(cfg))
-    run_dir, ckpt, got = resolve_run(lone, "dexplore-eval", tmp_path / "kept.json")
+    run_dir, ckpt, got = resolve_run(lone, tmp_path / "kept.json")
     assert ckpt == lone and got.max_sequences == 7
     # a config that parses but holds an invalid value is refused, naming the file and the field
     (tmp_path / "broken.json").write_text(config_to_json(dataclasses.replace(
         TrainConfig(), env=dataclasses.replace(TrainConfig().env, action_smoothing=1.5))))
-    with pytest.raises(SystemExit, match=r"dexplore-eval: .*broken.json: .*action_smoothing"):
-        resolve_run(lone, "dexplore-eval", tmp_path / "broken.json")
+    with pytest.raises(PresetError, match=r"^\S*broken.json: .*action_smoothing"):
+        resolve_run(lone, tmp_path / "broken.json")
     # inside a run folder the message names the run's file, without the layout hint
     inside = tmp_path / "run/checkpoints/model_000001.pt"
     save_checkpoint(inside, {"format_version": 1, "iteration": 1, "model": {}})
-    with pytest.raises(SystemExit) as e:
-        resolve_run(inside, "dexplore-eval")
+    with pytest.raises(RunFolderError) as e:
+        resolve_run(inside)
     assert "not in a run folder" not in str(e.value)
     assert str((tmp_path / "run/train_config.json").resolve()) in str(e.value)
 

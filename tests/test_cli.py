@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -16,8 +17,17 @@ from dexplore.cli import evaluate as eval_cli
 from dexplore.cli import info as info_cli
 from dexplore.cli import plot as plot_cli
 from dexplore.cli import train as train_cli
+from dexplore.learn.errors import LearnConfigError
 from dexplore.learn.train_config import PresetError, load_preset, preset_names
-from conftest import TINY_TRAIN as TINY
+from conftest import TINY_TRAIN as TINY, user_error
+
+
+def _refused(capsys, status: int, prog: str, pattern: str) -> None:
+    """A command's return ``status`` is 2 and its stderr (read from ``capsys``) holds one line
+    ``prog: error: MESSAGE`` with ``pattern`` in MESSAGE."""
+    assert status == 2
+    msg = user_error(capsys.readouterr().err, prog)
+    assert re.search(pattern, msg), msg
 
 
 def _console_scripts() -> list[tuple[str, str]]:
@@ -74,7 +84,7 @@ def test_bad_preset(tmp_path):
 def test_sim_fields_set_by_the_task_are_refused():
     from dexplore.cli.train import parse_args
 
-    with pytest.raises(SystemExit, match=r"--sim.world-count \(use --world-count\), --sim.device \(use --device\)"):
+    with pytest.raises(LearnConfigError, match=r"^--sim.world-count \(use --world-count\), --sim.device \(use --device\)"):
         parse_args(["--preset", "quickstart", "--sim.world-count", "3", "--sim.device=cpu"])
     cfg, _ = parse_args(["--preset", "quickstart", "--world-count", "3", "--sim.substeps", "2"])
     assert (cfg.env.world_count, cfg.sim.substeps) == (3, 2)
@@ -102,12 +112,12 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     assert [x.get("resumed") for x in lines] == [None, None, 1.0]  # marked for the plots
     assert plot_cli.resume_times(lines) == [lines[2]["time_s"]]
     # a flag that would change the resumed run is refused, named, before anything is written
-    with pytest.raises(SystemExit, match=r"--seed: the run has \d+, given 5; --no-rse: the run has True"):
-        train_cli.main(["--resume", str(run), "--seed", "5", "--no-rse"])
-    with pytest.raises(SystemExit, match=r"--run-dir .*other names another"):
-        train_cli.main(["--resume", str(run), "--run-dir", str(tmp_path / "other")])
-    with pytest.raises(SystemExit, match=r"--overwrite would delete it"):
-        train_cli.main(["--resume", str(run), "--overwrite"])
+    _refused(capsys, train_cli.main(["--resume", str(run), "--seed", "5", "--no-rse"]), "dexplore-train",
+             r"--seed: the run has \d+, given 5; --no-rse: the run has True")
+    _refused(capsys, train_cli.main(["--resume", str(run), "--run-dir", str(tmp_path / "other")]), "dexplore-train",
+             r"^--resume .* continues that run in its own folder; --run-dir .*other names another")
+    _refused(capsys, train_cli.main(["--resume", str(run), "--overwrite"]), "dexplore-train",
+             r"^--resume .* continues that run and --overwrite would delete it")
     assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
     # the resumed plan (3 iterations, no evaluation) is now the run's: resumed again without flags,
     # it has nothing left to train and says so
@@ -144,8 +154,9 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     assert (run / "plots/scopes.png").stat().st_size > 5_000
     # a fresh run into a folder holding one is refused before anything is written ...
     before = (run / "metrics.jsonl").read_text()
-    with pytest.raises(SystemExit, match=r"already holds a run \(metrics.jsonl.*--resume.*--overwrite"):
-        train_cli.main(TINY + ["--iterations", "1", "--run-dir", str(run), "--no-evaluate"])
+    capsys.readouterr()
+    _refused(capsys, train_cli.main(TINY + ["--iterations", "1", "--run-dir", str(run), "--no-evaluate"]),
+             "dexplore-train", rf"^{re.escape(str(run))} already holds a run \(metrics.jsonl.*--resume.*--overwrite")
     assert (run / "metrics.jsonl").read_text() == before
     # ... and --overwrite replaces it: nothing of the old run is left beside the new one
     (run / "notes.txt").write_text("the user's own file")
@@ -183,11 +194,10 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     shutil.rmtree(slim / "checkpoints")
     (tmp_path / "kept_scopes.pt").rename(slim / "scopes.pt")
     (slim / "scopes.pt").write_bytes(b"not a torch file")
-    with pytest.raises(SystemExit, match="scopes.pt: not a readable scope state"):
-        plot_cli.main([str(slim)])
+    capsys.readouterr()
+    _refused(capsys, plot_cli.main([str(slim)]), "dexplore-plot", r"scopes.pt: not a readable scope state")
     torch.save({"kappa": torch.zeros(1)}, slim / "scopes.pt")
-    with pytest.raises(SystemExit, match=r"missing \['lengths'"):
-        plot_cli.main([str(slim)])
+    _refused(capsys, plot_cli.main([str(slim)]), "dexplore-plot", r"scopes.pt: not a scope state \(missing \['lengths'")
     # the same folder with both files gzip-compressed, as experiments/results/ keeps them
     packed = tmp_path / "packed"
     packed.mkdir()
@@ -199,25 +209,24 @@ def test_train_resume_eval_plot(tmp_path, capsys):
     assert (packed / "plots/scopes.png").stat().st_size > 5_000
     assert (packed / "plots/success_vs_time.png").is_file()
     (packed / "scopes.pt.gz").write_bytes(b"not gzip")
-    with pytest.raises(SystemExit, match="scopes.pt.gz: not a readable scope state"):
-        plot_cli.main([str(packed)])
+    capsys.readouterr()
+    _refused(capsys, plot_cli.main([str(packed)]), "dexplore-plot", r"scopes.pt.gz: not a readable scope state")
     with pytest.raises(FileNotFoundError, match=r"no metrics.jsonl \(or .gz\)"):
         plot_cli.read_metrics(tmp_path / "nowhere")
     # a malformed metrics file ends the command with one line naming it, before any plot is written
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "metrics.jsonl.gz").write_bytes(b"not gzip")
-    with pytest.raises(SystemExit, match="metrics.jsonl.gz: not a readable gzip file"):
-        plot_cli.main([str(bad)])
+    _refused(capsys, plot_cli.main([str(bad)]), "dexplore-plot", r"metrics.jsonl.gz: not a readable gzip file")
     (bad / "metrics.jsonl.gz").write_bytes(gzip.compress(b'{"iteration": 1}\nnot json\n'))
-    with pytest.raises(SystemExit, match=r"metrics.jsonl.gz:2: not a JSON line"):
-        plot_cli.main([str(run), "--compare", str(bad), "--out", str(tmp_path / "bad_plots")])
+    _refused(capsys, plot_cli.main([str(run), "--compare", str(bad), "--out", str(tmp_path / "bad_plots")]),
+             "dexplore-plot", r"metrics.jsonl.gz:2: not a JSON line")
     assert not (tmp_path / "bad_plots").exists() and not (bad / "plots").exists()
 
 
-def test_resume_of_a_non_run_fails(tmp_path):
-    with pytest.raises(SystemExit, match="not a run folder"):
-        train_cli.main(["--resume", str(tmp_path)])
+def test_resume_of_a_non_run_fails(tmp_path, capsys):
+    _refused(capsys, train_cli.main(["--resume", str(tmp_path)]), "dexplore-train",
+             rf"^{re.escape(str(tmp_path / 'train_config.json'))} not found: not a run folder")
     # a damaged train_config.json is named, and left as it is
     (tmp_path / "train_config.json").write_text("not json")
     with pytest.raises(PresetError, match=r"train_config.json: not valid JSON"):

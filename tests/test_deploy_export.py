@@ -93,8 +93,9 @@ def test_manifest_describes_the_layouts(recorded, tmp_path):
 
 def test_bad_run_or_checkpoint_writes_nothing(recorded, tmp_path, capsys):
     run, _, _ = recorded
-    with pytest.raises(SystemExit, match="no checkpoint found"):
-        export_cli.main([str(tmp_path / "nowhere"), "--out", str(tmp_path / "a")])
+    capsys.readouterr()
+    assert export_cli.main([str(tmp_path / "nowhere"), "--out", str(tmp_path / "a")]) == 2
+    assert capsys.readouterr().err == f"dexplore-export: error: no checkpoint found at {tmp_path / 'nowhere'}\n"
     bad = tmp_path / "badrun"
     (bad / "checkpoints").mkdir(parents=True)
     (bad / "train_config.json").write_text((run / "train_config.json").read_text())

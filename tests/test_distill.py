@@ -92,9 +92,8 @@ def test_distill_checkpoint_resume_evaluate(teacher, tmp_path, capsys):
     trainer.close()
     assert [m["iteration"] for m in _metrics(run)] == list(range(1, 6))
     # a flag that would change the resumed run is refused by name
-    capsys.readouterr()
-    with pytest.raises(SystemExit, match=r"--goal would change it"):
-        distill_cli.main(["--resume", str(run), "--goal", "none"])
+    _one_line_error(capsys, ["--resume", str(run), "--goal", "none"], f"--resume {run} continues that run with its "
+                    f"saved config; --goal would change it")
     # dexplore-eval evaluates the student like any policy, with the vision metrics
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu",
                           "--goal", "wrist"]) == 0
@@ -150,14 +149,10 @@ def _reconstruction(student, trainer, batch) -> float:
 
 def _one_line_error(capsys, argv, match, where=None):
     capsys.readouterr()
-    try:
-        code = distill_cli.main(argv)
-        err = capsys.readouterr().err.strip().splitlines()
-    except SystemExit as e:
-        code, err = 2, [str(e)]
-    assert code == 2
+    assert distill_cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
     last = [x for x in err if not x.startswith("dexplore-distill: loading")]
-    assert len(last) == 1 and match in last[0], err
+    assert len(last) == 1 and last[0].startswith("dexplore-distill: error: ") and match in last[0], err
     if where is not None:
         assert not where.exists()
 

@@ -78,7 +78,7 @@ def test_train_replay(run, capsys):
     assert eval_cli.main(["train-replay", str(slim), "--config", str(run / "train_config.json"),
                           "--device", "cpu"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("dexplore-eval: error: ") and "policy.pt: holds no training env state" in err
+    assert err.startswith("dexplore-eval train-replay: error: ") and "policy.pt: holds no training env state" in err
     assert "Traceback" not in err
 
 
@@ -140,7 +140,7 @@ def test_compare_bad_input_names_the_file(tmp_path, capsys, case):
         args += ["--corpus", str(tmp_path / "no_such_corpus")]
     assert eval_cli.main(args) == 2
     err = capsys.readouterr().err
-    assert err.startswith("dexplore-eval: error: ") and "Traceback" not in err and len(err.splitlines()) == 1
+    assert err.startswith("dexplore-eval compare: error: ") and "Traceback" not in err and len(err.splitlines()) == 1
     named = {"missing_file": "train.csv: cannot read it", "unknown_sequence": "not_a_sequence",
              "bad_corpus": "no_such_corpus", "bad_frames": "train.csv:2: frames_played must be a whole number"}[case]
     assert named in err

@@ -75,11 +75,13 @@ def test_plot_at_prints_the_table_and_writes_json(tmp_path, capsys):
     assert (out / "success_vs_time.png").is_file()
 
 
-def test_plot_at_refuses_bad_arguments_before_writing(tmp_path):
+def test_plot_at_refuses_bad_arguments_before_writing(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
     (run / "metrics.jsonl").write_text(json.dumps(_rows(1)[0]) + "\n")
     for bad in (["--at", "-5"], ["--at", "10", "--window", "0"]):
-        with pytest.raises(SystemExit, match="--at wants times >= 0"):
+        with pytest.raises(SystemExit) as e:  # argparse's usage error
             plot_cli.main([str(run), "--out", str(tmp_path / "p"), *bad])
+        assert e.value.code == 2
+        assert "dexplore-plot: error: --at wants times >= 0 and --window at least 1" in capsys.readouterr().err
     assert not (tmp_path / "p").exists()

@@ -3,9 +3,12 @@ and dexplore-distill use: the refusal line, and --overwrite deleting the run's f
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from dexplore.cli.distill import DISTILL_RUN_FILES
+from dexplore.learn.errors import RunFolderError
 from dexplore.learn.run_folder import claim_run_folder
 
 
@@ -25,9 +28,9 @@ def test_empty_folder_is_claimed_silently(tmp_path, capsys):
 
 def test_train_run_refused_then_overwritten(tmp_path, capsys):
     _run(tmp_path, ("metrics.jsonl", "train_config.json"))
-    with pytest.raises(SystemExit) as e:
+    with pytest.raises(RunFolderError) as e:
         claim_run_folder(tmp_path, False, "dexplore-train")
-    assert str(e.value) == (f"dexplore-train: {tmp_path} already holds a run (metrics.jsonl, train_config.json, "
+    assert str(e.value) == (f"{tmp_path} already holds a run (metrics.jsonl, train_config.json, "
                             f"1 checkpoint(s)): pass --resume {tmp_path} to continue it, --overwrite to replace it, "
                             f"or another --run-dir")
     claim_run_folder(tmp_path, True, "dexplore-train", delete=False)   # a rank > 0: checks, deletes nothing
@@ -40,7 +43,7 @@ def test_train_run_refused_then_overwritten(tmp_path, capsys):
 
 def test_student_run_files_count_as_a_run(tmp_path, capsys):
     (tmp_path / "distill_config.json").write_text("{}")
-    with pytest.raises(SystemExit, match=r"^dexplore-distill: .* already holds a run \(distill_config\.json\)"):
+    with pytest.raises(RunFolderError, match=rf"^{re.escape(str(tmp_path))} already holds a run \(distill_config\.json\)"):
         claim_run_folder(tmp_path, False, "dexplore-distill", files=DISTILL_RUN_FILES)
     _run(tmp_path / "s", ("metrics.jsonl", "teacher_task.json"))
     claim_run_folder(tmp_path / "s", True, "dexplore-distill", files=DISTILL_RUN_FILES)

@@ -35,7 +35,7 @@ def played(student):
     from dexplore.learn.student_actor import StudentActor, load_student, resolve_student_run
     from dexplore.viewer.env_recorder import make_eval_env, play_student
 
-    _, ckpt, cfg = resolve_student_run(student, "test")
+    _, ckpt, cfg = resolve_student_run(student)
     model, ck = load_student(ckpt, "cpu")
     corpus = load_run_corpus(cfg.corpus, cfg.references)
     env = make_eval_env(load_hand(cfg.env.hand), corpus.subset("train", 2), cfg.env, cfg.sim, "cpu")
@@ -159,7 +159,7 @@ def test_a_student_of_another_hand_is_refused_by_name(student):
     from dexplore.learn.errors import CheckpointError
     from dexplore.learn.student_actor import load_student, resolve_student_run
 
-    _, ckpt, cfg = resolve_student_run(student, "test")
+    _, ckpt, cfg = resolve_student_run(student)
     load_student(ckpt, "cpu", hand=cfg.env.hand)  # its own hand loads
     with pytest.raises(CheckpointError, match=r"distilled for hand 'inspire', its task is 'allegro'") as e:
         load_student(ckpt, "cpu", hand="allegro")

@@ -50,17 +50,19 @@ def _named_flags(argv: list[str]) -> list[str]:
 
 
 def _resume_plan(cfg, rest: list[str]):
-    """The saved config of ``cfg.resume`` with the few flags a resumed run may change."""
+    """The saved config of ``cfg.resume`` with the few flags a resumed run may change; RunFolderError
+    when it is not a student run folder, LearnConfigError naming any other flag given."""
     from dexplore.learn.distill_config import distill_config_from_json
+    from dexplore.learn.errors import LearnConfigError, RunFolderError
 
     saved_path = Path(cfg.resume) / "distill_config.json"
     if not saved_path.is_file():
-        raise SystemExit(f"{PROG}: {saved_path} not found: not a dexplore-distill run folder")
+        raise RunFolderError(f"{saved_path} not found: not a dexplore-distill run folder")
     other = [f for f in _named_flags(rest) if f not in _RESUME_FLAGS]
     if other:
-        raise SystemExit(f"{PROG}: --resume {cfg.resume} continues that run with its saved config; "
-                         f"{', '.join(other)} would change it (a resumed run takes only "
-                         f"{', '.join(f for f in _RESUME_FLAGS if f != '--resume')})")
+        raise LearnConfigError(f"--resume {cfg.resume} continues that run with its saved config; "
+                               f"{', '.join(other)} would change it (a resumed run takes only "
+                               f"{', '.join(f for f in _RESUME_FLAGS if f != '--resume')})")
     saved = distill_config_from_json(saved_path.read_text(), str(saved_path))
     given = set(_named_flags(rest))
     changes = {}
@@ -99,17 +101,17 @@ def load_teacher(cfg, device: str):
     from dexplore.assets import load_hand
     from dexplore.env.hand_points import check_policy_inputs
     from dexplore.learn.checkpoint import load_checkpoint
-    from dexplore.learn.errors import CheckpointError
+    from dexplore.learn.errors import CheckpointError, LearnConfigError
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
 
     if cfg.teacher is None:
-        raise SystemExit(f"{PROG}: --teacher RUN is needed (a dexplore-train run folder or a checkpoint in one)")
+        raise LearnConfigError("--teacher RUN is needed (a dexplore-train run folder or a checkpoint in one)")
     if not Path(cfg.teacher).exists():
-        raise SystemExit(f"{PROG}: --teacher {cfg.teacher}: no such run folder or checkpoint")
+        raise CheckpointError(f"--teacher {cfg.teacher}: no such run folder or checkpoint")
     if Path(cfg.teacher).is_dir() and (Path(cfg.teacher) / "distill_config.json").is_file():
         raise CheckpointError(f"{cfg.teacher}: a dexplore-distill student run, not a dexplore-train teacher")
-    run_dir, ckpt, tcfg = resolve_run(Path(cfg.teacher), PROG)
+    run_dir, ckpt, tcfg = resolve_run(Path(cfg.teacher))
     if load_checkpoint(ckpt).get("kind") is not None:
         raise CheckpointError(f"{ckpt}: a dexplore-distill student checkpoint, not a dexplore-train teacher")
     policy, ck = load_policy(ckpt, device)
@@ -150,7 +152,9 @@ def run_distill(cfg, rest: list[str]) -> Path:
 
     if cfg.resume is not None:
         if cfg.overwrite:
-            raise SystemExit(f"{PROG}: --resume {cfg.resume} continues that run and --overwrite would delete it")
+            from dexplore.learn.errors import RunFolderError
+
+            raise RunFolderError(f"--resume {cfg.resume} continues that run and --overwrite would delete it")
         cfg = _resume_plan(cfg, rest)
         _check_resumable(cfg.resume)
     elif cfg.teacher is not None:  # distill_config.json names it so that --resume works from any directory

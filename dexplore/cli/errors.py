@@ -17,7 +17,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from dexplore.deploy.errors import DeployError
     from dexplore.env.config import EnvConfigError
     from dexplore.eval.errors import EvalInputError
-    from dexplore.learn.errors import CheckpointError, LearnConfigError
+    from dexplore.learn.errors import CheckpointError, LearnConfigError, RunFolderError
     from dexplore.sim.config import SimConfigError
     from dexplore.sweep.spec import SweepError
     from dexplore.learn.train_config import PresetError
@@ -25,7 +25,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
 
     return (HandSpecError, MeshError, ReferenceError, EnvConfigError, CheckpointError, LearnConfigError,
             SimConfigError, PresetError, SweepError, RolloutError, EvalInputError, RobotReferenceError,
-            DeployError)
+            DeployError, RunFolderError)
 
 
 def run_cli(prog: str, fn: Callable[[], int]) -> int:

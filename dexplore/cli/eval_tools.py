@@ -98,7 +98,7 @@ def _train_replay(argv: list[str]) -> int:
     a = p.parse_args(argv)
     if a.worlds < 0 or a.steps < 1:
         p.error(f"--worlds must be >= 0 and --steps >= 1, got {a.worlds} and {a.steps}")
-    run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval train-replay", a.config)
+    run_dir, ckpt, cfg = resolve_run(a.run, a.config)
     device = resolve_device(a.device)
     policy, ck = load_policy(ckpt, device)
     state = training_env_state(ck, ckpt)  # a policy-only file fails here, before the env is built
@@ -119,6 +119,7 @@ def _train_replay(argv: list[str]) -> int:
 def _envelopes(argv: list[str]) -> int:
     from dexplore.env.config import EnvConfig
     from dexplore.eval.envelopes import envelopes_by_phase, format_envelopes, write_envelopes
+    from dexplore.eval.errors import EvalInputError
 
     from dexplore.learn.checkpoint import latest_checkpoint
 
@@ -134,7 +135,7 @@ def _envelopes(argv: list[str]) -> int:
         ckpt = latest_checkpoint(run / "checkpoints")
         scopes = (_checkpoint_scopes(ckpt) if ckpt is not None else None) or _read_scopes_file(run)
         if scopes is None:
-            raise SystemExit(f"dexplore-eval envelopes: {run}: no checkpoint holding a scope state and no scopes.pt")
+            raise EvalInputError(f"{run}: no checkpoint holding a scope state and no scopes.pt")
         res = envelopes_by_phase(scopes, phases, fixed=EnvConfig().kappa_fixed, source=str(run))
         print(f"== {run.name}\n{format_envelopes(res)}", flush=True)
         write_envelopes(run / "eval", res)

@@ -39,7 +39,14 @@ __all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit status 0, or 2 with one line ``dexplore-eval[ SUBCOMMAND]: error: ...`` for a user error."""
+    import sys
+
+    from .eval_tools import SUBCOMMANDS
     from .errors import run_cli
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    prog = f"dexplore-eval {args[0]}" if args and args[0] in SUBCOMMANDS else "dexplore-eval"
 
     def go() -> int:
         import warp as wp
@@ -48,9 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         from dexplore.sim.progress import KernelCompileProgress, progress_on_stderr
 
         with progress_on_stderr("dexplore-eval"), KernelCompileProgress():  # the world build, first compiles
-            return _main(argv)
+            return _main(args)
 
-    return run_cli("dexplore-eval", go)
+    return run_cli(prog, go)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -128,7 +135,7 @@ def _main(argv: list[str] | None) -> int:
 
         clear_reference_folder(a.export_references, replace=False, label="--export-references ",
                                remedy="remove them or give another folder")
-    run_dir, ckpt, cfg = resolve_run(a.run, "dexplore-eval", a.config)
+    run_dir, ckpt, cfg = resolve_run(a.run, a.config)
     if overrides:  # and a bad value before the policy is loaded
         from dexplore.sim import SimConfigError
 
@@ -177,7 +184,7 @@ def _evaluate_student(a, p) -> int:
     if a.repeats != 1 or a.sim or a.noise_std is not None or a.tracking:
         p.error("a student takes --latent-samples K instead of --repeats, and no --sim, --noise-std or --tracking")
     goals = parse_goals(a.goal)  # a bad group fails here, before anything is built
-    run_dir, ckpt, cfg = resolve_student_run(a.run, "dexplore-eval")
+    run_dir, ckpt, cfg = resolve_student_run(a.run)
     if a.corpus:
         cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
     device = resolve_device(a.device)

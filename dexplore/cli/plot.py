@@ -339,7 +339,7 @@ def plot_scopes(kappa: np.ndarray, lengths: np.ndarray, names: list[str], out: P
 
 def _read_scopes_file(run_dir: Path) -> dict | None:
     """``run_dir/scopes.pt`` (or ``.gz``) as ``export_scopes`` wrote it; None when absent.
-    A file that is not a scope state ends the command with one line naming it."""
+    EvalInputError naming the file when it is not a scope state."""
     path = _run_file(run_dir, SCOPES_FILE)
     if path is None:
         return None
@@ -347,18 +347,28 @@ def _read_scopes_file(run_dir: Path) -> dict | None:
 
     import torch
 
+    from dexplore.eval.errors import EvalInputError
+
     try:
         scopes = torch.load(io.BytesIO(_read_bytes(path)), map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001 (truncated, not a torch file, unsafe pickle...)
-        raise SystemExit(f"dexplore-plot: {path}: not a readable scope state ({type(e).__name__}: {e})") from e
+        raise EvalInputError(f"{path}: not a readable scope state ({type(e).__name__}: {e})") from e
     missing = [k for k in ("kappa", "lengths", "sequence_names", "criteria")
                if not isinstance(scopes, dict) or k not in scopes]
     if missing:
-        raise SystemExit(f"dexplore-plot: {path}: not a scope state (missing {missing})")
+        raise EvalInputError(f"{path}: not a scope state (missing {missing})")
     return scopes
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .errors import run_cli
+
+    return run_cli("dexplore-plot", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
+    from dexplore.learn.errors import RunFolderError
+
     p = argparse.ArgumentParser(prog="dexplore-plot", description=__doc__.splitlines()[0])
     p.add_argument("run", type=Path, help="run folder (holds metrics.jsonl and checkpoints/)")
     p.add_argument("--compare", type=Path, nargs="*", default=(),
@@ -371,13 +381,19 @@ def main(argv: list[str] | None = None) -> int:
                    help="iterations averaged for --at (the last this many finished by each time)")
     a = p.parse_args(argv)
     if a.at is not None and (a.window < 1 or any(t < 0 for t in a.at)):
-        raise SystemExit(f"dexplore-plot: --at wants times >= 0 and --window at least 1, got {a.at} and {a.window}")
+        p.error(f"--at wants times >= 0 and --window at least 1, got {a.at} and {a.window}")
     out = a.out or a.run / "plots"
     try:  # every run's metrics are read (once) before any plot is written
         rows = read_metrics(a.run)
         others = {r.name: read_metrics(r) for r in a.compare}
     except (FileNotFoundError, ValueError) as e:
-        raise SystemExit(f"dexplore-plot: {e}") from e
+        raise RunFolderError(str(e)) from e
+    from dexplore.learn.checkpoint import latest_checkpoint
+
+    ckpt = latest_checkpoint(a.run / "checkpoints")  # the scope state too is read before any plot is written
+    scopes = _checkpoint_scopes(ckpt) if ckpt is not None else None
+    if scopes is None:
+        scopes = _read_scopes_file(a.run)
     out.mkdir(parents=True, exist_ok=True)
     runs = {a.run.name: rows, **others}
     if a.at is not None:
@@ -388,12 +404,6 @@ def main(argv: list[str] | None = None) -> int:
     if a.compare:
         print(plot_success_vs_time(runs, out / "success_vs_time.png"))
     print(plot_learning_curves(rows, out / "learning_curves.png", title=a.run.name))
-    from dexplore.learn.checkpoint import latest_checkpoint
-
-    ckpt = latest_checkpoint(a.run / "checkpoints")
-    scopes = _checkpoint_scopes(ckpt) if ckpt is not None else None
-    if scopes is None:
-        scopes = _read_scopes_file(a.run)
     if scopes is None:
         held = "no checkpoint" if ckpt is None else f"no scope state in {ckpt.name}"
         print(f"{held} and no {SCOPES_FILE} (or .gz) in {a.run}: skipped the scope heatmap")

@@ -50,8 +50,10 @@ def parse_args(argv: list[str] | None = None):
     named = flags_given(rest)
     taken = [f"{_flag(('sim', k))} (use {_flag(('env', k))})" for k in SET_BY_CALLER if ("sim", k) in named]
     if taken:  # the world is built from the task's values, so these would be silently ignored
-        raise SystemExit(f"dexplore-train: {', '.join(taken)}: the world takes its world count, device and seed "
-                         f"from the task flags")
+        from dexplore.learn.errors import LearnConfigError
+
+        raise LearnConfigError(f"{', '.join(taken)}: the world takes its world count, device and seed from the task "
+                               f"flags")
     return cfg, preset
 
 
@@ -171,23 +173,21 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
     from dexplore.env import resolve_device
     from dexplore.learn import OnPolicyRunner
     from dexplore.learn import distributed
+    from dexplore.learn.errors import RunFolderError
     from dexplore.learn.train_config import config_from_json, load_preset, resume_config
 
     if cfg.resume is not None:
         saved = Path(cfg.resume) / "train_config.json"
         if not saved.is_file():
-            raise SystemExit(f"dexplore-train: {saved} not found: not a run folder")
+            raise RunFolderError(f"{saved} not found: not a run folder")
         if cfg.overwrite:
-            raise SystemExit(f"dexplore-train: --resume {cfg.resume} continues that run and --overwrite would delete "
-                             f"it (give one of the two)")
+            raise RunFolderError(f"--resume {cfg.resume} continues that run and --overwrite would delete it (give one "
+                                 f"of the two)")
         if cfg.run_dir is not None and Path(cfg.run_dir).resolve() != saved.parent.resolve():
-            raise SystemExit(f"dexplore-train: --resume {cfg.resume} continues that run in its own folder; "
-                             f"--run-dir {cfg.run_dir} names another (give one of the two)")
+            raise RunFolderError(f"--resume {cfg.resume} continues that run in its own folder; --run-dir "
+                                 f"{cfg.run_dir} names another (give one of the two)")
         saved_cfg = config_from_json(saved.read_text(), str(saved))
-        try:
-            plan = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None, argv)
-        except ValueError as e:
-            raise SystemExit(f"dexplore-train: {e}") from None
+        plan = resume_config(saved_cfg, cfg, str(saved), preset, load_preset(preset) if preset else None, argv)
         cfg = dataclasses.replace(plan, resume=Path(saved.parent), run_dir=Path(saved.parent))
     if cfg.resume is None:
         cfg = absolute_inputs(cfg)

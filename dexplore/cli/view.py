@@ -38,20 +38,20 @@ def checkpoint_source(target: Path, worlds: int = 2, frames: int = 150, device: 
     from dexplore.assets import load_hand
     from dexplore.data.corpus import load_run_corpus
     from dexplore.env import resolve_device
+    from dexplore.env.hand_points import check_policy_inputs
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
     from dexplore.viewer.env_recorder import make_eval_env, play_policy
 
-    _, ckpt, cfg = resolve_run(target, "dexplore-view", config)
+    _, ckpt, cfg = resolve_run(target, config)
     device = resolve_device(device)
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
+    check_policy_inputs(ckpt, ck["model"]["actor.0.weight"].shape[1], hand, cfg.env.horizons,
+                        cfg.env.task)  # before the env is built
     corpus = load_run_corpus(cfg.corpus, cfg.references)
     split = corpus if sequences else corpus.split(cfg.split)
     env = make_eval_env(hand, _pick(split if len(split) else corpus, worlds, sequences), cfg.env, cfg.sim, device)
-    want = int(ck["model"]["actor.0.weight"].shape[1])
-    if env.num_obs != want:
-        raise SystemExit(f"dexplore-view: {ckpt} takes {want} observations, this env makes {env.num_obs}")
 
     def source():
         with wp.ScopedDevice(device):

@@ -19,14 +19,13 @@ from .manifest import MANIFEST, MODEL_FILES
 __all__ = ["export_run", "FORMATS"]
 
 
-def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None = None,
-               prog: str = "dexplore-export") -> Path:
+def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None = None) -> Path:
     """Export the policy of ``run`` (a run folder, its latest checkpoint, or a checkpoint file;
     ``config``: the train_config.json of a checkpoint kept outside its run) as ``fmt`` ("onnx" or
     "torchscript") into ``out`` (default RUN/export-FMT): the teacher of a dexplore-train run, the
     student of a dexplore-distill run. Returns the folder. A bad run, checkpoint or folder fails
-    before anything is written (DeployError, CheckpointError, SystemExit from `resolve_run`,
-    each one line)."""
+    before anything is written (DeployError, CheckpointError, RunFolderError, PresetError from
+    `resolve_run`, each one line)."""
     from dexplore.assets import load_hand
     from dexplore.env.hand_points import check_policy_inputs
     from dexplore.learn.policy_file import load_policy
@@ -39,8 +38,8 @@ def export_run(run: Path, fmt: str, out: Path | None = None, config: Path | None
     if student_run(Path(run)) is not None:
         from .student_export import export_student
 
-        return export_student(Path(run), fmt, out, prog)
-    run_dir, ckpt, cfg = resolve_run(Path(run), prog, config)
+        return export_student(Path(run), fmt, out)
+    run_dir, ckpt, cfg = resolve_run(Path(run), config)
     out = Path(out) if out is not None else run_dir / f"export-{fmt}"
     check_out(out)
     policy, ck = load_policy(ckpt, "cpu")

@@ -45,7 +45,7 @@ def _camera(cam) -> dict:
                               "azimuth_range_rad": list(cam.azimuth_range), "look_at_m": list(cam.look_at)}}
 
 
-def export_student(run: Path, fmt: str, out: Path | None, prog: str = "dexplore-export") -> Path:
+def export_student(run: Path, fmt: str, out: Path | None) -> Path:
     """Export the student of the dexplore-distill run ``run`` (its folder or a checkpoint in it);
     see `export.export_run`."""
     from dexplore.assets import load_hand
@@ -58,7 +58,7 @@ def export_student(run: Path, fmt: str, out: Path | None, prog: str = "dexplore-
 
     from .export_files import build_manifest, check_out, write_folder, write_model
 
-    run_dir, ckpt, cfg = resolve_student_run(run, prog)
+    run_dir, ckpt, cfg = resolve_student_run(run)
     out = Path(out) if out is not None else run_dir / f"export-{fmt}"
     check_out(out)
     hand = load_hand(cfg.env.hand)

@@ -8,6 +8,8 @@ import shutil
 from pathlib import Path
 from typing import Sequence
 
+from dexplore.learn.errors import CheckpointError, RunFolderError
+
 __all__ = ["RUN_FILES", "RUN_FOLDERS", "held_run", "claim_run_folder", "resolve_run"]
 
 RUN_FILES = ("metrics.jsonl", "train_config.json", "provenance.json", "config.json")
@@ -28,18 +30,19 @@ def held_run(run_dir: Path) -> list[str]:
 def claim_run_folder(run_dir: Path, overwrite: bool, prog: str, *, files: Sequence[str] = RUN_FILES,
                      delete: bool = True) -> None:
     """Refuse a fresh run in ``run_dir`` when it holds one (:func:`held_run`, or any of ``files``):
-    exits with ``prog: RUN already holds a run (...)`` naming --resume / --overwrite / --run-dir.
+    RunFolderError ``RUN already holds a run (...)`` naming --resume / --overwrite / --run-dir.
 
     With ``overwrite`` it deletes that run's ``files`` and RUN_FOLDERS, and only those, and says
-    so; ``delete=False`` (every rank but 0 of a multi-process run) checks without deleting."""
+    so on stdout as ``prog: --overwrite: ...``; ``delete=False`` (every rank but 0 of a
+    multi-process run) checks without deleting."""
     run_dir = Path(run_dir)
     held = held_run(run_dir)
     found = held + [f for f in files if (run_dir / f).is_file() and f not in held]
     if not found:
         return
     if not overwrite:
-        raise SystemExit(f"{prog}: {run_dir} already holds a run ({', '.join(found)}): pass --resume {run_dir} to "
-                         f"continue it, --overwrite to replace it, or another --run-dir")
+        raise RunFolderError(f"{run_dir} already holds a run ({', '.join(found)}): pass --resume {run_dir} to "
+                             f"continue it, --overwrite to replace it, or another --run-dir")
     if not delete:
         return
     for name in files:
@@ -50,35 +53,37 @@ def claim_run_folder(run_dir: Path, overwrite: bool, prog: str, *, files: Sequen
     print(f"{prog}: --overwrite: deleted the previous run in {run_dir} ({', '.join(found)})", flush=True)
 
 
-def resolve_run(target: Path, prog: str, config: Path | None = None):
+def resolve_run(target: Path, config: Path | None = None):
     """A run folder (its latest checkpoint) or a checkpoint file -> (run folder, checkpoint
-    path, the run's TrainConfig); exits with ``prog: ...`` when either is missing. The task
+    path, the run's TrainConfig). CheckpointError when there is no checkpoint, RunFolderError
+    when the run's ``train_config.json`` is missing, PresetError when ``config`` is missing or
+    the config holds an invalid value (each naming the file). The task
     settings come from the run's ``train_config.json`` (RUN/ for a folder, the folder above
     ``checkpoints/`` for a file), or from ``config`` when given: a checkpoint kept outside its
     run (a policy file from ``export_policy``) needs it, since checkpoints hold the learner's
     configs only."""
     from dexplore.learn.checkpoint import latest_checkpoint
-    from dexplore.learn.train_config import config_from_json
+    from dexplore.learn.train_config import PresetError, config_from_json
 
     target = Path(target)
     run_dir = target if target.is_dir() else target.parent.parent
     ckpt = latest_checkpoint(target / "checkpoints") if target.is_dir() else target
     if ckpt is None or not Path(ckpt).is_file():
-        raise SystemExit(f"{prog}: no checkpoint found at {target}")
+        raise CheckpointError(f"no checkpoint found at {target}")
     if config is not None:
         cfg_path = Path(config)
         if not cfg_path.is_file():
-            raise SystemExit(f"{prog}: --config {cfg_path}: no such file")
+            raise PresetError(f"--config {cfg_path}: no such file")
     else:
         cfg_path = run_dir / "train_config.json"
         if not cfg_path.is_file():
             where = ("" if target.is_dir() or target.parent.name == "checkpoints"
                      else f"{target} is not in a run folder (RUN/checkpoints/NAME.pt): ")
-            raise SystemExit(f"{prog}: {where}{cfg_path.resolve()} not found (the run's task settings); "
-                             f"pass --config RUN/train_config.json")
+            raise RunFolderError(f"{where}{cfg_path.resolve()} not found (the run's task settings); "
+                                 f"pass --config RUN/train_config.json")
     cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
     try:  # a hand-written or damaged file fails here, before anything is built
         cfg.validate()
     except ValueError as e:
-        raise SystemExit(f"{prog}: {cfg_path}: {e}") from None
+        raise PresetError(f"{cfg_path}: {e}") from None
     return run_dir, Path(ckpt), cfg

@@ -11,7 +11,7 @@ import torch
 
 from dexplore.env.student_obs import GOAL_GROUPS, StudentObsConfig, StudentObservation
 from dexplore.learn.checkpoint import load_checkpoint
-from dexplore.learn.errors import CheckpointError
+from dexplore.learn.errors import CheckpointError, RunFolderError
 from dexplore.learn.student import StudentPolicy
 
 __all__ = ["StudentActor", "load_student", "is_student_checkpoint"]
@@ -99,24 +99,25 @@ def student_run(target: Path) -> Path | None:
     return run_dir if (run_dir / "distill_config.json").is_file() else None
 
 
-def resolve_student_run(target: Path, prog: str):
+def resolve_student_run(target: Path):
     """A student run folder (its latest checkpoint) or a checkpoint in one -> (run folder,
-    checkpoint, the task's TrainConfig from ``teacher_task.json``); exits with ``prog: ...``
-    naming what is missing."""
+    checkpoint, the task's TrainConfig from ``teacher_task.json``). CheckpointError when there is
+    no checkpoint, RunFolderError when ``teacher_task.json`` is missing, PresetError when it holds
+    an invalid value (each naming the file)."""
     from dexplore.learn.checkpoint import latest_checkpoint
-    from dexplore.learn.train_config import config_from_json
+    from dexplore.learn.train_config import PresetError, config_from_json
 
     target = Path(target)
     run_dir = student_run(target)
     ckpt = latest_checkpoint(run_dir / "checkpoints") if target.is_dir() else target
     if ckpt is None or not Path(ckpt).is_file():
-        raise SystemExit(f"{prog}: no checkpoint found at {target}")
+        raise CheckpointError(f"no checkpoint found at {target}")
     task = run_dir / "teacher_task.json"
     if not task.is_file():
-        raise SystemExit(f"{prog}: {task} not found (the task the student was distilled in)")
+        raise RunFolderError(f"{task} not found (the task the student was distilled in)")
     cfg = config_from_json(task.read_text(), str(task))
     try:
         cfg.validate()
     except ValueError as e:
-        raise SystemExit(f"{prog}: {task}: {e}") from None
+        raise PresetError(f"{task}: {e}") from None
     return run_dir, Path(ckpt), cfg

@@ -247,9 +247,9 @@ def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: st
     fields of ``RESUME_OVERRIDES`` that the command line asks for, taken from ``given`` (its
     config); the others keep the run's values, so a run resumed with only ``--time-budget-s`` keeps
     its own total of iterations. Any other field the command line asks for, or its ``--preset``
-    (whose config is ``preset_cfg``) sets, to a value other than the run's is refused, naming its
-    flag, the run's value and the given one: a resumed run that silently dropped ``--seed 2`` or
-    ``--no-rse`` would not be the run its command says.
+    (whose config is ``preset_cfg``) sets, to a value other than the run's is refused
+    (LearnConfigError), naming its flag, the run's value and the given one: a resumed run that
+    silently dropped ``--seed 2`` or ``--no-rse`` would not be the run its command says.
 
     What the command line asks for is read from ``argv`` (the flags it names, see
     :func:`flags_given`) when given; without it (a config built in Python), from the fields of
@@ -274,9 +274,9 @@ def resume_config(saved: TrainConfig, given: TrainConfig, where: str, preset: st
             conflicts.append(f"{_flag(path, value)}{src}: the run has {_plain(was)!r}, given {_plain(value)!r}")
     if conflicts:
         allowed = ", ".join(_flag(p) for p in RESUME_OVERRIDES)
-        raise ValueError(f"{where}: --resume continues this run with its saved config, which these flags would "
-                         f"change: " + "; ".join(conflicts) + f". A resumed run takes only {allowed}; start a new run "
-                         f"(--run-dir) to change anything else")
+        raise LearnConfigError(f"{where}: --resume continues this run with its saved config, which these flags "
+                               f"would change: " + "; ".join(conflicts) + f". A resumed run takes only {allowed}; "
+                               f"start a new run (--run-dir) to change anything else")
     out = saved
     for path in RESUME_OVERRIDES:
         if on_command_line(path):

@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from dexplore.viewer.errors import RolloutError
 from dexplore.viewer.recorder import RolloutRecorder
 from dexplore.viewer.rollout import Rollout
 
@@ -138,15 +139,15 @@ def _head(r: Rollout, count: int) -> Rollout:
 
 
 def pick_references(corpus, count: int, names: Sequence[str] = ()):
-    """A corpus of the references of ``corpus`` named ``names`` (all must exist; otherwise exits
-    naming the missing ones), else of its first ``count``."""
+    """A corpus of the references of ``corpus`` named ``names`` (all must exist; otherwise
+    RolloutError naming the missing ones), else of its first ``count``."""
     from dexplore.data.corpus import Corpus
 
     refs = list(corpus.references)
     if names:
         by_name = {r.name: r for r in refs}
         if missing := [n for n in names if n not in by_name]:
-            raise SystemExit(f"dexplore-view: no sequence {missing} in the corpus (has {sorted(by_name)[:8]}...)")
+            raise RolloutError(f"no sequence {missing} in the corpus (has {sorted(by_name)[:8]}...)")
         refs = [by_name[n] for n in names]
     else:
         refs = refs[:max(1, count)]

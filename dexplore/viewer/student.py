@@ -11,14 +11,14 @@ __all__ = ["student_source"]
 
 
 def student_source(target: Path, worlds: int = 2, frames: int = 150, device: str = "auto",
-                   sequences: Sequence[str] = (), goal: str = "all", seed: int = 0, prog: str = "dexplore-view"):
+                   sequences: Sequence[str] = (), goal: str = "all", seed: int = 0):
     """A rollout source playing a dexplore-distill student (``target``: its run folder or a
     checkpoint in one) from frame 0 of ``worlds`` sequences of its task's training split (or
     the ``sequences`` named), one world each, for up to ``frames`` control steps, with the goal
     groups of ``goal`` (as dexplore-eval's ``--goal``) and its camera and cloud recorded.
     ``seed`` draws the cameras and eps as dexplore-eval's ``--seed``; a missing run or task
-    file exits naming ``prog``. Each call replays the
-    same rollouts. Returns a callable -> list of rollouts."""
+    file raises as `resolve_student_run` does, naming it. Each call replays the same rollouts.
+    Returns a callable -> list of rollouts."""
     import warp as wp
 
     from dexplore.assets import load_hand
@@ -29,7 +29,7 @@ def student_source(target: Path, worlds: int = 2, frames: int = 150, device: str
     from dexplore.viewer.env_recorder import make_eval_env, pick_references, play_student
 
     goals = parse_goals(goal)  # a bad group fails here, before anything is built
-    _, ckpt, cfg = resolve_student_run(target, prog)
+    _, ckpt, cfg = resolve_student_run(target)
     device = resolve_device(device)
     hand = load_hand(cfg.env.hand)
     student, ck = load_student(ckpt, device, hand=hand.name)
