@@ -81,10 +81,30 @@ def table_markdown(rows: dict[tuple[str, str], dict], hands=HANDS) -> str:
                                "ours on the corpus named in each row's JSON (rows/).\n")
 
 
+class StepFailed(Exception):
+    """A command a row runs (dexplore-train, -retarget, -eval) returned ``status`` != 0; it has
+    said why on stderr already."""
+
+    def __init__(self, what: str, status: int):
+        super().__init__(f"{what} failed (exit status {status})")
+        self.status = status
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit status 0, 2 for a user error of its own, or a failed row command's own status (2: that
+    command's user error, which it named on the line before)."""
+    import sys
+
     from .errors import run_cli
 
-    return run_cli("dexplore-table1", lambda: _main(argv))
+    def go() -> int:
+        try:
+            return _main(argv)
+        except StepFailed as e:
+            print(f"dexplore-table1: error: {e}", file=sys.stderr)
+            return e.status
+
+    return run_cli("dexplore-table1", go)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -139,7 +159,7 @@ def _load_rows(out: Path) -> dict:
 
 def _check(rc: int, what: str) -> None:
     if rc != 0:
-        raise SystemExit(f"dexplore-table1: {what} failed (exit status {rc})")
+        raise StepFailed(what, rc)
 
 
 def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
