@@ -1,0 +1,115 @@
+"""Every command reports a user's input error the same way: return (exit) status 2 and one stderr
+line ``PROG: error: MESSAGE``, here for inputs refused before any env is built."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from conftest import user_error
+
+
+def _train(argv):
+    from dexplore.cli import train
+
+    return train.main(argv)
+
+
+def _distill(argv):
+    from dexplore.cli import distill
+
+    return distill.main(argv)
+
+
+def _eval(argv):
+    from dexplore.cli import evaluate
+
+    return evaluate.main(argv)
+
+
+def _plot(argv):
+    from dexplore.cli import plot
+
+    return plot.main(argv)
+
+
+def _view(argv):
+    from dexplore.cli import view
+
+    return view.main(argv)
+
+
+def _export(argv):
+    from dexplore.cli import export
+
+    return export.main(argv)
+
+
+def _table1(argv):
+    from dexplore.cli import table1
+
+    return table1.main(argv)
+
+
+def _not_scopes(tmp_path):
+    """A run folder with a metrics file and a ``scopes.pt`` that is no torch file."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.jsonl").write_text(json.dumps({"iteration": 1, "time_s": 1.0, "success_rate": 0.5}) + "\n")
+    (run / "scopes.pt").write_bytes(b"not a torch file")
+    return run
+
+
+# (command, argv given tmp_path, the message's pattern given tmp_path)
+CASES = {
+    "train-resume-missing": ("dexplore-train", _train, lambda t: ["--resume", str(t / "none")],
+                             lambda t: rf"^{re.escape(str(t / 'none' / 'train_config.json'))} not found: not a run folder$"),
+    "train-sim-flag": ("dexplore-train", _train, lambda t: ["--preset", "quickstart", "--sim.world-count", "3"],
+                       lambda t: r"^--sim.world-count \(use --world-count\): the world takes its world count"),
+    "distill-resume-missing": ("dexplore-distill", _distill, lambda t: ["--resume", str(t / "none")],
+                               lambda t: rf"^{re.escape(str(t / 'none' / 'distill_config.json'))} not found: not a "
+                                         rf"dexplore-distill run folder$"),
+    "distill-teacher-missing": ("dexplore-distill", _distill, lambda t: ["--teacher", str(t / "none")],
+                                lambda t: rf"^--teacher {re.escape(str(t / 'none'))}: no such run folder or checkpoint$"),
+    "eval-missing-run": ("dexplore-eval", _eval, lambda t: [str(t / "none"), "--device", "cpu"],
+                         lambda t: rf"^no checkpoint found at {re.escape(str(t / 'none'))}$"),
+    "eval-train-replay-missing-run": ("dexplore-eval train-replay", _eval,
+                                      lambda t: ["train-replay", str(t / "none"), "--device", "cpu"],
+                                      lambda t: rf"^no checkpoint found at {re.escape(str(t / 'none'))}$"),
+    "eval-envelopes-no-scopes": ("dexplore-eval envelopes", _eval, lambda t: ["envelopes", str(t)],
+                                 lambda t: rf"^{re.escape(str(t))}: no checkpoint holding a scope state and no scopes.pt$"),
+    "plot-not-a-scope-state": ("dexplore-plot", _plot, lambda t: [str(_not_scopes(t)), "--out", str(t / "plots")],
+                               lambda t: rf"^{re.escape(str(t / 'run' / 'scopes.pt'))}: not a readable scope state"),
+    "plot-no-metrics": ("dexplore-plot", _plot, lambda t: [str(t)],
+                        lambda t: rf"^{re.escape(str(t / 'metrics.jsonl'))}: no metrics.jsonl \(or .gz\)"),
+    "view-unknown-sequence": ("dexplore-view", _view, lambda t: ["--corpus", "--no-hand", "--sequences", "no_such_seq"],
+                              lambda t: r"^no sequence \['no_such_seq'\] in the corpus \(has \["),
+    "view-missing-run": ("dexplore-view", _view, lambda t: [str(t / "none"), "--device", "cpu"],
+                         lambda t: rf"^no checkpoint found at {re.escape(str(t / 'none'))}$"),
+    "export-missing-run": ("dexplore-export", _export, lambda t: [str(t / "none"), "--out", str(t / "out")],
+                           lambda t: rf"^no checkpoint found at {re.escape(str(t / 'none'))}$"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_user_error_is_status_2_and_one_line(case, tmp_path, capsys):
+    prog, main, argv, pattern = CASES[case]
+    args = argv(tmp_path)
+    capsys.readouterr()
+    assert main(args) == 2
+    msg = user_error(capsys.readouterr().err, prog)
+    assert re.search(pattern(tmp_path), msg), msg
+    assert not (tmp_path / "plots").exists() and not (tmp_path / "out").exists()
+
+
+def test_table1_passes_on_a_failed_row_commands_status(tmp_path, capsys):
+    """A row's command that refuses its input (here dexplore-train, a missing corpus) says why in
+    its own line; dexplore-table1 then names the row in one line of its own and exits with that
+    command's status, 2."""
+    capsys.readouterr()
+    assert _table1(["--out", str(tmp_path / "t"), "--toy", "--hands", "inspire", "--corpus", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path / "none") in user_error(err, "dexplore-train")
+    assert user_error(err, "dexplore-table1") == "inspire dexplore: dexplore-train failed (exit status 2)"
+    assert not (tmp_path / "t" / "runs").exists() and not list((tmp_path / "t" / "rows").iterdir())
