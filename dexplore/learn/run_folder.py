@@ -55,13 +55,12 @@ def claim_run_folder(run_dir: Path, overwrite: bool, prog: str, *, files: Sequen
 
 def resolve_run(target: Path, config: Path | None = None):
     """A run folder (its latest checkpoint) or a checkpoint file -> (run folder, checkpoint
-    path, the run's TrainConfig). CheckpointError when there is no checkpoint, RunFolderError
-    when the run's ``train_config.json`` is missing, PresetError when ``config`` is missing or
-    the config holds an invalid value (each naming the file). The task
-    settings come from the run's ``train_config.json`` (RUN/ for a folder, the folder above
-    ``checkpoints/`` for a file), or from ``config`` when given: a checkpoint kept outside its
-    run (a policy file from ``export_policy``) needs it, since checkpoints hold the learner's
-    configs only."""
+    path, the run's TrainConfig). The task settings come from the run's ``train_config.json``
+    (RUN/ for a folder, the folder above ``checkpoints/`` for a file), or from ``config`` when
+    given: a checkpoint kept outside its run (a policy file from ``export_policy``) needs it,
+    since checkpoints hold the learner's configs only. Raises, naming the file: CheckpointError
+    when there is no checkpoint, RunFolderError when the run's ``train_config.json`` is missing,
+    PresetError when ``config`` is missing or the config holds an invalid value."""
     from dexplore.learn.checkpoint import latest_checkpoint
     from dexplore.learn.train_config import PresetError, config_from_json
 
