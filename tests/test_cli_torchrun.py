@@ -29,4 +29,4 @@ def test_two_rank_training_runs_and_refuses_a_held_folder(tmp_path: Path):
     r = _torchrun(run)
     out = r.stdout + r.stderr
     assert r.returncode != 0
-    assert out.count(f"dexplore-train: {run} already holds a run") == 2, out[-3000:]  # both ranks
+    assert out.count(f"dexplore-train: error: {run} already holds a run") == 2, out[-3000:]  # both ranks
