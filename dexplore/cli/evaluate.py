@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         wp.config.log_level = wp.LOG_WARNING  # before the compile watcher initializes Warp
         from dexplore.sim.progress import KernelCompileProgress, progress_on_stderr
 
-        with progress_on_stderr("dexplore-eval"), KernelCompileProgress():  # the world build, first compiles
+        with progress_on_stderr(prog), KernelCompileProgress():  # the world build, first compiles
             return _main(args)
 
     return run_cli(prog, go)

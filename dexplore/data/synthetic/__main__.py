@@ -64,7 +64,7 @@ def _earlier_corpus(out: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.synthetic") -> Path:
-    """Generate the corpus the arguments ``argv`` ask for (``prog`` names the command in --help)."""
+    """Generate the corpus the arguments ``argv`` ask for (``prog`` names the command in --help and in its messages)."""
     args = tyro.cli(CorpusArgs, prog=prog, args=argv)
     noise = MocapNoise(args.jitter, args.penetration_offset, args.time_offset)
     preset = corpus_preset(args.preset) if args.preset else None
@@ -76,11 +76,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.syn
     unknown = [o for o in (objects or []) if o not in known_object_names()]
     if unknown or args.workers < 1:
         what = f"unknown objects {', '.join(unknown)}" if unknown else "--workers must be >= 1"
-        print(f"dexplore-corpus: error: {what}", file=sys.stderr)
+        print(f"{prog}: error: {what}", file=sys.stderr)
         raise SystemExit(2)
     earlier = _earlier_corpus(args.out)
     if earlier and not args.overwrite:
-        print(f"dexplore-corpus: error: {args.out}: already holds a corpus ({len(earlier)} files: "
+        print(f"{prog}: error: {args.out}: already holds a corpus ({len(earlier)} files: "
               f"{', '.join(f.name for f in earlier[:3])}{', ...' if len(earlier) > 3 else ''}): pass --overwrite to "
               f"replace it, or another --out", file=sys.stderr)
         raise SystemExit(2)
@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.syn
             progress=True,
         )
     except (ValueError, RuntimeError) as exc:  # bad arguments; an object no grasp was found for
-        print(f"dexplore-corpus: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     finally:
         if not (staging / "index.json").is_file():
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.syn
         f.replace(out / f.name)
     staging.rmdir()
     if earlier:
-        print(f"dexplore-corpus: --overwrite: replaced the {len(earlier)} files of the earlier corpus in {out}")
+        print(f"{prog}: --overwrite: replaced the {len(earlier)} files of the earlier corpus in {out}")
     print(f"wrote {out}")
     return out
 
