@@ -49,3 +49,11 @@ def test_student_run_files_count_as_a_run(tmp_path, capsys):
     claim_run_folder(tmp_path / "s", True, "dexplore-distill", files=DISTILL_RUN_FILES)
     assert sorted(p.name for p in (tmp_path / "s").iterdir()) == ["notes.txt"]
     assert "dexplore-distill: --overwrite: deleted the previous run" in capsys.readouterr().out
+
+
+def test_resolve_student_run_outside_a_student_run_names_the_target(tmp_path):
+    from dexplore.learn.student_actor import resolve_student_run
+
+    for target in (tmp_path, tmp_path / "checkpoints" / "model_000001.pt"):
+        with pytest.raises(RunFolderError, match=rf"^{re.escape(str(target))}: not a dexplore-distill run folder"):
+            resolve_student_run(target)

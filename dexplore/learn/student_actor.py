@@ -101,14 +101,17 @@ def student_run(target: Path) -> Path | None:
 
 def resolve_student_run(target: Path):
     """A student run folder (its latest checkpoint) or a checkpoint in one -> (run folder,
-    checkpoint, the task's TrainConfig from ``teacher_task.json``). CheckpointError when there is
-    no checkpoint, RunFolderError when ``teacher_task.json`` is missing, PresetError when it holds
+    checkpoint, the task's TrainConfig from ``teacher_task.json``). RunFolderError when ``target``
+    is not in a student run, CheckpointError when there is no checkpoint, RunFolderError when
+    ``teacher_task.json`` is missing, PresetError when it holds
     an invalid value (each naming the file)."""
     from dexplore.learn.checkpoint import latest_checkpoint
     from dexplore.learn.train_config import PresetError, config_from_json
 
     target = Path(target)
     run_dir = student_run(target)
+    if run_dir is None:
+        raise RunFolderError(f"{target}: not a dexplore-distill run folder or a checkpoint in one (no distill_config.json)")
     ckpt = latest_checkpoint(run_dir / "checkpoints") if target.is_dir() else target
     if ckpt is None or not Path(ckpt).is_file():
         raise CheckpointError(f"no checkpoint found at {target}")
