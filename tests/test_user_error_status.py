@@ -113,3 +113,18 @@ def test_table1_passes_on_a_failed_row_commands_status(tmp_path, capsys):
     assert str(tmp_path / "none") in user_error(err, "dexplore-train")
     assert user_error(err, "dexplore-table1") == "inspire dexplore: dexplore-train failed (exit status 2)"
     assert not (tmp_path / "t" / "runs").exists() and not list((tmp_path / "t" / "rows").iterdir())
+
+
+def test_table1_refuses_bad_train_flags_and_row_files_before_any_row_runs(tmp_path, capsys):
+    out = tmp_path / "t"
+    capsys.readouterr()
+    assert _table1(["--out", str(out), "--toy", "--hands", "inspire", "--", "--no-such-flag", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "the dexplore-train flags after --, --no-such-flag 1: refused" in err.splitlines()[-1]
+    assert not out.exists()
+    (out / "rows").mkdir(parents=True)
+    (out / "rows" / "inspire-dexplore.json").write_text("{not json")
+    assert _table1(["--out", str(out), "--toy", "--hands", "inspire"]) == 2
+    msg = user_error(capsys.readouterr().err, "dexplore-table1")
+    assert msg.startswith(f"{out / 'rows' / 'inspire-dexplore.json'}: not a dexplore-table1 row record (JSONDecodeError")
+    assert not (out / "runs").exists()

@@ -124,8 +124,20 @@ def _main(argv: list[str] | None) -> int:
     if a.budget_s <= 0:
         p.error(f"--budget-s must be > 0, got {a.budget_s}")
     out = a.out
-    (out / "rows").mkdir(parents=True, exist_ok=True)
+    if extra:  # checked before any row runs, not when the first dexplore-train reads them
+        from . import train as train_cli
+
+        try:
+            train_cli.parse_args(extra)
+        except SystemExit as e:
+            if e.code:
+                from dexplore.learn.errors import LearnConfigError
+
+                raise LearnConfigError(f"the dexplore-train flags after --, {' '.join(extra)}: refused "
+                                       f"(dexplore-train's message above)") from None
+            raise
     rows = _load_rows(out)
+    (out / "rows").mkdir(parents=True, exist_ok=True)
     for hand in a.hands:
         for row in RUN_ORDER:
             done = out / "rows" / f"{hand}-{row}.json"
@@ -151,10 +163,18 @@ def _main(argv: list[str] | None) -> int:
 
 
 def _load_rows(out: Path) -> dict:
+    """The rows an earlier run of the command finished, ``{(hand, row): record}``; a file there that
+    is no row record is an EvalInputError naming it."""
+    from dexplore.eval.errors import EvalInputError
+
     rows = {}
     for f in sorted((out / "rows").glob("*.json")):
-        r = json.loads(f.read_text())
-        rows[(r["hand"], r["row"])] = r
+        try:
+            r = json.loads(f.read_text())
+            rows[(r["hand"], r["row"])] = r
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as e:
+            raise EvalInputError(f"{f}: not a dexplore-table1 row record ({type(e).__name__}: {e}); "
+                                 f"remove it to run that row again") from None
     return rows
 
 
