@@ -67,6 +67,9 @@ CASES = {
                              lambda t: rf"^{re.escape(str(t / 'none' / 'train_config.json'))} not found: not a run folder$"),
     "train-sim-flag": ("dexplore-train", _train, lambda t: ["--preset", "quickstart", "--sim.world-count", "3"],
                        lambda t: r"^--sim.world-count \(use --world-count\): the world takes its world count"),
+    "train-device-missing": ("dexplore-train", _train,
+                             lambda t: ["--preset", "quickstart", "--device", "cuda:99", "--run-dir", str(t / "new-run")],
+                             lambda t: r"^device 'cuda:99': not a device of this machine \(Warp sees: cpu"),
     "distill-resume-missing": ("dexplore-distill", _distill, lambda t: ["--resume", str(t / "none")],
                                lambda t: rf"^{re.escape(str(t / 'none' / 'distill_config.json'))} not found: not a "
                                          rf"dexplore-distill run folder$"),
@@ -100,7 +103,7 @@ def test_a_user_error_is_status_2_and_one_line(case, tmp_path, capsys):
     assert main(args) == 2
     msg = user_error(capsys.readouterr().err, prog)
     assert re.search(pattern(tmp_path), msg), msg
-    assert not (tmp_path / "plots").exists() and not (tmp_path / "out").exists()
+    assert not (tmp_path / "plots").exists() and not (tmp_path / "out").exists() and not (tmp_path / "new-run").exists()
 
 
 def test_table1_passes_on_a_failed_row_commands_status(tmp_path, capsys):

@@ -34,7 +34,7 @@ from dexplore.sim.world import HandObjectWorld
 from . import hand_points as hp
 from . import sim2real_kernels as s2r
 from . import step_kernels as sk
-from .config import EnvConfig
+from .config import EnvConfig, EnvConfigError
 from .reference_bank import build_reference_bank
 from .scopes import ReferenceScopes
 from .sim2real import draw_latency, obs_noise_std
@@ -48,9 +48,15 @@ _CACHE_FIELDS = ("valid", "scale", "wrist", "wristv", "fq", "fqd", "obj", "objv"
 
 
 def resolve_device(device: str) -> str:
-    """"auto" -> "cuda:0" when Warp sees a CUDA device, else "cpu"."""
+    """"auto" -> "cuda:0" when Warp sees a CUDA device, else "cpu"; any other name comes back as
+    given when Warp has that device, else EnvConfigError naming it and the devices there are."""
     if device == "auto":
         return "cuda:0" if wp.is_cuda_available() else "cpu"
+    try:
+        wp.get_device(device)
+    except (RuntimeError, ValueError):  # "cuda" without a driver; "cuda:3" on a 1-GPU machine; "gpu"
+        have = ", ".join(d.alias for d in wp.get_devices())
+        raise EnvConfigError(f"device {device!r}: not a device of this machine (Warp sees: {have})") from None
     return device
 
 
