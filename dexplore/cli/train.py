@@ -155,7 +155,7 @@ def absolute_inputs(cfg):
     from dexplore.assets.hands import hand_names
 
     hand = cfg.env.hand
-    if str(hand) not in hand_names():
+    if str(hand) not in hand_names() and Path(hand).exists():  # else load_hand names it as given
         hand = str(Path(hand).resolve())
     corpus = str(Path(cfg.corpus).resolve()) if cfg.corpus else cfg.corpus
     references = tuple(str(Path(r).resolve()) for r in cfg.references)

@@ -208,6 +208,7 @@ class EnvConfig:
 
         t = len(REWARD_TERMS)
         need(self.world_count >= 1, f"world_count must be >= 1, got {self.world_count}")
+        need(self.seed >= 0, f"seed must be >= 0, got {self.seed}")  # numpy's and Warp's generators take no negative seed
         need(self.device in ("auto", "cpu") or self.device.startswith("cuda"),
              f"device must be auto, cpu or cuda:N, got {self.device!r}")
         need(len(self.horizons) >= 1 and all(int(k) >= 1 for k in self.horizons), "horizons must be >= 1")

@@ -121,8 +121,8 @@ class DistillConfig:
     def validate(self) -> "DistillConfig":
         from dexplore.env.student_obs import parse_goals
 
-        if self.world_count < 1:
-            raise LearnConfigError(f"--world-count must be >= 1, got {self.world_count}")
+        if self.world_count < 1 or self.seed < 0:
+            raise LearnConfigError(f"--world-count must be >= 1 and --seed >= 0, got {self.world_count} and {self.seed}")
         if self.iterations < 0 or self.save_interval < 1 or self.keep_checkpoints < 0:
             raise LearnConfigError(f"--iterations must be >= 0, --save-interval >= 1 and --keep-checkpoints >= 0, got "
                                    f"{self.iterations}, {self.save_interval}, {self.keep_checkpoints}")

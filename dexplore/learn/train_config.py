@@ -90,6 +90,8 @@ class TrainConfig:
                                    f"(known: {', '.join(SPLITS)})")
         if self.iterations < 0 or self.max_sequences < 0:
             raise LearnConfigError("--iterations and --max-sequences must be >= 0")
+        if self.time_budget_s is not None and self.time_budget_s <= 0:
+            raise LearnConfigError(f"--time-budget-s must be > 0 [s], got {self.time_budget_s}")
         return self
 
 
