@@ -128,3 +128,10 @@ def test_default_corpus_grasps_oppose_and_knife_grasps_differ(default):
             (pa, da), (pb, db) = poses[i], poses[j]
             angle = np.degrees(np.arccos(np.clip(np.dot(da, db) / np.linalg.norm(da) / np.linalg.norm(db), -1, 1)))
             assert np.linalg.norm(pa - pb) > 0.01 or angle > 15.0, (knives[i].name, knives[j].name)
+
+
+def test_subset_takes_the_first_n_and_refuses_a_negative_count(default):
+    assert default.subset("train", 2).names == default.split("train").names[:2]
+    assert default.subset("train", 0).names == default.split("train").names
+    with pytest.raises(ValueError, match=r"max_sequences must be >= 0 \(0: all\), got -1"):
+        default.subset("train", -1)  # not [:-1], all but the last

@@ -79,6 +79,10 @@ CASES = {
     "train-unknown-hand": ("dexplore-train", _train,
                            lambda t: ["--preset", "quickstart", "--hand", "nosuchhand", "--run-dir", str(t / "new-run")],
                            lambda t: r"^unknown hand 'nosuchhand': not a bundled hand"),
+    "train-negative-eval-sequences": ("dexplore-train", _train,
+                                      lambda t: ["--preset", "quickstart", "--eval-max-sequences", "-1",
+                                                 "--run-dir", str(t / "new-run")],
+                                      lambda t: r"^--iterations, --max-sequences and --eval-max-sequences must be >= 0$"),
     "distill-resume-missing": ("dexplore-distill", _distill, lambda t: ["--resume", str(t / "none")],
                                lambda t: rf"^{re.escape(str(t / 'none' / 'distill_config.json'))} not found: not a "
                                          rf"dexplore-distill run folder$"),

@@ -118,6 +118,8 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--latent-samples", type=int, default=1, metavar="K",
                    help="a student: play K prior samples per sequence and report their spread")
     a = p.parse_args(argv)
+    if a.max_sequences < 0:
+        p.error(f"--max-sequences must be >= 0 (0: all), got {a.max_sequences}")
     from dexplore.learn.student_actor import student_run
 
     if student_run(a.run) is not None:

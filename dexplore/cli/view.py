@@ -119,6 +119,9 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--seed", type=int, default=0, help="a student: seed of its cameras and eps")
     p.add_argument("--seconds", type=float, default=0.0, help="serve this long then exit (0: until Ctrl-C)")
     a = p.parse_args(argv)
+    if not 1 <= a.port <= 65535 or a.max_sequences < 1 or a.worlds < 1 or a.frames < 1 or a.seconds < 0:
+        p.error(f"--port must be in 1..65535, --max-sequences, --worlds and --frames >= 1 and --seconds >= 0, got "
+                f"{a.port}, {a.max_sequences}, {a.worlds}, {a.frames} and {a.seconds}")
 
     from dexplore.viewer.app import RolloutViewer
 

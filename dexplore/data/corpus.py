@@ -97,6 +97,8 @@ class Corpus:
         Raises:
             ReferenceError: the split holds no sequence.
         """
+        if max_sequences < 0:  # a slice [:-1] would silently drop the last sequence
+            raise ValueError(f"max_sequences must be >= 0 (0: all), got {max_sequences}")
         c = self.split(split)
         if max_sequences and len(c) > max_sequences:
             c = Corpus(c.references[:max_sequences], c.splits[:max_sequences], c.info)
