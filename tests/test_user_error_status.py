@@ -86,6 +86,9 @@ CASES = {
     "distill-resume-missing": ("dexplore-distill", _distill, lambda t: ["--resume", str(t / "none")],
                                lambda t: rf"^{re.escape(str(t / 'none' / 'distill_config.json'))} not found: not a "
                                          rf"dexplore-distill run folder$"),
+    "distill-negative-eval-sequences": ("dexplore-distill", _distill,
+                                        lambda t: ["--teacher", str(t), "--eval-max-sequences", "-1"],
+                                        lambda t: r"^--eval-max-sequences must be >= 0 \(0: all\), got -1$"),
     "distill-teacher-missing": ("dexplore-distill", _distill, lambda t: ["--teacher", str(t / "none")],
                                 lambda t: rf"^--teacher {re.escape(str(t / 'none'))}: no such run folder or checkpoint$"),
     "eval-missing-run": ("dexplore-eval", _eval, lambda t: [str(t / "none"), "--device", "cpu"],

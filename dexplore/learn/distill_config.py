@@ -128,6 +128,8 @@ class DistillConfig:
                                    f"{self.iterations}, {self.save_interval}, {self.keep_checkpoints}")
         if self.time_budget_s is not None and self.time_budget_s <= 0:
             raise LearnConfigError(f"--time-budget-s must be > 0, got {self.time_budget_s}")
+        if self.eval_max_sequences < 0:
+            raise LearnConfigError(f"--eval-max-sequences must be >= 0 (0: all), got {self.eval_max_sequences}")
         if not (self.device in ("auto", "cpu") or self.device.startswith("cuda")):
             raise LearnConfigError(f"--device must be auto, cpu or cuda:N, got {self.device!r}")
         if self.goal != "random":
