@@ -11,6 +11,7 @@ CASES = [
     ("dexplore.cli.evaluate", ["run", "--split", "tset"], "dexplore-eval", "invalid choice: 'tset'"),
     ("dexplore.cli.evaluate", ["compare", "a", "--bogus"], "dexplore-eval compare", "unrecognized arguments: --bogus"),
     ("dexplore.cli.retarget", ["--out", "o", "--split", "x"], "dexplore-retarget", "invalid choice: 'x'"),
+    ("dexplore.cli.retarget", ["--out", "o", "--huber-delta", "0"], "dexplore-retarget", "--huber-delta > 0 [m], got"),
     ("dexplore.cli.export", ["run", "--format", "tflite"], "dexplore-export", "invalid choice: 'tflite'"),
     ("dexplore.cli.plot", [], "dexplore-plot", "the following arguments are required: run"),
     ("dexplore.cli.info", ["--bogus"], "dexplore-info", "unrecognized arguments: --bogus"),

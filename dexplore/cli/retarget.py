@@ -51,6 +51,8 @@ def _main(argv: list[str] | None) -> int:
     a = p.parse_args(argv)
     if a.fps <= 0 or a.max_frames < 0 or a.max_sequences < 0:
         p.error("--fps must be > 0, --max-frames and --max-sequences >= 0")
+    if a.normal_delta < 0 or a.huber_delta <= 0:  # a negative weight rewards jumping; SmoothL1 needs beta > 0
+        p.error(f"--normal-delta must be >= 0 and --huber-delta > 0 [m], got {a.normal_delta} and {a.huber_delta}")
     spec = load_hand(a.hand)
     settings = RetargetSettings(normal_delta=a.normal_delta, huber_delta=a.huber_delta, fps=a.fps)
     retargeter = Retargeter(spec, a.hand, settings)  # a hand that cannot be retargeted fails here
