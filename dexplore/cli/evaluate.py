@@ -81,7 +81,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.learn.run_folder import resolve_run
 
     p = CliParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
-                                epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
+                  epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
     p.add_argument("run", type=Path, help="run folder (its latest checkpoint) or a checkpoint file")
     p.add_argument("--split", nargs="+", default=["train", "test"], choices=SPLITS, help="splits to evaluate")
     p.add_argument("--corpus", default=None, help="evaluate on another corpus folder")

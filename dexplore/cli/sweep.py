@@ -28,7 +28,7 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.sweep import collect_results, load_sweep, results_markdown, run_sweep, write_results
 
     p = CliParser(prog="dexplore-sweep", description=(__doc__ or "").splitlines()[0],
-                                usage="dexplore-sweep [options] experiment [-- dexplore-train arguments for every run]")
+                  usage="dexplore-sweep [options] experiment [-- dexplore-train arguments for every run]")
     p.add_argument("experiment", help="sweep name in experiments/sweeps, or a .toml path")
     p.add_argument("--out", type=Path, default=Path("runs") / "sweeps", help="parent folder of the sweep's runs")
     p.add_argument("--jobs", type=int, default=1, help="runs at once")
@@ -47,6 +47,9 @@ def _main(argv: list[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--") if "--" in argv else len(argv)
     a = p.parse_args(argv[:cut])
+    if a.jobs < 1 or a.cpus_per_trial <= 0 or (a.gpus_per_trial is not None and a.gpus_per_trial < 0):
+        p.error(f"--jobs must be >= 1, --cpus-per-trial > 0 and --gpus-per-trial >= 0, got {a.jobs}, "
+                f"{a.cpus_per_trial} and {a.gpus_per_trial}")
     if a.backend == "ray" and (a.jobs != 1 or a.devices):
         p.error("--jobs and --devices belong to the local backend; with --backend ray the cluster places trials "
                 "(--gpus-per-trial, --cpus-per-trial)")
