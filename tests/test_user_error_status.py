@@ -10,46 +10,18 @@ import pytest
 from conftest import user_error
 
 
-def _train(argv):
-    from dexplore.cli import train
+def _command(module: str):
+    """The ``main`` of ``dexplore.cli.<module>``, imported when called (the imports take seconds)."""
+    def main(argv):
+        import importlib
 
-    return train.main(argv)
+        return importlib.import_module(f"dexplore.cli.{module}").main(argv)
 
-
-def _distill(argv):
-    from dexplore.cli import distill
-
-    return distill.main(argv)
+    return main
 
 
-def _eval(argv):
-    from dexplore.cli import evaluate
-
-    return evaluate.main(argv)
-
-
-def _plot(argv):
-    from dexplore.cli import plot
-
-    return plot.main(argv)
-
-
-def _view(argv):
-    from dexplore.cli import view
-
-    return view.main(argv)
-
-
-def _export(argv):
-    from dexplore.cli import export
-
-    return export.main(argv)
-
-
-def _table1(argv):
-    from dexplore.cli import table1
-
-    return table1.main(argv)
+_train, _distill, _eval, _plot, _view, _export, _table1 = map(
+    _command, ("train", "distill", "evaluate", "plot", "view", "export", "table1"))
 
 
 def _not_scopes(tmp_path):
