@@ -19,7 +19,7 @@ CASES = [
     ("dexplore.cli.sweep", [], "dexplore-sweep", "the following arguments are required"),
     ("dexplore.cli.sweep", ["rse_ablation", "--dry-run", "--jobs", "0"], "dexplore-sweep", "--jobs must be >= 1"),
     ("dexplore.cli.view", ["--bogus"], "dexplore-view", "unrecognized arguments: --bogus"),
-    ("dexplore.cli.view", ["--corpus", "--port", "-3"], "dexplore-view", "--port must be in 1..65535"),
+    ("dexplore.cli.view", ["--corpus", "--port", "-3"], "dexplore-view", "--port must be in 0..65535"),
     ("dexplore.cli.evaluate", ["run", "--max-sequences", "-1"], "dexplore-eval", "--max-sequences must be >= 0"),
 ]
 

@@ -108,7 +108,7 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--hand", default="inspire", help="--corpus: robot hand placed at the palm pose")
     p.add_argument("--no-hand", action="store_true", help="--corpus: the MoCap reference only")
     p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8080)
+    p.add_argument("--port", type=int, default=8080, help="port of the page (0: any free port)")
     p.add_argument("--worlds", type=int, default=2, help="checkpoint: worlds to roll out")
     p.add_argument("--frames", type=int, default=150, help="checkpoint: control steps per rollout")
     p.add_argument("--device", default="auto")
@@ -119,8 +119,8 @@ def _main(argv: list[str] | None) -> int:
     p.add_argument("--seed", type=int, default=0, help="a student: seed of its cameras and eps")
     p.add_argument("--seconds", type=float, default=0.0, help="serve this long then exit (0: until Ctrl-C)")
     a = p.parse_args(argv)
-    if not 1 <= a.port <= 65535 or a.max_sequences < 1 or a.worlds < 1 or a.frames < 1 or a.seconds < 0:
-        p.error(f"--port must be in 1..65535, --max-sequences, --worlds and --frames >= 1 and --seconds >= 0, got "
+    if not 0 <= a.port <= 65535 or a.max_sequences < 1 or a.worlds < 1 or a.frames < 1 or a.seconds < 0:
+        p.error(f"--port must be in 0..65535 (0: any free port), --max-sequences, --worlds and --frames >= 1 and --seconds >= 0, got "
                 f"{a.port}, {a.max_sequences}, {a.worlds}, {a.frames} and {a.seconds}")
 
     from dexplore.viewer.app import RolloutViewer

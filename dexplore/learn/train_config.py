@@ -90,8 +90,8 @@ class TrainConfig:
                                    f"(known: {', '.join(SPLITS)})")
         if self.iterations < 0 or self.max_sequences < 0 or self.eval_max_sequences < 0:
             raise LearnConfigError("--iterations, --max-sequences and --eval-max-sequences must be >= 0")
-        if not 1 <= self.viewer_port <= 65535 or self.viewer_worlds < 1:
-            raise LearnConfigError(f"--viewer-port must be in 1..65535 and --viewer-worlds >= 1, got "
+        if not 0 <= self.viewer_port <= 65535 or self.viewer_worlds < 1:
+            raise LearnConfigError(f"--viewer-port must be in 0..65535 (0: any free port) and --viewer-worlds >= 1, got "
                                    f"{self.viewer_port} and {self.viewer_worlds}")
         if self.time_budget_s is not None and self.time_budget_s <= 0:
             raise LearnConfigError(f"--time-budget-s must be > 0 [s], got {self.time_budget_s}")
