@@ -24,5 +24,5 @@ def test_export_into_a_folder_of_earlier_references_is_refused(tmp_path, capsys)
     capsys.readouterr()
     assert eval_cli.main(args) == 2
     err = capsys.readouterr().err
-    assert f"dexplore-eval: error: --export-references {refs}: already holds 1 file(s) of an earlier set of robot references" in err
+    assert f"dexplore-eval: error: --export-references {refs}: already holds an earlier set of robot references (1 file: " in err
     assert [p.name for p in refs.glob("*.npz")] == [first.name] and first.read_bytes() == before

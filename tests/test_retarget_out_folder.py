@@ -16,7 +16,7 @@ def test_second_retargeting_into_a_folder_refuses_or_overwrites(tmp_path, capsys
     capsys.readouterr()
     assert main(["--hand", "inspire", "--out", str(out), "--max-sequences", "1", "--max-frames", "4"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"dexplore-retarget: error: {out}: already holds 3 file(s)"), err
+    assert len(err) == 1 and err[0].startswith(f"dexplore-retarget: error: {out}: already holds an earlier set of robot references (3 files: "), err
     assert "--overwrite" in err[0]
     assert sorted(f.name for f in out.glob("*.npz")) == first  # nothing touched
     assert main(["--hand", "inspire", "--out", str(out), "--max-sequences", "1", "--max-frames", "4",

@@ -1,5 +1,6 @@
 """Reading the keys of a format's ``.npz`` archive without unpickling: one reader for the human
-and the robot reference formats, each passing its key lists, its error type and its wording."""
+and the robot reference formats, each passing its key lists, its error type and its wording; and
+finding the files of an earlier set of such archives in a folder."""
 
 from __future__ import annotations
 
@@ -9,7 +10,23 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["read_npz_fields"]
+__all__ = ["earlier_npz_set", "read_npz_fields"]
+
+
+def earlier_npz_set(folder: Path, index: str) -> tuple[list[Path], str]:
+    """The files of a set of archives already in ``folder``, and a short listing of them.
+
+    Returns the sorted ``*.npz`` files and the ``index`` file (e.g. ``index.json``), those that
+    exist, with a text naming their count and the first three (``"4 files: a.npz, b.npz, c.npz,
+    ..."``); ``([], "")`` for a missing folder or one without such files."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return [], ""
+    files = [f for f in sorted(folder.glob("*.npz")) + [folder / index] if f.is_file()]
+    if not files:
+        return [], ""
+    names = ", ".join(f.name for f in files[:3]) + (", ..." if len(files) > 3 else "")
+    return files, f"{len(files)} file{'s' if len(files) != 1 else ''}: {names}"
 
 
 def read_npz_fields(path: Path, *, required: Sequence[str], allowed: Sequence[str], error: type[Exception],

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from dexplore.data.npz_fields import read_npz_fields
+from dexplore.data.npz_fields import earlier_npz_set, read_npz_fields
 
 __all__ = ["ROBOT_FORMAT_VERSION", "MIMIC_TOLERANCE", "RobotReferenceError", "RobotReference",
            "save_robot_reference", "load_robot_reference", "load_robot_references"]
@@ -203,11 +203,9 @@ def clear_reference_folder(folder: str | Path, *, replace: bool, remedy: str, la
     ``label + folder``, the files and ``remedy``; with ``replace`` it is deleted instead. A
     missing or empty folder passes; nothing else in the folder is touched."""
     folder = Path(folder)
-    old = sorted(folder.glob("*.npz")) + [folder / "quality.json"] if folder.is_dir() else []
-    old = [f for f in old if f.is_file()]
+    old, listing = earlier_npz_set(folder, "quality.json")
     if old and not replace:
-        raise RobotReferenceError(f"{label}{folder}: already holds {len(old)} file(s) of an earlier set of robot "
-                                  f"references ({', '.join(f.name for f in old[:3])}{', ...' if len(old) > 3 else ''}): "
+        raise RobotReferenceError(f"{label}{folder}: already holds an earlier set of robot references ({listing}): "
                                   f"{remedy}")
     for f in old:
         f.unlink()

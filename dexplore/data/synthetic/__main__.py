@@ -15,6 +15,7 @@ from typing import Literal
 
 import tyro
 
+from dexplore.data.npz_fields import earlier_npz_set
 from dexplore.data.synthetic.generate import generate_corpus
 from dexplore.data.synthetic.noise import MocapNoise
 from dexplore.data.synthetic.presets import corpus_preset
@@ -56,13 +57,6 @@ class CorpusArgs:
     one is written in full."""
 
 
-def _earlier_corpus(out: Path) -> list[Path]:
-    """The files of a corpus already in ``out``: its ``*.npz`` and ``index.json``."""
-    if not out.is_dir():
-        return []
-    return sorted(out.glob("*.npz")) + ([out / "index.json"] if (out / "index.json").is_file() else [])
-
-
 def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.synthetic") -> Path:
     """Generate the corpus the arguments ``argv`` ask for (``prog`` names the command in --help and in its messages)."""
     args = tyro.cli(CorpusArgs, prog=prog, args=argv)
@@ -78,10 +72,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m dexplore.data.syn
         what = f"unknown objects {', '.join(unknown)}" if unknown else "--workers must be >= 1"
         print(f"{prog}: error: {what}", file=sys.stderr)
         raise SystemExit(2)
-    earlier = _earlier_corpus(args.out)
+    earlier, listing = earlier_npz_set(args.out, "index.json")
     if earlier and not args.overwrite:
-        print(f"{prog}: error: {args.out}: already holds a corpus ({len(earlier)} files: "
-              f"{', '.join(f.name for f in earlier[:3])}{', ...' if len(earlier) > 3 else ''}): pass --overwrite to "
+        print(f"{prog}: error: {args.out}: already holds a corpus ({listing}): pass --overwrite to "
               f"replace it, or another --out", file=sys.stderr)
         raise SystemExit(2)
     # written beside --out, then moved in: a failed or interrupted run leaves the earlier corpus whole
