@@ -43,11 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     """Exit status 0, or 2 with one line ``dexplore-eval[ SUBCOMMAND]: error: ...`` for a user error."""
     import sys
 
-    from .eval_tools import SUBCOMMANDS
+    from . import eval_tools
     from .errors import run_cli
 
     args = sys.argv[1:] if argv is None else list(argv)
-    prog = f"dexplore-eval {args[0]}" if args and args[0] in SUBCOMMANDS else "dexplore-eval"
+    sub = bool(args) and args[0] in eval_tools.SUBCOMMANDS
+    prog = f"dexplore-eval {args[0]}" if sub else "dexplore-eval"
 
     def go() -> int:
         import warp as wp
@@ -56,22 +57,13 @@ def main(argv: list[str] | None = None) -> int:
         from dexplore.sim.progress import KernelCompileProgress, progress_on_stderr
 
         with progress_on_stderr(prog), KernelCompileProgress():  # the world build, first compiles
-            return _main(args)
+            return eval_tools.main(args) if sub else _main(args)
 
     return run_cli(prog, go)
 
 
-def _main(argv: list[str] | None) -> int:
-    import sys
-
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
-    from . import eval_tools
-
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if argv and argv[0] in eval_tools.SUBCOMMANDS:
-        return eval_tools.main(argv)
+def _main(argv: list[str]) -> int:
+    """Evaluate the run that ``argv`` (the command line without a sub-command) names."""
     from dexplore.assets import load_hand
     from dexplore.data.corpus import SPLITS, load_run_corpus
     from dexplore.env import resolve_device
@@ -79,6 +71,8 @@ def _main(argv: list[str] | None) -> int:
     from dexplore.eval.run_report import evaluate_noisy_run, evaluate_run
     from dexplore.learn.policy_file import load_policy
     from dexplore.learn.run_folder import resolve_run
+
+    from . import eval_tools
 
     p = CliParser(prog="dexplore-eval", description=(__doc__ or "").splitlines()[0],
                   epilog="analysis subcommands: dexplore-eval {compare,train-replay,envelopes} --help")
