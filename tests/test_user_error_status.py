@@ -24,6 +24,12 @@ _train, _distill, _eval, _plot, _view, _export, _table1 = map(
     _command, ("train", "distill", "evaluate", "plot", "view", "export", "table1"))
 
 
+def _figure(argv):
+    from dexplore.viewer.figure import main
+
+    return main(argv)
+
+
 def _not_scopes(tmp_path):
     """A run folder with a metrics file and a ``scopes.pt`` that is no torch file."""
     run = tmp_path / "run"
@@ -55,6 +61,13 @@ CASES = {
                                       lambda t: ["--preset", "quickstart", "--eval-max-sequences", "-1",
                                                  "--run-dir", str(t / "new-run")],
                                       lambda t: r"^--iterations, --max-sequences and --eval-max-sequences must be >= 0$"),
+    "figure-unknown-sequence": ("python -m dexplore.viewer.figure", _figure,
+                                lambda t: [str(t / "f.png"), "--sequence", "nosuch_000"],
+                                lambda t: r"^--sequence nosuch_000: no such sequence in the bundled corpus "),
+    "figure-no-steps": ("python -m dexplore.viewer.figure", _figure, lambda t: [str(t / "f.png"), "--steps", "0"],
+                        lambda t: r"^--steps must be >= 1, --distance > 0 and --port in 0..65535, got 0, 0.28 and 8097"),
+    "figure-missing-folder": ("python -m dexplore.viewer.figure", _figure, lambda t: [str(t / "absent" / "f.png")],
+                              lambda t: rf"^{re.escape(str(t / 'absent' / 'f.png'))}: its folder .* does not exist"),
     "distill-resume-missing": ("dexplore-distill", _distill, lambda t: ["--resume", str(t / "none")],
                                lambda t: rf"^{re.escape(str(t / 'none' / 'distill_config.json'))} not found: not a "
                                          rf"dexplore-distill run folder$"),
@@ -88,9 +101,14 @@ def test_a_user_error_is_status_2_and_one_line(case, tmp_path, capsys):
     prog, main, argv, pattern = CASES[case]
     args = argv(tmp_path)
     capsys.readouterr()
-    assert main(args) == 2
+    try:
+        status = main(args)
+    except SystemExit as e:  # an option refused by the command's argument parser
+        status = e.code
+    assert status == 2
     msg = user_error(capsys.readouterr().err, prog)
     assert re.search(pattern(tmp_path), msg), msg
+    assert not (tmp_path / "f.png").exists()
     assert not (tmp_path / "plots").exists() and not (tmp_path / "out").exists() and not (tmp_path / "new-run").exists()
 
 

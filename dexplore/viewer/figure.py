@@ -15,7 +15,6 @@ scope envelopes, reward terms, contacts from the simulation).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -64,11 +63,23 @@ def grasp_rollouts(env, steps: int = 8, squeeze: float = 0.8, envelopes=None):
     return rec.rollouts()
 
 
+PROG = "python -m dexplore.viewer.figure"
+
+
 def main(argv=None) -> int:
+    """Write the figure ``argv`` asks for; exit status 0, or 2 with one line ``PROG: error: ...``
+    for a user error (a bad option, an unknown sequence, a run or corpus that cannot be read)."""
+    from dexplore.cli.errors import run_cli
+
+    return run_cli(PROG, lambda: _main(argv))
+
+
+def _main(argv) -> int:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
     from dexplore.assets import load_hand
+    from dexplore.cli.errors import CliParser
     from dexplore.data.corpus import Corpus, load_corpus
     from dexplore.env.config import EnvConfig
     from dexplore.sim.config import SimConfig
@@ -76,20 +87,28 @@ def main(argv=None) -> int:
     from dexplore.viewer.browser import screenshot
     from dexplore.viewer.env_recorder import make_eval_env
 
-    p = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    p = CliParser(prog=PROG, description=(__doc__ or "").splitlines()[0])
     p.add_argument("out", type=Path, nargs="?", default=Path("docs/viewer.png"))
     p.add_argument("--sequence", default="box_000")
-    p.add_argument("--port", type=int, default=8097)
+    p.add_argument("--port", type=int, default=8097, help="viewer port (0: any free port)")
     p.add_argument("--distance", type=float, default=0.28, help="camera distance [m]")
     p.add_argument("--steps", type=int, default=8)
     p.add_argument("--student", type=Path, default=None,
                    help="a dexplore-distill run: its rollout of --sequence, --steps frames, with its camera")
     p.add_argument("--seed", type=int, default=0, help="--student: seed of its camera and eps")
     a = p.parse_args(argv)
+    if a.steps < 1 or a.distance <= 0 or not 0 <= a.port <= 65535:
+        p.error(f"--steps must be >= 1, --distance > 0 and --port in 0..65535, got {a.steps}, {a.distance} "
+                f"and {a.port}")
+    if not a.out.parent.is_dir():
+        p.error(f"{a.out}: its folder {a.out.parent} does not exist")
     if a.student is not None:
         return _student_figure(a)
+    corpus = load_corpus()
+    if a.sequence not in corpus.names:
+        p.error(f"--sequence {a.sequence}: no such sequence in the bundled corpus ({corpus.names[0]}, ...)")
     cfg = EnvConfig(hand="inspire", world_count=1, device="cpu", action_smoothing=1.0)  # scripted actions
-    env = make_eval_env(load_hand("inspire"), Corpus((load_corpus().get(a.sequence),)), cfg,
+    env = make_eval_env(load_hand("inspire"), Corpus((corpus.get(a.sequence),)), cfg,
                         SimConfig(world_count=1), "cpu")
     (r,) = grasp_rollouts(env, steps=a.steps, envelopes=cfg.kappa_min)
     v = RolloutViewer(port=a.port)
