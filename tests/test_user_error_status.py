@@ -25,7 +25,7 @@ _train, _distill, _eval, _plot, _view, _export, _table1 = map(
 
 
 def _figure(argv):
-    from dexplore.viewer.figure import main
+    from dexplore.cli.figure import main
 
     return main(argv)
 
@@ -61,12 +61,12 @@ CASES = {
                                       lambda t: ["--preset", "quickstart", "--eval-max-sequences", "-1",
                                                  "--run-dir", str(t / "new-run")],
                                       lambda t: r"^--iterations, --max-sequences and --eval-max-sequences must be >= 0$"),
-    "figure-unknown-sequence": ("python -m dexplore.viewer.figure", _figure,
+    "figure-unknown-sequence": ("python -m dexplore.cli.figure", _figure,
                                 lambda t: [str(t / "f.png"), "--sequence", "nosuch_000"],
                                 lambda t: r"^--sequence nosuch_000: no such sequence in the bundled corpus "),
-    "figure-no-steps": ("python -m dexplore.viewer.figure", _figure, lambda t: [str(t / "f.png"), "--steps", "0"],
+    "figure-no-steps": ("python -m dexplore.cli.figure", _figure, lambda t: [str(t / "f.png"), "--steps", "0"],
                         lambda t: r"^--steps must be >= 1, --distance > 0 and --port in 0..65535, got 0, 0.28 and 8097"),
-    "figure-missing-folder": ("python -m dexplore.viewer.figure", _figure, lambda t: [str(t / "absent" / "f.png")],
+    "figure-missing-folder": ("python -m dexplore.cli.figure", _figure, lambda t: [str(t / "absent" / "f.png")],
                               lambda t: rf"^{re.escape(str(t / 'absent' / 'f.png'))}: its folder .* does not exist"),
     "distill-resume-missing": ("dexplore-distill", _distill, lambda t: ["--resume", str(t / "none")],
                                lambda t: rf"^{re.escape(str(t / 'none' / 'distill_config.json'))} not found: not a "
