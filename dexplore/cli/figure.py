@@ -34,8 +34,6 @@ def _main(argv) -> int:
     from dexplore.data.corpus import Corpus, load_corpus
     from dexplore.env.config import EnvConfig
     from dexplore.sim.config import SimConfig
-    from dexplore.viewer.app import RolloutViewer
-    from dexplore.viewer.browser import screenshot
     from dexplore.viewer.env_recorder import make_eval_env
     from dexplore.viewer.figure import grasp_rollouts
 
@@ -63,15 +61,8 @@ def _main(argv) -> int:
     env = make_eval_env(load_hand("inspire"), Corpus((corpus.get(a.sequence),)), cfg,
                         SimConfig(world_count=1), "cpu")
     (r,) = grasp_rollouts(env, steps=a.steps, envelopes=cfg.kappa_min)
-    v = RolloutViewer(port=a.port)
-    try:
-        v.add_rollouts([r])
-        v.gui_playing.value = False
-        v._seek(r.frame_count - 1)
-        v.aim_at(r, r.frame_count - 1, distance=a.distance)
-        screenshot(v.url, a.out, budget_ms=16000, timeout_s=240.0)
-    finally:
-        v.close()
+    t = r.frame_count - 1
+    _screenshot(r, t, a, lambda v: v.aim_at(r, t, distance=a.distance))
     print(f"figure: {a.out} ({a.out.stat().st_size // 1024} kB), {int(r.contacts[-1].sum())} contact bodies")
     return 0
 
@@ -80,8 +71,6 @@ def _student_figure(a) -> int:
     """The student's rollout of ``a.sequence`` at its last frame, seen from beside the line from
     its camera to the object, so the frustum, the cloud and the hand are all in view."""
     from dexplore.viewer.student import student_source
-    from dexplore.viewer.app import RolloutViewer
-    from dexplore.viewer.browser import screenshot
 
     (r,) = student_source(a.student, worlds=1, frames=a.steps, device="cpu", sequences=(a.sequence,),
                           seed=a.seed)()
@@ -90,18 +79,28 @@ def _student_figure(a) -> int:
     mid = obj + 0.45 * (cam - obj)
     side = np.cross(cam - obj, [0.0, 0.0, 1.0])
     side = side / max(np.linalg.norm(side), 1e-9)
-    v = RolloutViewer(port=a.port)
-    try:
-        v.add_rollouts([r])
-        v.gui_playing.value = False
-        v._seek(t)
-        v.aim(mid, position=mid + a.distance * side + np.array([0.0, 0.0, 0.3 * a.distance]))
-        screenshot(v.url, a.out, budget_ms=16000, timeout_s=240.0)
-    finally:
-        v.close()
+    eye = mid + a.distance * side + np.array([0.0, 0.0, 0.3 * a.distance])
+    _screenshot(r, t, a, lambda v: v.aim(mid, position=eye))
     seen = np.bincount(r.point_label[t], minlength=3)
     print(f"figure: {a.out} ({a.out.stat().st_size // 1024} kB), {seen[1]} object and {seen[2]} hand points")
     return 0
+
+
+def _screenshot(rollout, t: int, a, aim) -> None:
+    """Serve ``rollout`` paused at frame ``t``, point the camera with ``aim(viewer)``, and write
+    the headless-Chromium screenshot of the page to ``a.out`` (viewer on port ``a.port``)."""
+    from dexplore.viewer.app import RolloutViewer
+    from dexplore.viewer.browser import screenshot
+
+    v = RolloutViewer(port=a.port)
+    try:
+        v.add_rollouts([rollout])
+        v.gui_playing.value = False
+        v._seek(t)
+        aim(v)
+        screenshot(v.url, a.out, budget_ms=16000, timeout_s=240.0)
+    finally:
+        v.close()
 
 
 if __name__ == "__main__":
