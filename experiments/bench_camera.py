@@ -33,6 +33,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets.hands import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
 from dexplore.sim.camera import CameraConfig, WorldCamera  # noqa: E402
@@ -125,7 +126,7 @@ def bench(world, cfg: CameraConfig, order, reps: int, mesh: wp.Mesh) -> dict:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = CliParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096])
     ap.add_argument("--size", type=int, nargs=2, default=[64, 64], metavar=("W", "H"))
@@ -142,7 +143,7 @@ def main():
         cfg.validate()
         orders = [WorldCamera.RenderOrder[o] for o in args.orders]
     except (ValueError, KeyError) as e:
-        raise SystemExit(f"bench_camera.py: {e}") from None
+        fail("bench_camera.py", str(e))
     hand, obj = load_hand(args.hand), load_object(args.object, max_hulls=20)
     name = wp.get_device(args.device).name
     print(f"{args.hand} + {args.object} ({len(obj.hulls)} hulls), {cfg.width}x{cfg.height} px, N={cfg.num_points}; "

@@ -31,7 +31,6 @@ env-steps/s = worlds / median. Prints a table and writes JSON (``--out``).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import gc
 import json
@@ -47,6 +46,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.cli.train import make_env  # noqa: E402
 from dexplore.data.corpus import Corpus, load_corpus  # noqa: E402
@@ -156,8 +156,7 @@ def measure(cfg: TrainConfig, hand, base: Corpus, n: int, steps: int) -> dict:
     _sync(device)
     build = time.perf_counter() - t0
     if len(env.bank.names) != n or env.bank.arrays.keypoints.shape[0] != n:
-        raise SystemExit(f"{PROG}: the bank holds {len(env.bank.names)} sequences for a corpus of {n} "
-                         f"({how}): copies were merged")
+        fail(PROG, f"the bank holds {len(env.bank.names)} sequences for a corpus of {n} ({how}): copies were merged")
     built = memory(device)
     bank = bank_bytes(env.bank)
     other = per_sequence_bytes(env)
@@ -188,7 +187,7 @@ def _mib(b: int | None) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     p.add_argument("--device", default="cuda:0")
     p.add_argument("--sizes", type=int, nargs="+", default=[36, 400, 4000], help="corpus sizes N [sequences]")
     p.add_argument("--corpus", default=None, help="corpus folder (default: the bundled one)")
@@ -200,20 +199,20 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", default="bench_corpus_scale.json")
     a = p.parse_args(argv)
     if min(a.sizes) < 1 or a.base < 0 or a.worlds < 0 or a.steps < 1:
-        raise SystemExit(f"{PROG}: --sizes and --steps must be >= 1, --base and --worlds >= 0")
+        fail(PROG, "--sizes and --steps must be >= 1, --base and --worlds >= 0")
     try:  # load_preset and load_corpus name the file and the problem
         cfg = load_preset(a.preset) if a.preset else TrainConfig()
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, device=a.device,
                                                                world_count=a.worlds or cfg.env.world_count)).validate()
         base = load_corpus(a.corpus).split(a.split)
     except (OSError, ValueError) as e:
-        raise SystemExit(f"{PROG}: {e}") from None
+        fail(PROG, str(e))
     if a.base:
         if a.base > len(base):
-            raise SystemExit(f"{PROG}: --base {a.base}: the {a.split!r} split holds {len(base)} sequences")
+            fail(PROG, f"--base {a.base}: the {a.split!r} split holds {len(base)} sequences")
         base = Corpus(base.references[:a.base], base.splits[:a.base], base.info)
     if len(base) == 0:
-        raise SystemExit(f"{PROG}: the corpus has no {a.split!r} sequences")
+        fail(PROG, f"the corpus has no {a.split!r} sequences")
     wp.init()
     if a.device.startswith("cuda") and wp.is_mempool_enabled(a.device):
         wp.set_mempool_release_threshold(a.device, 0)  # freed blocks go back: total - free follows the live arrays

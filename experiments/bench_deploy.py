@@ -21,7 +21,6 @@ machine's CPU core count.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -36,6 +35,7 @@ wp.config.log_level = wp.LOG_WARNING
 
 import torch  # noqa: E402
 
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.deploy import Controller  # noqa: E402
@@ -199,7 +199,7 @@ def main(argv=None) -> int:
     from dexplore.learn.train_config import config_from_json
     from dexplore.sim.camera import CameraConfig
 
-    p = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    p = CliParser(description=(__doc__ or "").splitlines()[0])
     p.add_argument("--run", type=Path, default=None, help="a teacher run folder to export (default: a random paper-sized teacher)")
     p.add_argument("--what", choices=("teacher", "student", "both"), default="both")
     p.add_argument("--steps", type=int, default=300)

@@ -22,6 +22,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets.hands import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
 from dexplore.sim.config import SET_BY_CALLER, SimConfig, SimConfigError, parse_overrides  # noqa: E402
@@ -155,11 +156,11 @@ def sim_overrides(items: list[str]) -> dict:
     try:
         return parse_overrides(items, fixed=SET_BY_CALLER + ("substeps",))
     except SimConfigError as e:
-        raise SystemExit(f"bench_sim.py: {e}") from None
+        fail("bench_sim.py", str(e))
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = CliParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 16384])
     ap.add_argument("--substeps", type=int, nargs="+", default=[2, 4, 8])

@@ -12,13 +12,13 @@ four horizons. Prints one JSON line per batch and the parameter counts per part.
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import time
 
 import torch
 
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.learn.student import StudentConfig, StudentPolicy
 
 GOALS = {"wrist": 36, "fingertips": 60, "object": 36}
@@ -100,7 +100,7 @@ def bench(model: StudentPolicy, b: int, n: int, device: torch.device, warmup: in
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     p.add_argument("--device", default="cpu")
     p.add_argument("--batch", type=int, nargs="+", default=[1, 256])
     p.add_argument("--points", type=int, default=512, help="N point slots per cloud (80%% valid)")

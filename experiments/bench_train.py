@@ -55,6 +55,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import load_corpus  # noqa: E402
 from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
@@ -169,7 +170,7 @@ class TrainedPolicy:
             sd, ppo = ck["model"], ck["config"]["ppo"]
             self.num_obs, self.num_actions = sd["actor.0.weight"].shape[1], sd["log_std"].shape[0]
         except (CheckpointError, RunFolderError, PresetError) as e:  # each names the file and the problem
-            raise SystemExit(f"{prog}: {e}") from None
+            fail(prog, str(e))
         self.path, self.iteration = str(ckpt), ck.get("iteration")
         self.model = {k: v for k, v in sd.items() if not k.startswith("critic.")}
         self.normalizer_state = ck["normalizer"]
@@ -180,9 +181,8 @@ class TrainedPolicy:
     def bind(self, env) -> None:
         """Act on ``env``'s observation buffer (zero-copy); refused when the sizes differ."""
         if (self.num_obs, self.num_actions) != (env.num_obs, env.num_actions):
-            raise SystemExit(f"{self.prog}: {self.path}: the policy takes {self.num_obs} observations and gives "
-                             f"{self.num_actions} actions, the env has {env.num_obs} and {env.num_actions} "
-                             "(another hand or observation layout?)")
+            fail(self.prog, f"{self.path}: the policy takes {self.num_obs} observations and gives {self.num_actions} "
+                 f"actions, the env has {env.num_obs} and {env.num_actions} (another hand or observation layout?)")
         self.obs = wp.to_torch(env.obs)
 
     def action(self) -> torch.Tensor:
@@ -193,7 +193,7 @@ class TrainedPolicy:
         """Start ``runner``'s learner from this policy (actor, std, normalizer; its critic stays)."""
         missing, unexpected = runner.actor_critic.load_state_dict(self.model, strict=False)
         if unexpected or any(not k.startswith("critic.") for k in missing):
-            raise SystemExit(f"{self.prog}: {self.path}: the policy does not fit the learner's network")
+            fail(self.prog, f"{self.path}: the policy does not fit the learner's network")
         runner.normalizer.load_state_dict(self.normalizer_state)
 
 
@@ -215,14 +215,14 @@ def read_env_arguments(a: argparse.Namespace, prog: str) -> tuple[dict, "Trained
     """(SimConfig overrides, the ``--policy`` read once) of ``add_env_arguments``' options,
     checked before any env is built: a bad value exits in one line starting with ``prog``."""
     if a.policy is not None and not Path(a.policy).exists():
-        raise SystemExit(f"{prog}: --policy {a.policy}: no such run folder or checkpoint")
+        fail(prog, f"--policy {a.policy}: no such run folder or checkpoint")
     if a.policy_warmup < 0:
-        raise SystemExit(f"{prog}: --policy-warmup must be >= 0, got {a.policy_warmup}")
+        fail(prog, f"--policy-warmup must be >= 0, got {a.policy_warmup}")
     try:
         overrides = parse_overrides(a.sim, fixed=SET_BY_CALLER + ("substeps",))
         SimConfig(world_count=1, substeps=a.substeps, **overrides).validate()
     except SimConfigError as e:
-        raise SystemExit(f"{prog}: {e}") from None
+        fail(prog, str(e))
     return overrides, None if a.policy is None else TrainedPolicy(a.policy, a.device, prog)
 
 
@@ -271,7 +271,7 @@ def train_rate(env, iterations: int, ppo: PPOConfig, init=None) -> tuple[float, 
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     add_env_arguments(p)
     p.add_argument("--worlds", type=int, nargs="+", default=[4096])
     p.add_argument("--steps", type=int, default=200, help="timed env / bare steps")

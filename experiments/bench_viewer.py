@@ -12,7 +12,6 @@ the time spent in the hook per recorded step; writes JSON. Example::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import socket
@@ -24,6 +23,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.cli.train import make_env  # noqa: E402
@@ -39,7 +39,7 @@ def free_port() -> int:
 
 
 def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    p = CliParser(description=(__doc__ or "").splitlines()[0])
     p.add_argument("--device", default="cpu")
     p.add_argument("--world-count", type=int, default=0, help="0: the preset's")
     p.add_argument("--iterations", type=int, default=3, help="PPO iterations per measurement")

@@ -15,7 +15,6 @@ proof) against it: compare with sequences that learned policies solve.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 
@@ -24,6 +23,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import Corpus, load_corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_mul, quat_rotate, quat_to_axis_angle  # noqa: E402
@@ -39,7 +39,7 @@ def closure_grid(hand_name: str, kind: str = "closures") -> list[tuple[np.ndarra
     along its normal; "palm": 4 closures, palm moved along its normal and the finger axis, the
     thumb opposed from the start or not."""
     if hand_name != "inspire":
-        raise SystemExit("grasp_feasibility.py: the closure grid is written for the Inspire hand's 6 channels")
+        fail("grasp_feasibility.py", "the closure grid is written for the Inspire hand's 6 channels")
     grid = []
     # channels: thumb yaw, thumb pitch, index, middle, ring, pinky; -1 open, +1 closed
     # palm frame: +x the palm normal (the side the fingers curl to), +z along the fingers
@@ -116,7 +116,7 @@ def run_sequence(hand, ref, grid, substeps: int, close_frames: int, lead: int, b
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     p.add_argument("--hand", default="inspire")
     p.add_argument("--sequences", nargs="+", required=True)
     p.add_argument("--substeps", type=int, default=4)

@@ -14,7 +14,6 @@ physics substep each world's contacts and constraint rows and the contact pool's
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -25,6 +24,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.sim.peak_counts import PeakCounter  # noqa: E402
 
@@ -54,7 +54,7 @@ def measure_peaks(env, steps: int, action=None, seed: int = 0) -> dict:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     add_env_arguments(p)
     p.add_argument("--worlds", type=int, default=4096)
     p.add_argument("--steps", type=int, default=200, help="measured env steps")

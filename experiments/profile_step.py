@@ -40,7 +40,6 @@ Phases (seconds per env step; ``calls`` per env step beside them):
 
 from __future__ import annotations
 
-import argparse
 import functools
 import json
 import sys
@@ -58,6 +57,7 @@ import mujoco_warp._src.constraint as mjw_constraint  # noqa: E402
 import mujoco_warp._src.forward as mjw_forward  # noqa: E402
 import mujoco_warp._src.solver as mjw_solver  # noqa: E402
 
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.learn.models import ActorCritic  # noqa: E402
 
@@ -235,14 +235,14 @@ def profile(env, act, steps: int) -> dict:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     add_env_arguments(p)
     p.add_argument("--worlds", type=int, default=4096)
     p.add_argument("--steps", type=int, default=20, help="profiled env steps")
     p.add_argument("--out", default="profile_step.json")
     a = p.parse_args(argv)
     if a.steps < 1:
-        raise SystemExit(f"profile_step.py: --steps must be >= 1, got {a.steps}")
+        fail("profile_step.py", f"--steps must be >= 1, got {a.steps}")
     overrides, trained = read_env_arguments(a, "profile_step.py")
     env = build_env(load_hand(a.hand), a, a.worlds, overrides)
     env.reset()

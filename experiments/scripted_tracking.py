@@ -8,7 +8,6 @@ policy that learns nothing can be told apart from a task that cannot be done.
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -17,6 +16,7 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
 from dexplore.data.corpus import Corpus, load_corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_mul, quat_to_axis_angle  # noqa: E402
@@ -60,7 +60,7 @@ class ScriptedTracker:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = CliParser(description=__doc__.splitlines()[0])
     p.add_argument("--hand", default="inspire")
     p.add_argument("--sequences", nargs="*", default=None, help="sequence names (default: the whole train split)")
     p.add_argument("--device", default="cpu")

@@ -25,7 +25,7 @@ def test_bench_train_runs_with_solver_overrides(tmp_path):
         assert row[k] > 0, k
     bad = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--sim", "substeps=3"],
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert bad.returncode != 0 and "bench_train.py: --sim 'substeps=3'" in bad.stderr
+    assert bad.returncode == 2 and "bench_train.py: error: --sim 'substeps=3'" in bad.stderr
     assert not (tmp_path / "bench_train.json").exists()  # refused before anything ran or was written
 
 
@@ -71,7 +71,7 @@ save_checkpoint(bad, ck)
     r = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--worlds", "2", "--steps", "2",
                         "--iterations", "1", "--policy", str(bad), "--out", str(tmp_path / "x.json")],
                        capture_output=True, text=True, timeout=900, cwd=REPO)
-    assert r.returncode != 0 and f"bench_train.py: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
+    assert r.returncode == 2 and f"bench_train.py: error: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
     assert not (tmp_path / "x.json").exists()
     # profile_step.py and measure_capacity.py take the same --policy (bench_train's set-up):
     # the policy drives their worlds and is named in their JSON; a foreign one is refused by name
@@ -87,8 +87,9 @@ save_checkpoint(bad, ck)
         r = subprocess.run([sys.executable, str(REPO / "experiments" / script), "--device", "cpu", "--worlds", "2",
                             *extra, "--policy", str(bad), "--out", str(tmp_path / "y.json")],
                            capture_output=True, text=True, timeout=900, cwd=REPO)
-        assert r.returncode != 0 and f"{script}: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
+        assert r.returncode == 2 and f"{script}: error: {bad}: the policy takes {row['obs_dim'] - 5} observations" in r.stderr
         assert not (tmp_path / "y.json").exists()
     missing = subprocess.run([sys.executable, str(SCRIPT), "--device", "cpu", "--policy", str(tmp_path / "none")],
                              capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert missing.returncode != 0 and "no such run folder or checkpoint" in missing.stderr
+    assert missing.returncode == 2 and "bench_train.py: error: --policy " in missing.stderr
+    assert "no such run folder or checkpoint" in missing.stderr

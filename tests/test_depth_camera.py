@@ -347,7 +347,7 @@ def test_bad_camera_config_names_the_field(field, value):
     assert isinstance(e.value, ValueError)
 
 
-def test_bench_camera_cpu_smoke(tmp_path, monkeypatch):
+def test_bench_camera_cpu_smoke(tmp_path, monkeypatch, capsys):
     import json
     import sys
 
@@ -362,9 +362,11 @@ def test_bench_camera_cpu_smoke(tmp_path, monkeypatch):
     assert len(rows) == 1 and rows[0]["worlds"] == 2 and rows[0]["render_order"] == "TILED"
     assert rows[0]["images_per_s"] > 0 and rows[0]["own_object_only_ms"] > 0
     monkeypatch.setattr(sys, "argv", ["bench_camera.py", "--device", "cpu", "--size", "0", "12"])
+    capsys.readouterr()
     with pytest.raises(SystemExit) as e:
         bench_camera.main()
-    assert str(e.value).startswith("bench_camera.py: CameraConfig.width:") and "\n" not in str(e.value)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.startswith("bench_camera.py: error: CameraConfig.width:") and err.count("\n") == 1
 
 
 @pytest.mark.gpu

@@ -6,8 +6,9 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
+from typing import NoReturn
 
-__all__ = ["user_errors", "run_cli", "CliParser"]
+__all__ = ["user_errors", "run_cli", "CliParser", "fail"]
 
 
 class CliParser(argparse.ArgumentParser):
@@ -44,3 +45,10 @@ def run_cli(prog: str, fn: Callable[[], int]) -> int:
     except user_errors() as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         return 2
+
+
+def fail(prog: str, message: str) -> NoReturn:
+    """Print ``prog: error: message`` on stderr and exit with status 2, as ``run_cli`` reports a
+    user error (for scripts that check their own input, e.g. the benchmarks under ``experiments/``)."""
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
