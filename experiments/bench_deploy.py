@@ -35,8 +35,8 @@ wp.config.log_level = wp.LOG_WARNING
 
 import torch  # noqa: E402
 
-from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.deploy import Controller  # noqa: E402
 from dexplore.deploy.export import export_run  # noqa: E402

@@ -22,9 +22,9 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
-from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets.hands import load_hand  # noqa: E402
 from dexplore.assets.objects import load_object  # noqa: E402
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.sim.config import SET_BY_CALLER, SimConfig, SimConfigError, parse_overrides  # noqa: E402
 from dexplore.sim.world import HandObjectWorld  # noqa: E402
 

@@ -18,7 +18,7 @@ import time
 
 import torch
 
-from dexplore.cli.errors import CliParser  # noqa: E402
+from dexplore.cli.errors import CliParser
 from dexplore.learn.student import StudentConfig, StudentPolicy
 
 GOALS = {"wrist": 36, "fingertips": 60, "object": 36}

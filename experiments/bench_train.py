@@ -55,8 +55,8 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
-from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.data.corpus import load_corpus  # noqa: E402
 from dexplore.env import DexploreEnv, EnvConfig  # noqa: E402
 from dexplore.learn import OnPolicyRunner, PPOConfig, RunnerConfig  # noqa: E402

@@ -23,8 +23,8 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
-from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.data.corpus import load_run_corpus  # noqa: E402
 from dexplore.cli.train import make_env  # noqa: E402
 from dexplore.learn.train_config import load_preset  # noqa: E402

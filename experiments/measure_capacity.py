@@ -24,8 +24,8 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
-from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.sim.peak_counts import PeakCounter  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

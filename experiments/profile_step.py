@@ -57,8 +57,8 @@ import mujoco_warp._src.constraint as mjw_constraint  # noqa: E402
 import mujoco_warp._src.forward as mjw_forward  # noqa: E402
 import mujoco_warp._src.solver as mjw_solver  # noqa: E402
 
-from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
+from dexplore.cli.errors import CliParser, fail  # noqa: E402
 from dexplore.learn.models import ActorCritic  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -16,8 +16,8 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
-from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.assets import load_hand  # noqa: E402
+from dexplore.cli.errors import CliParser  # noqa: E402
 from dexplore.data.corpus import Corpus, load_corpus  # noqa: E402
 from dexplore.data.rotations import quat_conj, quat_mul, quat_to_axis_angle  # noqa: E402
 from dexplore.env import EnvConfig  # noqa: E402
