@@ -1,8 +1,8 @@
-"""The env's post-reset collision pass (`HandObjectWorld._collide`, run by every auto-reset
-step) refreshes the contact read-out C of every world, reset or not, from the post-step state:
-the observation's C is the current state's, not the last substep's (which was collided one
-physics step earlier). A step that skipped the pass when no world ended would hand those
-worlds the substep's C instead: a different observation, so the skip is not free of effect."""
+"""The contact read-out C after an auto-reset step. The world's reset (`HandObjectWorld.reset`)
+collides every world; the env lets only the reset worlds take those contacts (the contacts of
+their new state, not the previous episode's). Every other world keeps its last substep's C, the
+one this step's reward and terminations judged, so that C means the same whether or not a reset
+happened in the step (training resets worlds in nearly every step, evaluation never does)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from dexplore.sim.config import SimConfig
 N, STEPS = 4, 24
 
 
-def test_observed_contacts_are_those_of_the_post_step_state():
+def test_observed_contacts_are_the_judged_ones_and_reset_worlds_are_collided_afresh():
     c = load_corpus()
     env = DexploreEnv(load_hand("inspire"), Corpus((c.get("box_000"), c.get("cylinder_000"))),
                       EnvConfig(world_count=N, device="cpu"),
@@ -32,14 +32,21 @@ def test_observed_contacts_are_those_of_the_post_step_state():
 
     w._advance = advance_and_keep
     g = torch.Generator().manual_seed(0)
-    differs = 0
+    fresh_differs, resets = 0, 0
     for _ in range(STEPS):
         env.step(0.5 * (2.0 * torch.rand(N, env.num_actions, generator=g) - 1.0))
-        kept = ~env._t_done.numpy().astype(bool)
+        done = env._t_done.numpy().astype(bool)
         observed = w.contacts.numpy().copy()
-        w._collide()  # collide the current state once more: C must not move
+        # worlds that went on: the substeps' own contacts, the ones the reward saw
+        np.testing.assert_array_equal(observed[~done], after_substeps["contacts"][~done])
+        w._collide()  # collide the current state of every world
         w._readouts()
-        np.testing.assert_array_equal(w.contacts.numpy(), observed)
-        differs += int((observed[kept] != after_substeps["contacts"][kept]).any(1).sum())
-    # worlds that did not end read a C the substeps' own contacts did not give them
-    assert differs > 0
+        fresh = w.contacts.numpy().copy()
+        # reset worlds: the contacts of their new state
+        np.testing.assert_array_equal(observed[done], fresh[done])
+        resets += int(done.sum())
+        fresh_differs += int((fresh[~done] != observed[~done]).any(1).sum())
+        w.contacts.assign(observed)  # leave the env as the step left it
+    assert resets > 0
+    # the two rules differ on this rollout, so the check above tells them apart
+    assert fresh_differs > 0

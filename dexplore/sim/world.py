@@ -304,8 +304,8 @@ class HandObjectWorld:
         bodies without colliding them. Kinematics and collision only (no dynamics, no allocation
         beyond what `solver.step` does, so it stays inside a captured graph); the next step
         recomputes both from its own input state. Worlds not reset get the contacts of their
-        current state too (one physics step later than the last substep's). Costs one collision
-        pass of every world per call."""
+        current state too (one physics step later than the last substep's; `DexploreEnv` copies
+        the substep's back for them). Costs one collision pass of every world per call."""
         s = self.solver
         # SolverMuJoCo has no public "collide the current state": the same push (state -> qpos)
         # and the same scoped execution its `step` uses (newton 1.8, pinned in pyproject.toml)
