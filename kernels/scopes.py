@@ -32,7 +32,10 @@ Start sampling (:func:`start_weights`, :func:`sample_start_frames`): over the va
 ``0..length-2`` (the last frame would time out at once; ``0`` if length is 1), priority
 ``p_f = (sum_c fails[s,f,c] + eps) / (visits[s,f] + eps)`` (frames where rollouts terminate often,
 and unvisited frames, rank high), normalized per sequence and mixed with the uniform distribution:
-``weight_f = (1 - uniform_mix) * p_f / sum p + uniform_mix / n_valid``.
+``weight_f = (1 - uniform_mix) * p_f / sum p + uniform_mix / n_valid``. Frame 0 has ``p_0 = 0``
+when other start frames exist: a step's visit and failure count at the frame it arrives at, so
+frame 0 is never counted and would otherwise keep the unvisited frames' top priority for the
+whole run (it has its uniform share and the ``first_frame`` share of the env's starts).
 """
 
 from __future__ import annotations
@@ -168,6 +171,19 @@ def _update_kernel(
         rollouts[s, f, c] = rollouts[s, f, c] * decay
 
 
+@wp.func
+def _priority(visits: wp.array(dtype=float, ndim=2), fails: wp.array(dtype=float, ndim=3), s: int, f: int,
+              n_valid: int, eps: float):
+    """``p_f = (sum_c fails[s, f, c] + eps) / (visits[s, f] + eps)``; 0 for frame 0 when the sequence
+    has other start frames (no step is counted at frame 0: a step counts at the frame it arrives at)."""
+    if f == 0 and n_valid > 1:
+        return 0.0
+    fsum = float(0.0)
+    for c in range(5):
+        fsum += fails[s, f, c]
+    return (fsum + eps) / (visits[s, f] + eps)
+
+
 @wp.kernel
 def _weights_kernel(
     visits: wp.array(dtype=float, ndim=2),
@@ -188,18 +204,12 @@ def _weights_kernel(
     n_valid = wp.max(ref_length[s] - 1, 1)
     total = float(0.0)
     for f in range(n_valid):
-        fsum = float(0.0)
-        for c in range(5):
-            fsum += fails[s, f, c]
-        total += (fsum + eps) / (visits[s, f] + eps)
+        total += _priority(visits, fails, s, f, n_valid, eps)
     run = float(0.0)
     for f in range(nf):
         wgt = float(0.0)
         if f < n_valid:
-            fsum = float(0.0)
-            for c in range(5):
-                fsum += fails[s, f, c]
-            p = (fsum + eps) / (visits[s, f] + eps)
+            p = _priority(visits, fails, s, f, n_valid, eps)
             wgt = (1.0 - first_frame) * ((1.0 - uniform_mix) * p / total + uniform_mix / float(n_valid))
             if f == 0:
                 wgt += first_frame
@@ -355,7 +365,8 @@ def start_weights(visits, fails, ref_length, weights, cdf, eps: float = 1.0, uni
                   first_frame: float = 0.0) -> None:
     """Prioritized start-frame distribution per sequence:
     ``w_f = (1 - first_frame) * ((1 - uniform_mix) * p_f / sum(p) + uniform_mix / F_valid) + first_frame * [f == 0]``
-    with ``p_f = (sum_c fails[f, c] + eps) / (visits[f] + eps)`` over the valid start frames.
+    with ``p_f = (sum_c fails[f, c] + eps) / (visits[f] + eps)`` over the valid start frames, and
+    ``p_0 = 0`` where frames other than 0 are valid (no step counts at frame 0).
 
     Args:
         visits: (S, F) float32; fails: (S, F, 5) float32; ref_length: (S,) int32.

@@ -144,6 +144,8 @@ def _start_weights_oracle(visits, fails, length, eps, mix, first):
     for i in range(len(length)):
         nv = max(length[i] - 1, 1)
         p = (fails[i, :nv].sum(-1) + eps) / (visits[i, :nv] + eps)
+        if nv > 1:
+            p[0] = 0.0  # no step counts at frame 0
         want[i, :nv] = (1 - first) * ((1 - mix) * p / p.sum() + mix / nv)
         want[i, 0] += first
     return want
@@ -155,7 +157,9 @@ def test_start_weights_and_sampling(first):
     rng = np.random.default_rng(1)
     visits = rng.uniform(0, 10, (s, f)).astype(np.float32)
     visits[0, 2] = 0.0
+    visits[:, 0] = 0.0  # as in training: a step counts at the frame it arrives at, never at 0
     fails = rng.uniform(0, 3, (s, f, 5)).astype(np.float32)
+    fails[:, 0] = 0.0
     length = np.array([6, 1], np.int32)   # sequence 1: a single frame, the only start is 0
     eps, mix = 1.0, 0.2
     wts, cdf = wp.zeros((s, f), dtype=float), wp.zeros((s, f), dtype=float)
@@ -163,6 +167,8 @@ def test_start_weights_and_sampling(first):
                      wts, cdf, eps=eps, uniform_mix=mix, first_frame=first)
     want = _start_weights_oracle(visits, fails, length, eps, mix, first)
     np.testing.assert_allclose(wts.numpy(), want, rtol=1e-5, atol=1e-7)
+    # the uncounted frame 0 gets its uniform share and the first-frame share, no priority
+    assert wts.numpy()[0, 0] == pytest.approx(first + (1 - first) * mix / 5, rel=1e-5)
     np.testing.assert_allclose(wts.numpy().sum(-1), 1.0, rtol=1e-5)
     c = cdf.numpy()
     np.testing.assert_allclose(c[0, :4], np.cumsum(want[0])[:4], rtol=1e-5)
