@@ -8,8 +8,11 @@ there with radius ``max_dist / s`` and the result is scaled back and rotated int
 Outputs: ``vec`` = nearest surface point minus query point [m, world frame], ``dist`` = its length
 [m]; with ``signed=1`` the distance is negative inside a closed, outward-wound mesh (sign from
 ``wp.mesh_query_point_sign_normal``, the angle-weighted pseudo-normal). When no surface lies
-within ``max_dist`` the outputs are the zero vector and ``+max_dist`` (also for a point that deep
-inside a mesh: choose ``max_dist`` larger than half the object's thickness if that matters).
+within ``max_dist``, ``dist`` is ``+max_dist`` and ``vec`` has length ``max_dist`` and points from
+the query point to the object frame's origin (the zero vector for a point at that origin): a far
+point never reads like one on the surface, and its vector still says where the object is. This
+holds also for a point that deep inside a mesh: choose ``max_dist`` larger than half the object's
+thickness if that matters.
 """
 
 from __future__ import annotations
@@ -27,7 +30,10 @@ __all__ = ["surface_vectors", "surface_vectors_frames"]
 def _nearest(mesh: wp.uint64, p_world: wp.vec3, pose: wp.transform, scale: float, max_dist: float, use_sign: int):
     p_mesh = wp.transform_point(wp.transform_inverse(pose), p_world) / scale
     r = max_dist / scale
+    to_origin = wp.transform_get_translation(pose) - p_world
     vec = wp.vec3(0.0)
+    if wp.length(to_origin) > 0.0:
+        vec = wp.normalize(to_origin) * max_dist
     dist = max_dist
     if use_sign != 0:
         q = wp.mesh_query_point_sign_normal(mesh, p_mesh, r)

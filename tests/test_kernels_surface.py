@@ -97,8 +97,9 @@ def test_surface_vectors_random(meshes, n, k, signed):
         world_verts = rot[w].apply(verts * scale[w]) + pos[w]
         for j in range(k):
             v, d = nearest_oracle(pts[w, j], world_verts, faces)
-            if d >= max_dist:
-                np.testing.assert_allclose(got_v[w, j], 0.0)
+            if d >= max_dist:  # no surface in reach: max_dist toward the object's origin
+                to_origin = pos[w] - pts[w, j]
+                np.testing.assert_allclose(got_v[w, j], max_dist * to_origin / np.linalg.norm(to_origin), atol=2e-6)
                 assert got_d[w, j] == pytest.approx(max_dist)
                 continue
             np.testing.assert_allclose(got_v[w, j], v, atol=2e-6)
@@ -144,7 +145,8 @@ def test_surface_edge_cases(meshes):
     assert d[0] == pytest.approx(-0.02, abs=1e-6)
     assert abs(v[0][2]) == pytest.approx(0.02, abs=1e-6)
     assert abs(d[1]) < 1e-6 and np.linalg.norm(v[1]) < 1e-6
-    assert d[2] == pytest.approx(0.1) and np.all(v[2] == 0.0)
+    assert d[2] == pytest.approx(0.1)  # out of reach: max_dist toward the box's origin
+    np.testing.assert_allclose(v[2], [-0.1, 0, 0], atol=1e-6)
     assert d[3] == pytest.approx(0.01, abs=1e-6)
     np.testing.assert_allclose(v[3], [0, 0, -0.01], atol=1e-6)
 
