@@ -67,8 +67,10 @@ class EnvConfig:
     """Initial (widest) envelopes of criteria I-V. Each is capped where evaluation has a limit
     (``dexplore.eval.SuccessCriteria``): an envelope wider than that lets training count a rollout
     as a success that evaluation fails. So the keypoints (I) start at evaluation's fingertip limit,
-    12 cm; the object (II, III) at 10 cm and 1.2 rad; D (IV) and contacts (V), which evaluation does
-    not judge, are wide (25 cm, four pairs): that is where the policy may leave the reference.
+    12 cm (a close bound, not an equal one: criterion I is the RMS error over all mapped keypoints,
+    wrist included, evaluation's the mean fingertip error, so a hand with every fingertip 13 cm off
+    and the wrist on the reference passes I and fails evaluation); the object (II, III) at 10 cm
+    and 1.2 rad; D (IV) and contacts (V), which evaluation does not judge, are wide (25 cm, four pairs): that is where the policy may leave the reference.
     With the object at 0.30 m and 3.2 rad, about 76 % of rollouts failing kept its envelope at
     22-25 cm, wider than the references lift (10-20 cm): a 420-s H100 run reached 32 % training
     success while evaluation left the objects on the table (2.8 %;
@@ -117,7 +119,8 @@ class EnvConfig:
     contact_force_threshold: float = 0.0
     """Unused by the MuJoCo-contact read-out (contacts come from signed distances); kept 0."""
     surface_max_dist: float = 0.5
-    """Search radius of the nearest-surface queries [m]; farther points report this distance."""
+    """Search radius of the nearest-surface queries [m]; a point with no surface within it reports
+    this distance and a vector of this length toward the object's origin."""
 
     start_cache: bool = True
     """Cache good rollout states per reference frame and reuse them as episode starts."""
