@@ -27,8 +27,8 @@ def row(name: str, success: bool, played: int, ended_by: str | None = None) -> d
 def test_phase_counts_by_last_played_frame():
     phases = {"a": PHASES, "b": PHASES, "c": PHASES, "d": PHASES, "e": {}}
     rows = [
-        row("a", False, 20),  # last frame 19: still closing
-        row("b", False, 21),  # last frame 20: the first lift frame
+        row("a", False, 19),  # 19 steps from frame 0: last frame 19, still closing
+        row("b", False, 20),  # last frame 20: the first lift frame
         row("c", False, 45),  # in the retreat: past the lift
         row("d", True, 50),  # a success, also past the lift
         row("e", False, 7),  # no labels

@@ -76,6 +76,9 @@ class SequenceResult:
     name: str
     success: bool
     frames_played: int
+    """Steps judged: up to and including the first violating one, or every step. Step t of a
+    rollout from frame 0 is judged against reference frame t + 1, so this is also the index of
+    the last judged frame."""
     frames_total: int
     rotation_err: float
     """Mean over played frames [rad]."""

@@ -6,7 +6,8 @@ read by :func:`dexplore.eval.per_sequence.read_sequence_table`): ``name``, ``suc
 ``meta["phases"]``: phase name -> (first frame, last frame), inclusive; the bundled synthetic
 corpus has them (approach, close, lift, move, place, release, retreat). A failed rollout is
 counted in the phase holding its last played frame, "past the lift" counts the rollouts (successes
-included) whose last played frame lies after the lift.
+included) whose last played frame lies after the lift. A rollout starts at frame 0 and its step t
+is judged against reference frame t + 1, so its last played frame is ``frames_played``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def corpus_phases(corpus) -> dict[str, dict[str, tuple[int, int]]]:
 def phase_of(row: dict, phases: dict[str, dict]) -> str:
     """The phase holding a failed rollout's last played frame; "success", "unlabelled" (no labels)
     or "after the last phase". A sequence missing from ``phases`` raises KeyError naming it."""
-    name, last = row["name"], int(row["frames_played"]) - 1
+    name, last = row["name"], int(row["frames_played"])
     if name not in phases:
         raise KeyError(f"sequence {name!r} is not in the corpus")
     if row["success"]:
@@ -61,7 +62,7 @@ def phase_counts(rows: list[dict], phases: dict[str, dict]) -> tuple[dict[str, i
     for r in rows:
         count[phase_of(r, phases)] += 1
         ph = phases[r["name"]]
-        if "lift" in ph and int(r["frames_played"]) - 1 > ph["lift"][1]:
+        if "lift" in ph and int(r["frames_played"]) > ph["lift"][1]:
             past_lift += 1
     return {k: count[k] for k in OUTCOME_ORDER if count[k]}, past_lift
 

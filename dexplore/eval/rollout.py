@@ -98,7 +98,8 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     touch = np.zeros((steps, n), bool)
     obj_speed = np.zeros((steps, n), np.float32)
     start_z = obj_pose[:, 2].cpu().numpy().copy()
-    diverged = np.zeros(n, bool)
+    diverged = np.zeros(n, bool)  # within each world's own sequence: later steps are not judged
+    judged_steps = np.array([int(lengths[col % m]) - 1 for col in range(n)])
     if record:  # the robot's own state per step (frame 0: the start), for the robot-reference export
         J, K = views["joint_q"].shape[1], views["keypoints"].shape[1]
         root_q, joint_q, kp_all = (np.zeros((steps + 1, n, 7), np.float32), np.zeros((steps + 1, n, J), np.float32),
@@ -113,7 +114,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         tip_pos[t] = kps[:, tips].cpu().numpy()
         touch[t] = (views["contacts"] > 0).any(dim=1).cpu().numpy()
         obj_speed[t] = views["object_vel"][:, :3].norm(dim=1).cpu().numpy()
-        diverged |= views["diverged"].cpu().numpy().astype(bool)
+        diverged |= views["diverged"].cpu().numpy().astype(bool) & (t < judged_steps)
         if record:
             root_q[t + 1], joint_q[t + 1] = views["wrist_pose"].cpu().numpy(), views["joint_q"].cpu().numpy()
             kp_all[t + 1] = kps.cpu().numpy()
