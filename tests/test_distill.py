@@ -133,8 +133,14 @@ def test_reconstruction_loss_falls(teacher, tmp_path):
         return out
 
     trainer._collect = collect_and_keep
+    scopes = trainer.env.scopes
+    envelope0, cdf0 = scopes.envelope.numpy().copy(), scopes.cdf.numpy().copy()
     trainer.learn(5)
     trainer.close()
+    # the counts were folded in after every rollout: start weights moved, the envelopes did not
+    assert scopes.updates == 5 and scopes.pending_steps == 0
+    assert (scopes.cdf.numpy() != cdf0).any()
+    assert (scopes.envelope.numpy() == envelope0).all()
     data = {k: torch.cat([b[k] for b in seen]) for k in seen[0]}
     assert data["point_mask"].any() and data["teacher_action"].abs().max() > 0
     before, after = _reconstruction(untrained, trainer, data), _reconstruction(trainer.student, trainer, data)

@@ -53,10 +53,13 @@ class ReferenceScopes:
         self.updates = 0
         self.pending_steps = 0
         """Control steps since the last fold (the env counts them; they set the decay)."""
+        self.hold_envelopes = False
+        """Keep the envelopes where they are while the counts and start weights update (the
+        distiller's env: prioritized starts and ADR as in training, envelopes at ``kappa_init``)."""
 
     @property
     def frozen(self) -> bool:
-        return not self.cfg.rse
+        return not self.cfg.rse or self.hold_envelopes
 
     def record(self, seq, frame, criterion, episode_len, done) -> None:
         dk.scope_record(seq, frame, criterion, self.visits_delta, self.fails_delta)

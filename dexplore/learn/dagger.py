@@ -9,7 +9,9 @@ teacher's labels with the encoder (`StudentPolicy.forward_train`) and the loss o
 `dexplore.learn.distill_loss` (reconstruction + beta * KL, beta from `BetaSchedule`).
 
 The env is the teacher's training env (same resets, scopes-off evaluation envelopes, start cache,
-randomization); eps is drawn per world at every reset. The run folder holds
+randomization); eps is drawn per world at every reset. After every rollout its counts are folded
+in as the PPO runner does, so the prioritized start frames and ADR follow the student's
+failures, while the envelopes stay at their initial values (``ReferenceScopes.hold_envelopes``). The run folder holds
 ``distill_config.json``, ``teacher_task.json`` (the task it ran), ``metrics.jsonl``,
 ``tensorboard/`` and ``checkpoints/model_<iteration>.pt`` + ``latest``.
 """
@@ -74,6 +76,7 @@ class DaggerTrainer:
 
     def __init__(self, env, sobs, teacher, cfg: DistillConfig, run_dir: str | Path):
         self.env, self.sobs, self.teacher, self.cfg = env, sobs, teacher, cfg.validate()
+        env.scopes.hold_envelopes = True
         dc = cfg.dagger
         self.run_dir = Path(run_dir)
         self.checkpoint_dir = self.run_dir / "checkpoints"
@@ -127,6 +130,7 @@ class DaggerTrainer:
         while self.iteration < num_iterations:
             t0 = time.perf_counter()
             roll = self._collect()
+            self.env.on_scope_counters_synced()  # start weights and ADR from this rollout's counts
             t1 = time.perf_counter()
             losses = self._update()
             t2 = time.perf_counter()
