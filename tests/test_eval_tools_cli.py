@@ -151,3 +151,11 @@ def test_noise_options_are_checked_before_anything_loads(tmp_path, capsys):
         with pytest.raises(SystemExit):
             eval_cli.main([str(tmp_path / "no_run"), *args])
         assert "--noise-std wants values >= 0" in capsys.readouterr().err
+
+
+def test_export_failed_needs_export_references(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        eval_cli.main([str(tmp_path / "no_run"), "--export-failed"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--export-failed goes with --export-references DIR" in err[0]

@@ -1,5 +1,6 @@
 """Evaluation rollouts exported as robot references (the strict tracker's "w/ Ours" input): one per
-sequence, every frame, mimic joints on their drivers, readable back."""
+successful rollout (the failed ones on request), every frame, mimic joints on their drivers,
+readable back; repeats get their own names, and the meta says how each rollout ended."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from dexplore.data.processing import trim
 from dexplore.data.robot_reference import load_robot_reference, save_robot_reference
 from dexplore.env import EnvConfig
 from dexplore.eval.export_references import rollouts_as_robot_references
+from dexplore.eval.metrics import SuccessCriteria
 from dexplore.eval.rollout import evaluate
 from dexplore.sim.config import SimConfig
 
@@ -34,3 +36,20 @@ def test_rollout_export_round_trip(tmp_path):
     back = load_robot_reference(save_robot_reference(robot, tmp_path / "r.npz"))
     np.testing.assert_array_equal(back.joint_q, robot.joint_q)
     np.testing.assert_array_equal(back.root_pose, robot.root_pose)
+
+
+def test_failed_rollouts_are_left_out_unless_asked_for_and_repeats_keep_their_own_names():
+    hand = load_hand("inspire")
+    ref = trim(load_corpus(default_corpus_path()).references[0], 0, 6)
+    corpus = Corpus((ref,), ("train",))
+    policy = lambda obs: torch.zeros(obs.shape[0], hand.num_actions)  # noqa: E731
+    env_cfg, sim_cfg = EnvConfig(hand="inspire", device="cpu"), SimConfig(world_count=2)
+    result = evaluate(policy, hand, corpus, env_cfg, sim_cfg, repeats=2, perturb=0.002, record=True,
+                      criteria=SuccessCriteria(max_finger_err=1e-4))  # no hand tracks this closely
+    assert not any(r["success"] for r in result["sequences"])
+    assert rollouts_as_robot_references(result, hand, "inspire", corpus, "zero-policy") == []
+    robots = rollouts_as_robot_references(result, hand, "inspire", corpus, "zero-policy", failed=True)
+    assert [r.name for r in robots] == [ref.name, f"{ref.name}-r1"]
+    assert [(r.meta["success"], r.meta["ended_by"], r.meta["repeat"]) for r in robots] == [
+        (False, "fingers", 0), (False, "fingers", 1)]
+    np.testing.assert_allclose(robots[1].root_pose, result["rollouts"][1]["root_pose"])

@@ -23,8 +23,11 @@ def test_toy_table_for_one_hand_then_resume(tmp_path, capsys):
         assert 0.0 <= rec["splits"]["train"]["success_rate"] <= 100.0
     table = (out / "table1.md").read_text()
     lines = [ln for ln in table.splitlines() if ln.startswith("| inspire") or ln.startswith("| allegro")]
-    ours = [ln for ln in lines if "| train |" in ln]
+    ours = [ln for ln in lines if "| train |" in ln or "| train (" in ln]
     assert len(ours) == 4 and all("| inspire |" in ln for ln in ours)
+    # the toy exports its (failed) rollout too: one of one train sequence has a reference
+    assert json.loads((out / "rows" / "inspire-dextrack-ours.json").read_text())["coverage"] == {"train": [1, 1]}
+    assert any("| train (1 of 1 with a reference) |" in ln for ln in ours)
     assert sum("not run" in ln for ln in lines) == 4  # the Allegro's rows
     for (hand, row), figures in PAPER.items():
         assert any(f"| {hand} |" in ln and "paper" in ln and figures[3] in ln for ln in lines), (hand, row)
@@ -49,3 +52,19 @@ def test_budget_cell_says_when_a_row_is_a_toy():
     assert "| 1800 | abc |" in row
     row = next(ln for ln in toy.splitlines() if "| train |" in ln)
     assert "| 1800 (toy: 1 iteration) | abc |" in row
+
+
+def test_w_ours_counts_the_sequences_without_a_reference_as_failed():
+    """DexTrack w/ Ours tracks only the sequences Dexplore solved: its success is over every
+    sequence of the split, and a split with no reference shows 0 % with no errors."""
+    from dexplore.cli.table1 import table_markdown
+
+    split = {"R_err_success": 0.1, "R_err_all": 0.2, "T_err_success": 1.0, "T_err_all": 2.0,
+             "E_finger_success": 1.5, "E_finger_all": 2.5, "success_rate": 80.0}
+    rec = {"card": "NVIDIA H100", "budget_s": 1800.0, "commit": {"commit": "abc"}, "splits": {"train": split},
+           "coverage": {"train": [9, 36], "test": [0, 9]}}
+    lines = table_markdown({("inspire", "dextrack-ours"): rec}).splitlines()
+    train = next(ln for ln in lines if "| train (9 of 36 with a reference) |" in ln)
+    assert "| 20.0 |" in train  # 80 % of the 9 tracked sequences = 20 % of 36
+    test = next(ln for ln in lines if "| test (0 of 9 with a reference) |" in ln)
+    assert "| - / - | - / - | - / - | 0.0 |" in test

@@ -19,8 +19,8 @@ and object group (`dexplore.eval.tracking`). ``--noise-std S ...`` evaluates wit
 action noise instead (`dexplore.eval.noisy`; writes ``<split>_noisy.json`` / ``.txt`` only). The
 analysis subcommands ``dexplore-eval compare|train-replay|envelopes`` are described in
 `dexplore.cli.eval_tools` (``dexplore-eval compare --help``). ``--export-references DIR`` writes the
-rollouts as robot references (``dexplore/data/ROBOT_FORMAT.md``), the strict tracker's input of
-Table 1's "DexTrack w/ Ours" row.
+successful rollouts as robot references (``dexplore/data/ROBOT_FORMAT.md``), the strict tracker's
+input of Table 1's "DexTrack w/ Ours" row; ``--export-failed`` adds the failed ones.
 
 Every evaluation also reports the vision metrics (`dexplore.eval.vision`: contact ratio and the
 vision success) and writes ``table2.md``. A ``dexplore-distill`` run (a vision student) is
@@ -105,8 +105,11 @@ def _main(argv: list[str]) -> int:
     p.add_argument("--noise-channels", choices=["all", "wrist", "fingers"], default="all",
                    help="action channels that get the noise (wrist: the first 6)")
     p.add_argument("--export-references", type=Path, default=None, metavar="DIR",
-                   help="also write every evaluation rollout as a robot reference to DIR (the strict tracker's "
-                        "'w/ Ours' references; dexplore/data/ROBOT_FORMAT.md)")
+                   help="also write every successful evaluation rollout as a robot reference to DIR (the strict "
+                        "tracker's 'w/ Ours' references; dexplore/data/ROBOT_FORMAT.md); repeat k > 0 is "
+                        "named SEQUENCE-rK")
+    p.add_argument("--export-failed", action="store_true",
+                   help="with --export-references: the failed rollouts too (their meta says how each ended)")
     p.add_argument("--goal", default="all",
                    help="a student's goal groups: all, none, or a comma list of wrist, fingertips, object")
     p.add_argument("--latent-samples", type=int, default=1, metavar="K",
@@ -122,6 +125,8 @@ def _main(argv: list[str]) -> int:
         p.error(f"--latent-samples and --goal are for a dexplore-distill student; {a.run} is a dexplore-train run")
     if a.repeats < 1 or a.perturb <= 0:
         p.error(f"--repeats must be >= 1 and --perturb > 0, got {a.repeats} and {a.perturb}")
+    if a.export_failed and a.export_references is None:
+        p.error("--export-failed goes with --export-references DIR")
     if a.noise_std is not None and (min(a.noise_std) < 0 or a.tracking):
         p.error(f"--noise-std wants values >= 0 (got {a.noise_std}) and goes without --tracking")
     from dexplore.sim import parse_overrides
@@ -163,7 +168,7 @@ def _main(argv: list[str]) -> int:
         return 0
     evaluate_run(out, policy, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
                  repeats=a.repeats, perturb=perturb, sim_overrides=overrides, seed=a.seed, tracking=a.tracking,
-                 export_references=a.export_references, source=str(ckpt))
+                 export_references=a.export_references, source=str(ckpt), export_failed=a.export_failed)
     return 0
 
 

@@ -5,8 +5,11 @@
 
 Per hand, the rows run in the order their inputs need: Dexplore (RSE), Dexplore w/o RSE, DexTrack
 w/ AnyTeleop (``dexplore-retarget`` of the corpus, then the strict tracker on it) and DexTrack w/ Ours
-(the Dexplore run's evaluation rollouts exported as robot references, then the strict tracker on
-them). Every training gets the same ``--budget-s`` of wall time (``dexplore-train --time-budget-s``)
+(the Dexplore run's successful evaluation rollouts exported as robot references, then the strict
+tracker on them: a sequence Dexplore did not solve gives the tracker nothing to track, so the row's
+success counts it as failed, and its Split cell says how many sequences had a reference; with no
+train-split reference at all the row is recorded at 0 % without training). The toy preset exports
+the failed rollouts too, since a one-iteration policy solves nothing. Every training gets the same ``--budget-s`` of wall time (``dexplore-train --time-budget-s``)
 and is evaluated by dexplore-train's own evaluation (train and test splits). A finished row is
 written to ``<out>/rows/<hand>-<row>.json`` (its metrics, card, budget, commit, run folder) and
 skipped when the command runs again, so an interrupted table resumes row by row (an unfinished row
@@ -45,7 +48,12 @@ TOY_TRAIN = ["--preset", "quickstart", "--world-count", "4", "--max-sequences", 
              "--eval-splits", "train", "--runner.no-progress-bar", "--ppo.num-steps-per-env", "8", "--iterations", "1"]
 """The CPU toy preset: a training of one PPO iteration on two sequences, evaluated on one."""
 TOY_RETARGET = ["--split", "train", "--max-sequences", "2", "--max-frames", "10"]
-TOY_EXPORT = ["--split", "train", "--max-sequences", "1"]
+TOY_EXPORT = ["--split", "train", "--max-sequences", "1", "--export-failed"]
+
+
+NO_ROLLOUTS = {k: float("nan") for k in ("R_err_success", "R_err_all", "T_err_success", "T_err_all",
+                                         "E_finger_success", "E_finger_all")} | {"success_rate": 0.0}
+"""A split a row has no rollout of (w/ Ours where Dexplore solved none of its sequences)."""
 
 
 def _fmt(v: float, digits: int) -> str:
@@ -71,11 +79,18 @@ def table_markdown(rows: dict[tuple[str, str], dict], hands=HANDS) -> str:
                 lines.append(f"| {hand} | {label} | - | not run | | | | | | |")
             else:
                 commit = (r.get("commit") or {}).get("commit", "?")[:10] + ("+dirty" if (r.get("commit") or {}).get("dirty") else "")
-                for split, o in r["splits"].items():
-                    lines.append(f"| {hand} | {label} | {split} | {_fmt(o['R_err_success'], 3)} / {_fmt(o['R_err_all'], 3)} | "
+                coverage = r.get("coverage") or {}
+                for split in list(r["splits"]) + [s for s in coverage if s not in r["splits"]]:
+                    o = r["splits"].get(split, NO_ROLLOUTS)
+                    cell, rate = split, o["success_rate"]
+                    if split in coverage:  # w/ Ours: the sequences without a Dexplore reference count as failed
+                        k, n = coverage[split]
+                        cell = f"{split} ({k} of {n} with a reference)"
+                        rate = rate * k / n if k and n else 0.0
+                    lines.append(f"| {hand} | {label} | {cell} | {_fmt(o['R_err_success'], 3)} / {_fmt(o['R_err_all'], 3)} | "
                                  f"{_fmt(o['T_err_success'], 2)} / {_fmt(o['T_err_all'], 2)} | "
                                  f"{_fmt(o['E_finger_success'], 2)} / {_fmt(o['E_finger_all'], 2)} | "
-                                 f"{o['success_rate']:.1f} | {r['card']} | {_budget(r)} | {commit} |")
+                                 f"{rate:.1f} | {r['card']} | {_budget(r)} | {commit} |")
             p = PAPER[(hand, row)]
             lines.append(f"| {hand} | {label} | paper (GRAB) | {p[0]} | {p[1]} | {p[2]} | {p[3]} | IsaacGym | - | - |")
     return "\n".join(lines) + ("\n\nErrors over successful rollouts / over all frames. The paper trains on GRAB; "
@@ -145,18 +160,28 @@ def _main(argv: list[str] | None) -> int:
                 print(f"dexplore-table1: {hand} {row}: done ({done}), skipping", flush=True)
                 continue
             t0 = time.time()
-            run = _run_row(out, hand, row, a, extra)
-            summary = json.loads((run / "eval" / "summary.json").read_text())
-            prov = json.loads((run / "provenance.json").read_text())
+            run, coverage = _run_row(out, hand, row, a, extra)
+            if run is None:  # w/ Ours with no train-split reference: nothing to train on
+                print(f"dexplore-table1: {hand} {row}: the Dexplore run solved no train sequence, so the tracker has "
+                      f"no reference to train on; recorded at 0 % (a longer --budget-s trains Dexplore further)",
+                      flush=True)
+                summary, prov = {"splits": {}}, json.loads((out / "runs" / f"{hand}-dexplore" / "provenance.json").read_text())
+            else:
+                summary = json.loads((run / "eval" / "summary.json").read_text())
+                prov = json.loads((run / "provenance.json").read_text())
             record = {"hand": hand, "row": row, "label": LABELS[row], "budget_s": a.budget_s,
                       "card": prov.get("device_name"), "device": prov.get("device"), "commit": prov.get("source"),
-                      "run_dir": str(run), "corpus_sequences": prov.get("corpus_sequences"),
+                      "run_dir": str(run) if run else None, "corpus_sequences": prov.get("corpus_sequences"),
                       "splits": summary["splits"], "wall_s": time.time() - t0, "toy": a.toy}
+            if coverage is not None:
+                record["coverage"] = coverage
             done.write_text(json.dumps(record, indent=1))
             rows[(hand, row)] = record
             (out / "table1.md").write_text(table_markdown(rows))
-            print(f"dexplore-table1: {hand} {row}: {json.dumps({s: o['success_rate'] for s, o in summary['splits'].items()})} "
-                  f"% success ({time.time() - t0:.0f} s)", flush=True)
+            rates = {s: o["success_rate"] for s, o in summary["splits"].items()}
+            if coverage is not None:  # over every sequence of the split, as in the table
+                rates = {s: rates.get(s, 0.0) * k / n if k and n else 0.0 for s, (k, n) in coverage.items()}
+            print(f"dexplore-table1: {hand} {row}: {json.dumps(rates)} % success ({time.time() - t0:.0f} s)", flush=True)
     (out / "table1.md").write_text(table_markdown(rows))
     print(f"dexplore-table1: wrote {out / 'table1.md'}", flush=True)
     return 0
@@ -183,8 +208,9 @@ def _check(rc: int, what: str) -> None:
         raise StepFailed(what, rc)
 
 
-def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
-    """Train (and evaluate) one row; returns its run folder."""
+def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> tuple[Path | None, dict | None]:
+    """Train (and evaluate) one row. Returns its run folder (None: w/ Ours had no train-split
+    reference to train on) and, for w/ Ours, ``{split: [sequences with a reference, sequences]}``."""
     from dexplore.data.robot_reference import clear_reference_folder
 
     from . import evaluate as eval_cli
@@ -207,13 +233,32 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> Path:
     else:
         refs = out / "refs" / f"{hand}-ours"
         source = out / "runs" / f"{hand}-dexplore"
+        export = out / "runs" / f"{hand}-export"
         clear_reference_folder(refs, replace=True, remedy="")  # an unfinished earlier try of this row: export afresh
-        _check(eval_cli.main([str(source), "--export-references", str(refs), "--out", str(out / "runs" / f"{hand}-export")]
+        _check(eval_cli.main([str(source), "--export-references", str(refs), "--out", str(export)]
                              + corpus + (TOY_EXPORT if a.toy else ["--split", "train", "test"])),
                f"{hand}: dexplore-eval --export-references")
+        coverage = _coverage(refs, export)
+        if not coverage.get("train", [0, 0])[0]:
+            return None, coverage
         argv = train + ["--task", "strict", "--corpus", str(refs)]
+        _check(train_cli.main(argv + extra), f"{hand} {row}: dexplore-train")
+        return run, coverage
     _check(train_cli.main(argv + extra), f"{hand} {row}: dexplore-train")
-    return run
+    return run, None
+
+
+def _coverage(refs: Path, export: Path) -> dict[str, list[int]]:
+    """Per split the export evaluated: [its sequences that have an exported reference, its
+    sequences] (``export/eval/summary.json`` counts them)."""
+    from dexplore.data.robot_reference import load_robot_references
+
+    evaluated = json.loads((export / "eval" / "summary.json").read_text())["splits"]
+    have: dict[str, set] = {}
+    for r in (load_robot_references(refs) if any(refs.glob("*.npz")) else ()):
+        if not r.meta.get("repeat"):
+            have.setdefault(r.meta.get("split"), set()).add(r.name)
+    return {split: [len(have.get(split, ())), int(o["sequences"])] for split, o in evaluated.items()}
 
 
 if __name__ == "__main__":

@@ -16,9 +16,14 @@ from dexplore.data.robot_reference import RobotReference
 __all__ = ["rollouts_as_robot_references"]
 
 
-def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, source: str) -> list[RobotReference]:
-    """One robot reference per recorded rollout of ``result`` (from ``evaluate(..., record=True)``
-    on ``corpus``); ``source`` names the policy (its checkpoint)."""
+def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, source: str,
+                                 failed: bool = False) -> list[RobotReference]:
+    """One robot reference per successful recorded rollout of ``result`` (from ``evaluate(...,
+    record=True)`` on ``corpus``), and per failed one too with ``failed``: a failed rollout's object
+    path (an object dropped or left on the table, say) is no demonstration of the task, and a
+    tracker trained on it would be judged against that path. ``source`` names the policy (its
+    checkpoint). Repeat k > 0 of a sequence is named ``<sequence>-r<k>``; ``meta`` records the
+    split, the rollout's success, why it failed (``ended_by``) and its repeat."""
     from dexplore.baselines.retarget import object_penetration
 
     refs = {r.name: r for r in corpus.references}
@@ -26,8 +31,15 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
     out = []
     fingers = list(hand.finger_joints)
     names = [k.name for k in hand.tracked_keypoints]
-    for roll in result["rollouts"]:
+    rows = result["sequences"]
+    if len(rows) != len(result["rollouts"]):
+        raise ValueError(f"rollouts_as_robot_references: {len(result['rollouts'])} rollouts for {len(rows)} "
+                         f"result rows (evaluate(..., record=True) gives one per row)")
+    for row, roll in zip(rows, result["rollouts"]):
+        if not (row["success"] or failed):
+            continue
         ref = refs[roll["name"]]
+        repeat = int(row.get("repeat", 0))
         q = np.array(roll["joint_q"], np.float64)
         for m in hand.mimic_joints:
             q[:, fingers.index(m.joint)] = m.multiplier * q[:, fingers.index(m.driver)].astype(np.float32) + m.offset
@@ -37,10 +49,11 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
         err = np.linalg.norm(kp[:, tips] - roll["human_fingertips"], axis=-1)
         pen = object_penetration(kp, obj[:, :3], obj[:, 3:], ref.object_id, ref.source)
         out.append(RobotReference(
-            name=ref.name, hand=hand_name, fps=result.get("fps", 30.0), joint_names=tuple(fingers),
+            name=ref.name if repeat == 0 else f"{ref.name}-r{repeat}", hand=hand_name, fps=result.get("fps", 30.0), joint_names=tuple(fingers),
             keypoint_names=tuple(names), fingertip_names=tuple(t.name for t in hand.fingertips),
             mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in hand.mimic_joints),
             root_pose=roll["root_pose"], joint_q=q, keypoints=kp, object_pos=obj[:, :3], object_quat=obj[:, 3:],
             object_id=ref.object_id, human_fingertips=roll["human_fingertips"], fingertip_error=err, penetration=pen, source=f"rollout:{source}",
-            meta={"producer": "dexplore-eval rollout export", "split": splits.get(ref.name)}))
+            meta={"producer": "dexplore-eval rollout export", "split": splits.get(ref.name),
+                  "success": bool(row["success"]), "ended_by": str(row.get("ended_by", "")), "repeat": repeat}))
     return out

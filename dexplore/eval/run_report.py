@@ -22,7 +22,7 @@ __all__ = ["evaluate_noisy_run", "evaluate_run", "split_summary_line"]
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
                  repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
                  tracking: bool = False, export_references: Path | None = None, source: str = "",
-                 method: str | None = None, latent_samples: bool = False) -> dict:
+                 method: str | None = None, latent_samples: bool = False, export_failed: bool = False) -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
     ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
     ``perturb`` / ``seed``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
@@ -30,8 +30,8 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
     no sequence of is skipped, saying so. Beside each split's tables, ``<split>_phases.json`` /
     ``.txt`` (`dexplore.eval.phases`), ``table2.md`` (the vision metrics) and, with ``tracking``,
     ``<split>_tracking.json`` / ``.txt`` (`dexplore.eval.tracking`). ``export_references``: a folder
-    the rollouts are written to as robot references (`dexplore.eval.export_references`; ``source``
-    names the policy). ``method``: the tables' method name (default: from ``cfg.env.rse`` and
+    the successful rollouts are written to as robot references, the failed ones too with
+    ``export_failed`` (`dexplore.eval.export_references`; ``source`` names the policy). ``method``: the tables' method name (default: from ``cfg.env.rse`` and
     ``cfg.env.task``). ``latent_samples``: the ``repeats`` are a student's prior samples of its
     latent (no palm offset), which the printed summary line says (:func:`split_summary_line`)."""
     out = Path(run_dir) / "eval"
@@ -61,10 +61,12 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
 
             from .export_references import rollouts_as_robot_references
 
-            for robot in rollouts_as_robot_references(result, hand, str(cfg.env.hand), sub, source):
+            robots = rollouts_as_robot_references(result, hand, str(cfg.env.hand), sub, source, failed=export_failed)
+            for robot in robots:
                 save_robot_reference(robot, Path(export_references) / f"{robot.name}.npz")
-            print(f"dexplore-eval: {split}: {len(result['rollouts'])} rollouts exported as robot references to "
-                  f"{export_references}", flush=True)
+            which = "rollouts" if export_failed else "successful rollouts (--export-failed adds the failed ones)"
+            print(f"dexplore-eval: {split}: {len(robots)} of {len(result['rollouts'])} {which} exported as robot "
+                  f"references to {export_references}", flush=True)
         phases = corpus_phases(sub)
         stops = write_failure_phases(out, split, result["sequences"], phases)
         if tracking:
