@@ -143,3 +143,38 @@ def test_tiny_strict_run_trains(retargeted, tmp_path):
     with pytest.raises(DeployError, match=r"model_\d+\.pt: a strict-tracker policy \(--task strict\)"):
         export_run(run, "torchscript", tmp_path / "export")
     assert not (tmp_path / "export").exists()
+
+
+def test_strict_starts_reach_the_grasp_and_the_lift():
+    """The strict tracker starts on its robot reference (palm and fingers), so its uniform start
+    frames cover the whole sequence, not only the approach frames a Dexplore palm start (fingers at
+    zero) is limited to."""
+    spec = load_hand("inspire")
+    ref = load_corpus(default_corpus_path()).references[0]
+    end = ref.meta["phases"]["lift"][1] + 1
+    rob = Retargeter(spec, "inspire").retarget(trim(ref, 0, end))
+    env = DexploreEnv(spec, robot_corpus([rob], spec, splits=("train",)),
+                      EnvConfig(hand="inspire", world_count=2, device="cpu", task="strict"), SimConfig(world_count=2))
+    approach_only = env.bank.startable[0, :end].astype(bool)
+    assert not approach_only.all()  # the grasp and the lift are no Dexplore palm starts
+    starts = set()
+    for _ in range(12):
+        env._reset_masked(env.all_worlds)
+        frames = env.frame.numpy()
+        starts.update(int(f) for f in frames)
+        q = env.world.joint_q.numpy()
+        for w, f in enumerate(frames):  # every start sits on the reference's finger angles
+            np.testing.assert_allclose(q[w], rob.joint_q[f], atol=1e-5)
+    assert any(not approach_only[f] for f in starts), sorted(starts)
+
+
+def test_robot_corpus_keeps_every_recorded_split(retargeted):
+    """A robot reference's recorded split holds, held-out objects included; one without a split
+    falls back to the name hash, as a human corpus does."""
+    spec, (rob, _) = retargeted
+    robots = [rob.replace(name=f"r{i}", meta={**rob.meta, "split": s})
+              for i, s in enumerate(("train", "test", "unseen_objects"))]
+    corpus = robot_corpus(robots + [rob.replace(name="r3", meta={})], spec)
+    assert corpus.splits[:3] == ("train", "test", "unseen_objects")
+    assert corpus.splits[3] in ("train", "test")
+    assert len(corpus.split("unseen_objects")) == 1

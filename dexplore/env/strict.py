@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from dexplore.data.corpus import Corpus, SPLITS, _hash_split
+from dexplore.data.corpus import Corpus, SEQUENCE_SPLITS, SPLITS, _hash_split
 from dexplore.data.reference import Reference, ReferenceError
 from dexplore.data.robot_reference import RobotReference, RobotReferenceError, load_robot_references
 from dexplore.data.rotations import quat_conj, quat_mul, quat_rotate
@@ -110,10 +110,11 @@ def stand_in_reference(robot: RobotReference, hand) -> Reference:
 
 def robot_corpus(robots, hand, splits=None) -> RobotCorpus:
     """A :class:`RobotCorpus` of ``robots`` for ``hand``; splits from each one's ``meta["split"]``
-    (else the name hash, as human corpora)."""
+    (``unseen_objects`` included, so held-out objects stay held out; else the name hash, as human
+    corpora)."""
     robots = tuple(robots)
     if splits is None:
-        splits = tuple(r.meta.get("split") if r.meta.get("split") in ("train", "test") else _hash_split(r.name)
+        splits = tuple(r.meta.get("split") if r.meta.get("split") in SEQUENCE_SPLITS else _hash_split(r.name)
                        for r in robots)
     return RobotCorpus(tuple(stand_in_reference(r, hand) for r in robots), tuple(splits), {}, robots)
 

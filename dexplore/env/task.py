@@ -252,7 +252,11 @@ class DexploreEnv:
             self.default_fq = f32(np.clip(0.0, lo, hi))
             self.ref_root = f32(bank.root_pose)
             self.ref_obj = f32(bank.obj_pose)
-            self.startable = i32(bank.startable)
+            if self.strict:  # starts on the robot reference (palm and fingers): any frame will do
+                valid = np.arange(bank.frames_max)[None, :] < np.asarray(bank.lengths)[:, None]
+                self.startable = i32(valid.astype(np.int32))
+            else:  # the palm initialization with the fingers at zero: approach frames only
+                self.startable = i32(bank.startable)
             self.kappa_cache = f32(cfg.kappa_cache)
             rest = np.array([self.objects[o].rest_height for o in world_obj])
             self.rest_drop = f32((1.0 - w.object_scale.numpy()) * rest)
