@@ -5,6 +5,7 @@ readable back; repeats get their own names, and the meta says how each rollout e
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from dexplore.assets import load_hand
@@ -53,3 +54,36 @@ def test_failed_rollouts_are_left_out_unless_asked_for_and_repeats_keep_their_ow
     assert [(r.meta["success"], r.meta["ended_by"], r.meta["repeat"]) for r in robots] == [
         (False, "fingers", 0), (False, "fingers", 1)]
     np.testing.assert_allclose(robots[1].root_pose, result["rollouts"][1]["root_pose"])
+
+
+def test_user_mesh_rollout_exports_poses_about_the_file_origin_and_an_absolute_path(tmp_path):
+    """A mesh whose file origin is not its centroid: the sim plays the object about its centroid,
+    the export writes it back about the file's origin (as the human reference has it), so the
+    object at rest exports where the reference put it; the relative mesh path becomes absolute,
+    and penetration is measured in the file's frame."""
+    import trimesh
+
+    from dexplore.baselines.retarget import object_penetration
+    from dexplore.data.reference import load_reference, save_reference
+
+    box = trimesh.creation.box(extents=(0.06, 0.05, 0.04))
+    box.apply_translation([0.1, 0.0, 0.0])  # the file's origin is 10 cm off the centroid
+    box.export(tmp_path / "offbox.obj")
+    hand = load_hand("inspire")
+    human = trim(load_corpus(default_corpus_path()).get("box_000"), 0, 6)  # approach: the box at rest
+    upright = np.tile(np.array([0.0, 0.0, 0.0, 1.0], np.float32), (human.num_frames, 1))
+    human = human.replace(object_id="offbox.obj", object_pos=human.object_pos - [0.1, 0.0, 0.0], object_quat=upright)
+    ref = load_reference(save_reference(human, tmp_path / "seq.npz"))
+    corpus = Corpus((ref,), ("train",))
+    policy = lambda obs: torch.zeros(obs.shape[0], hand.num_actions)  # noqa: E731
+    result = evaluate(policy, hand, corpus, EnvConfig(hand="inspire", world_count=1, device="cpu"),
+                      SimConfig(world_count=1), record=True)
+    (robot,) = rollouts_as_robot_references(result, hand, "inspire", corpus, "zero-policy", failed=True)
+    assert robot.object_id == str((tmp_path / "offbox.obj").resolve())
+    sim = result["rollouts"][0]["object_pose_from_0"][:, :3]  # about the centroid: 10 cm along x
+    np.testing.assert_allclose(sim[:, 0] - ref.object_pos[:, 0], 0.1, atol=1e-3)
+    np.testing.assert_allclose(robot.object_pos[:, :2], ref.object_pos[:, :2], atol=1e-3)  # the file's frame
+    assert np.abs(robot.object_pos[:, 2] - ref.object_pos[:, 2]).max() < 0.01  # the box settles on the table
+    inside = ref.object_pos[:1, None] + np.array([[[0.1, 0.0, 0.01], [0.1, 0.0, 0.03]]])  # 1 cm deep, 1 cm out
+    depth = object_penetration(inside, ref.object_pos[:1], ref.object_quat[:1], robot.object_id)
+    assert depth[0] == pytest.approx(0.01, abs=1e-4)

@@ -154,7 +154,7 @@ class Retargeter:
             fingertip_names=tuple(t.name for t in spec.fingertips),
             mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in spec.mimic_joints),
             root_pose=root, joint_q=q, keypoints=keypoints, object_pos=ref.object_pos, object_quat=ref.object_quat,
-            object_id=_object_id(ref), human_fingertips=human_tips, fingertip_error=tip_err, penetration=pen,
+            object_id=absolute_object_id(ref), human_fingertips=human_tips, fingertip_error=tip_err, penetration=pen,
             source=f"retarget:{ref.source or ref.name}",
             meta={"producer": "dexplore-retarget (dex-retargeting position optimizer)",
                   "retarget_settings": asdict(s), "dex_retargeting": self.config_dict,
@@ -200,8 +200,9 @@ def _segment_points(pos: dict, bones: list[tuple[str, str]], per_bone: int = 4) 
     return np.concatenate([pos[a] + t * (pos[b] - pos[a]) for a, b in bones if a in pos and b in pos])
 
 
-def _object_id(ref: Reference) -> str:
-    """A mesh path is made absolute (the robot reference may be saved elsewhere)."""
+def absolute_object_id(ref: Reference) -> str:
+    """``ref.object_id`` with a mesh path relative to the reference file made absolute (a robot
+    reference made from it may be saved elsewhere); a library name as it is."""
     p = Path(ref.object_id)
     if ref.source and not p.is_absolute() and (Path(ref.source).parent / p).is_file():
         return str((Path(ref.source).parent / p).resolve())
@@ -211,7 +212,8 @@ def _object_id(ref: Reference) -> str:
 def object_penetration(points: np.ndarray, obj_pos: np.ndarray, obj_quat: np.ndarray, object_id: str,
                        source: str | None = None) -> np.ndarray:
     """Deepest point of ``points`` (T, P, 3) [m, world] inside the object mesh at each frame's pose
-    (T,) [m]; 0 where every point is outside. ``object_id``: a library or family object name, or a
+    (T,) [m], the poses about the mesh file's origin (as references give them); 0 where every point
+    is outside. ``object_id``: a library or family object name, or a
     mesh path (relative to the folder of ``source``, the reference file)."""
     import trimesh
 
@@ -226,7 +228,8 @@ def object_penetration(points: np.ndarray, obj_pos: np.ndarray, obj_quat: np.nda
         mesh = load_mesh(p if p.is_absolute() or not source else Path(source).parent / p)
     T, P, _ = points.shape
     q = np.repeat(quat_conj(np.asarray(obj_quat, np.float64))[:, None], P, 1)
-    local = quat_rotate(q, points - np.asarray(obj_pos, np.float64)[:, None])
+    local = quat_rotate(q, points - np.asarray(obj_pos, np.float64)[:, None])  # about the file's origin
+    local = local + np.asarray(mesh.metadata.get("file_origin", (0.0, 0.0, 0.0)))  # load_mesh centres the mesh
     depth = trimesh.proximity.signed_distance(mesh, local.reshape(-1, 3)).reshape(T, P)  # > 0 inside
     return np.maximum(depth.max(1), 0.0)
 

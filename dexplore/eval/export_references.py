@@ -2,6 +2,8 @@
 robot's own root pose, finger joint angles, keypoints and object pose at every frame of an
 evaluation rollout (``evaluate(..., record=True)``), in the format of ``dexplore/data/ROBOT_FORMAT.md``.
 
+Object poses are written about the mesh file's origin, as references give them (the sim's are
+about the volume centroid), and a mesh path relative to the human reference is made absolute.
 Mimic joints are set to ``multiplier * driver + offset`` (the PD-driven simulation keeps them close to,
 not exactly on, that; the strict tracker targets them so). ``fingertip_error`` is against the human
 reference's fingertips; ``penetration`` checks the tracked keypoints inside the object.
@@ -24,7 +26,8 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
     tracker trained on it would be judged against that path. ``source`` names the policy (its
     checkpoint). Repeat k > 0 of a sequence is named ``<sequence>-r<k>``; ``meta`` records the
     split, the rollout's success, why it failed (``ended_by``) and its repeat."""
-    from dexplore.baselines.retarget import object_penetration
+    from dexplore.baselines.retarget import absolute_object_id, object_penetration
+    from dexplore.data.rotations import quat_rotate
 
     refs = {r.name: r for r in corpus.references}
     splits = dict(zip(corpus.names, corpus.splits))
@@ -43,7 +46,10 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
         q = np.array(roll["joint_q"], np.float64)
         for m in hand.mimic_joints:
             q[:, fingers.index(m.joint)] = m.multiplier * q[:, fingers.index(m.driver)].astype(np.float32) + m.offset
-        obj = roll["object_pose_from_0"]
+        obj = np.array(roll["object_pose_from_0"], np.float64)
+        origin = np.asarray(roll.get("object_file_origin", (0.0, 0.0, 0.0)), np.float64)
+        obj[:, :3] += quat_rotate(obj[:, 3:], np.broadcast_to(origin, obj[:, :3].shape))  # about the file's origin
+        obj = obj.astype(np.float32)
         kp = roll["keypoints"]
         tips = [names.index(t.name) for t in hand.fingertips]
         err = np.linalg.norm(kp[:, tips] - roll["human_fingertips"], axis=-1)
@@ -53,7 +59,7 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
             keypoint_names=tuple(names), fingertip_names=tuple(t.name for t in hand.fingertips),
             mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in hand.mimic_joints),
             root_pose=roll["root_pose"], joint_q=q, keypoints=kp, object_pos=obj[:, :3], object_quat=obj[:, 3:],
-            object_id=ref.object_id, human_fingertips=roll["human_fingertips"], fingertip_error=err, penetration=pen, source=f"rollout:{source}",
+            object_id=absolute_object_id(ref), human_fingertips=roll["human_fingertips"], fingertip_error=err, penetration=pen, source=f"rollout:{source}",
             meta={"producer": "dexplore-eval rollout export", "split": splits.get(ref.name),
                   "success": bool(row["success"]), "ended_by": str(row.get("ended_by", "")), "repeat": repeat}))
     return out

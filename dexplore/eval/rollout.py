@@ -54,7 +54,9 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     ``ref_object_pose`` and ``ref_fingertips`` at those frames (the inputs of
     :func:`dexplore.eval.metrics.frame_errors`), for the viewer, export and diagnostics; and from the
     start state on (frames 0..played), ``root_pose``, ``joint_q``, ``keypoints``, ``object_pose_from_0``
-    and ``human_fingertips`` (:mod:`dexplore.eval.export_references`).
+    and ``human_fingertips`` (:mod:`dexplore.eval.export_references`). Object poses are the sim's,
+    about the object's volume centroid; ``object_file_origin`` (3,) is where the mesh file's origin
+    sits in that frame [m].
 
     A strict tracker's corpus (``RobotCorpus``) is judged against the human fingertips its robot
     references keep (E_finger), and its object trajectory.
@@ -155,6 +157,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
                              "root_pose": root_q[:played + 1, col], "joint_q": joint_q[:played + 1, col],
                              "keypoints": kp_all[:played + 1, col],
                              "object_pose_from_0": np.concatenate([obj0[None, col], obj[:played, col]]),
+                             "object_file_origin": np.asarray(env.objects[int(bank.object_of_seq[i])].file_origin),
                              "human_fingertips": human_tips[:played + 1]})
     overall = aggregate(results, errs)
     overall.update(vision_summary(visions))
