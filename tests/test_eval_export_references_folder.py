@@ -13,7 +13,8 @@ def test_export_into_a_folder_of_earlier_references_is_refused(tmp_path, capsys)
     run, refs = tmp_path / "run", tmp_path / "refs"
     assert train_cli.main(TINY_TRAIN + ["--world-count", "2", "--iterations", "1", "--no-evaluate",
                                         "--run-dir", str(run)]) == 0
-    args = [str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--export-references", str(refs)]
+    args = [str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu", "--export-references", str(refs),
+            "--export-failed"]  # a one-iteration policy solves nothing
     capsys.readouterr()
     assert eval_cli.main(args) == 0
     said = capsys.readouterr()

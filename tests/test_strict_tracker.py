@@ -131,7 +131,7 @@ def test_tiny_strict_run_trains(retargeted, tmp_path):
 
     out = tmp_path / "exported"
     assert eval_cli.main([str(run), "--split", "train", "--max-sequences", "1", "--device", "cpu",
-                          "--export-references", str(out)]) == 0
+                          "--export-references", str(out), "--export-failed"]) == 0  # success or not
     assert "strict tracker" in (run / "eval" / "table1.md").read_text()
     (exported,) = load_robot_references(out)
     np.testing.assert_array_equal(exported.human_fingertips, robots[0].human_fingertips)
