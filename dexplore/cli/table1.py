@@ -9,11 +9,12 @@ w/ AnyTeleop (``dexplore-retarget`` of the corpus, then the strict tracker on it
 tracker on them: a sequence Dexplore did not solve gives the tracker nothing to track, so the row's
 success counts it as failed, and its Split cell says how many sequences had a reference; with no
 train-split reference at all the row is recorded at 0 % without training). The toy preset exports
-the failed rollouts too, since a one-iteration policy solves nothing. Every training gets the same ``--budget-s`` of wall time (``dexplore-train --time-budget-s``)
-and is evaluated by dexplore-train's own evaluation (train and test splits). A finished row is
-written to ``<out>/rows/<hand>-<row>.json`` (its metrics, card, budget, commit, run folder) and
-skipped when the command runs again, so an interrupted table resumes row by row (an unfinished row
-starts again). ``<out>/table1.md`` is rewritten after every row: ours beside the paper's figures.
+the failed rollouts too, since a one-iteration policy solves nothing. Every training gets the same
+``--budget-s`` of wall time (``dexplore-train --time-budget-s``) and is evaluated by
+dexplore-train's own evaluation (train and test splits). A finished row is written to
+``<out>/rows/<hand>-<row>.json`` (its metrics, card, budget, commit, run folder) and skipped when
+the command runs again, so an interrupted table resumes row by row (an unfinished row starts
+again). ``<out>/table1.md`` is rewritten after every row: ours beside the paper's figures.
 Flags after ``--`` go to every ``dexplore-train`` call (e.g. ``-- --world-count 8192``).
 """
 
