@@ -57,6 +57,13 @@ NO_ROLLOUTS = {k: float("nan") for k in ("R_err_success", "R_err_all", "T_err_su
 """A split a row has no rollout of (w/ Ours where Dexplore solved none of its sequences)."""
 
 
+def _over_split(rate: float, covered: list[int]) -> float:
+    """A w/ Ours success rate [%] over its tracked sequences as a rate over every sequence of the
+    split, ``covered`` = [sequences with a reference, sequences]: the others count as failed."""
+    k, n = covered
+    return rate * k / n if k and n else 0.0
+
+
 def _fmt(v: float, digits: int) -> str:
     return "-" if v != v else f"{v:.{digits}f}"
 
@@ -86,8 +93,7 @@ def table_markdown(rows: dict[tuple[str, str], dict], hands=HANDS) -> str:
                     cell, rate = split, o["success_rate"]
                     if split in coverage:  # w/ Ours: the sequences without a Dexplore reference count as failed
                         k, n = coverage[split]
-                        cell = f"{split} ({k} of {n} with a reference)"
-                        rate = rate * k / n if k and n else 0.0
+                        cell, rate = f"{split} ({k} of {n} with a reference)", _over_split(rate, coverage[split])
                     lines.append(f"| {hand} | {label} | {cell} | {_fmt(o['R_err_success'], 3)} / {_fmt(o['R_err_all'], 3)} | "
                                  f"{_fmt(o['T_err_success'], 2)} / {_fmt(o['T_err_all'], 2)} | "
                                  f"{_fmt(o['E_finger_success'], 2)} / {_fmt(o['E_finger_all'], 2)} | "
@@ -181,7 +187,7 @@ def _main(argv: list[str] | None) -> int:
             (out / "table1.md").write_text(table_markdown(rows))
             rates = {s: o["success_rate"] for s, o in summary["splits"].items()}
             if coverage is not None:  # over every sequence of the split, as in the table
-                rates = {s: rates.get(s, 0.0) * k / n if k and n else 0.0 for s, (k, n) in coverage.items()}
+                rates = {s: _over_split(rates.get(s, 0.0), covered) for s, covered in coverage.items()}
             print(f"dexplore-table1: {hand} {row}: {json.dumps(rates)} % success ({time.time() - t0:.0f} s)", flush=True)
     (out / "table1.md").write_text(table_markdown(rows))
     print(f"dexplore-table1: wrote {out / 'table1.md'}", flush=True)

@@ -198,17 +198,6 @@ def after_reset(mask: wp.array(dtype=wp.int32), actions: wp.array(dtype=float, n
 
 
 @wp.kernel
-def keep_unmasked_rows(mask: wp.array(dtype=wp.int32), kept: wp.array(dtype=float, ndim=2),
-                       # outputs
-                       out: wp.array(dtype=float, ndim=2)):
-    """One thread = (world, column): ``out[w, j] = kept[w, j]`` where ``mask[w] == 0``; masked
-    worlds keep what ``out`` holds."""
-    w, j = wp.tid()
-    if mask[w] == 0:
-        out[w, j] = kept[w, j]
-
-
-@wp.kernel
 def add_inplace_2d(src: wp.array(dtype=float, ndim=2),
                    # outputs
                    dst: wp.array(dtype=float, ndim=2)):

@@ -178,7 +178,6 @@ class DexploreEnv:
             self.surf_points = wp.zeros((n, P), dtype=wp.vec3)
             self.surf_vec, self.surf_dist = wp.zeros((n, P), dtype=wp.vec3), wp.zeros((n, P), dtype=float)
             self.contact = w.contacts  # (N, B) float32 flags, refreshed by the world's read-outs
-            self._kept_contact = wp.zeros_like(w.contacts)  # C of the worlds a reset leaves alone
             self.prev_action, self.prev_qd = wp.zeros((n, A), dtype=float), wp.zeros((n, J), dtype=float)
             self.policy_action = wp.zeros((n, A), dtype=float)  # what step() was given, clamped
             t = len(dk.REWARD_TERMS)
@@ -363,10 +362,10 @@ class DexploreEnv:
         (sequence, frame) (evaluation). ``palm_offset`` (N, 3) [m] moves each world's start
         palm position (evaluation repeats).
 
-        The world's reset collides every world; only the reset ones take those contacts. The
-        others keep the contacts C of their last substep, the ones the reward and terminations
-        of this step judged, so that C means the same in every step, in training (which resets
-        worlds in nearly every step) and in evaluation (which does not)."""
+        The reset worlds' contacts C are those of their new state; the others keep their last
+        substep's (`HandObjectWorld.reset`), the ones this step's reward and terminations judged,
+        so C means the same in training (which resets worlds in nearly every step) and in
+        evaluation (which does not)."""
         cfg, w, n = self.cfg, self.world, self.cfg.world_count
         if sample:
             dk.draw_uniforms(self.rng_counter, self.u_seq, seed=cfg.seed)
@@ -388,11 +387,8 @@ class DexploreEnv:
         if palm_offset is not None:
             wp.to_torch(self.r_wrist)[:, :3] += torch.as_tensor(palm_offset, dtype=torch.float32,
                                                                 device=torch.device(self.device))
-        wp.copy(self._kept_contact, self.contact)
         w.reset(mask, self.r_wrist, self.r_fq, self.r_obj, finger_qd=self.r_fqd, object_vel=self.r_objv,
                 wrist_vel=self.r_wristv)
-        wp.launch(sk.keep_unmasked_rows, dim=self.contact.shape, inputs=[mask, self._kept_contact],
-                  outputs=[self.contact])
         wp.launch(sk.after_reset, dim=n, inputs=[mask, w.actions, w.joint_qd, self.from_cache, self.r_action],
                   outputs=[self.prev_action, self.prev_qd])
         if cfg.action_latency:

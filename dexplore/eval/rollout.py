@@ -101,7 +101,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     obj_speed = np.zeros((steps, n), np.float32)
     start_z = obj_pose[:, 2].cpu().numpy().copy()
     diverged = np.zeros(n, bool)  # within each world's own sequence: later steps are not judged
-    judged_steps = np.array([int(lengths[col % m]) - 1 for col in range(n)])
+    judged_steps = lengths[seqs] - 1
     if record:  # the robot's own state per step (frame 0: the start), for the robot-reference export
         J, K = views["joint_q"].shape[1], views["keypoints"].shape[1]
         root_q, joint_q, kp_all = (np.zeros((steps + 1, n, 7), np.float32), np.zeros((steps + 1, n, J), np.float32),

@@ -1,4 +1,5 @@
-"""Warp kernel that writes a new state into the masked worlds (the env's resets)."""
+"""Warp kernels of a reset: the new state of the masked worlds (the env's resets), and the
+contact read-out of the others kept."""
 
 from __future__ import annotations
 
@@ -80,3 +81,14 @@ def write_reset_state(
             v = object_vel[w, i]
         joint_qd[d0 + object_dof + i] = v
     diverged[w] = 0
+
+
+@wp.kernel(enable_backward=False)
+def keep_unmasked_rows(mask: wp.array(dtype=wp.int32), kept: wp.array(dtype=float, ndim=2),
+                       # outputs
+                       out: wp.array(dtype=float, ndim=2)):
+    """One thread = (world, column): ``out[w, j] = kept[w, j]`` where ``mask[w] == 0``; masked
+    worlds keep what ``out`` holds."""
+    w, j = wp.tid()
+    if mask[w] == 0:
+        out[w, j] = kept[w, j]

@@ -30,7 +30,7 @@ from .config import SimConfig
 from .peak_counts import read_peaks, sizes_from_peaks
 from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
                         scale_hand_drives)
-from .reset import write_reset_state
+from .reset import keep_unmasked_rows, write_reset_state
 
 _log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
 
@@ -171,6 +171,7 @@ class HandObjectWorld:
         self.object_pose = wp.zeros((n, 7), dtype=float)
         self.object_vel = wp.zeros((n, 6), dtype=float)
         self.contacts = wp.zeros((n, B), dtype=float)
+        self._kept_contacts = wp.zeros((n, B), dtype=float)  # the worlds a reset leaves alone
         self.diverged = wp.zeros(n, dtype=wp.int32)
         self.object_scale = f32(self.randomization.shape_scale)
         self._reset_flag = wp.zeros(n, dtype=wp.int32)
@@ -266,7 +267,10 @@ class HandObjectWorld:
                 angular [rad/s], world, default 0.  wrist_vel: (N, 6) the palm twist as
                 `wrist_vel` reads it (origin linear [m/s] + angular [rad/s], world), default 0.
         The PD targets of those worlds are set to the new pose, their action rows to the
-        action that holds it (zero wrist residual), and their divergence flag is cleared.
+        action that holds it (zero wrist residual), and their divergence flag is cleared. Their
+        contacts are collided afresh; the other worlds keep the contacts of their last substep
+        (the ones a step's reward and terminations judge), so a world's contacts mean the same
+        whether or not another world was reset in the step.
         """
         n, J = self.cfg.world_count, self.finger_count
         flag = self._as_wp(mask, (n,), "mask", wp.int32)
@@ -295,17 +299,20 @@ class HandObjectWorld:
         newton.eval_fk(m, self.state.joint_q, self.state.joint_qd, self.state, mask=self._amask)
         dk.world_flags_to_global_mask(self._reset_flag, self._smask)
         self.solver.reset(self.state, world_mask=self._smask, flags=0)
+        wp.copy(self._kept_contacts, self.contacts)
         self._collide()
         self._readouts()
+        wp.launch(keep_unmasked_rows, dim=self.contacts.shape, inputs=[self._reset_flag, self._kept_contacts],
+                  outputs=[self.contacts])
 
     def _collide(self) -> None:
         """MuJoCo's collision detection for the current state of every world, so that `contacts`
         describes it: a step leaves the contacts its last substep found, and a reset moves the
         bodies without colliding them. Kinematics and collision only (no dynamics, no allocation
         beyond what `solver.step` does, so it stays inside a captured graph); the next step
-        recomputes both from its own input state. Worlds not reset get the contacts of their
-        current state too (one physics step later than the last substep's; `DexploreEnv` copies
-        the substep's back for them). Costs one collision pass of every world per call."""
+        recomputes both from its own input state. It collides every world (`reset` keeps the
+        substep's contacts of the worlds it did not reset). Costs one collision pass of every
+        world per call."""
         s = self.solver
         # SolverMuJoCo has no public "collide the current state": the same push (state -> qpos)
         # and the same scoped execution its `step` uses (newton 1.8, pinned in pyproject.toml)
