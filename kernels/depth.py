@@ -20,8 +20,11 @@ the object as seen by the camera), while per-axis U(0, noise) would shift every 
 same mean (+noise/2, +noise/2, +noise/2) in the world.
 
 Random numbers come from ``wp.rand_init`` keyed on (seed, a per-world or per-capture counter,
-pixel), so a replayed CUDA graph draws new numbers on every replay (the counters live on the
-device and the kernels advance them).
+the world's key, pixel), so a replayed CUDA graph draws new numbers on every replay (the
+counters live on the device and the kernels advance them). A world's key is its index unless a
+``keys`` (W,) int32 array is given: worlds with the same key (and the same counter) draw the same
+camera pose and the same point noise, e.g. the repeats of one sequence in an evaluation that
+plays a stochastic policy's samples from identical starts.
 """
 
 from __future__ import annotations
@@ -60,6 +63,14 @@ def pinhole_rays(fx: float, fy: float, cx: float, cy: float, rays: wp.array) -> 
 
 
 @wp.func
+def world_key(keys: wp.array(dtype=wp.int32), w: int) -> int:
+    """World w's key for its random numbers: ``keys[w]``, or w when ``keys`` is empty (None)."""
+    if keys.shape[0] > 0:
+        return keys[w]
+    return w
+
+
+@wp.func
 def look_at_rotation(eye: wp.vec3, target: wp.vec3) -> wp.quat:
     """Rotation of a camera at ``eye`` whose -Z points at ``target``, +Y towards world +z (world
     +y when looking straight down or up)."""
@@ -79,6 +90,7 @@ def sample_camera_poses_kernel(
     mask: wp.array(dtype=wp.int32),
     seed: int,
     draws: wp.array(dtype=wp.int32),
+    keys: wp.array(dtype=wp.int32),
     radius_lo: float, radius_hi: float,
     elev_lo: float, elev_hi: float,
     azim_lo: float, azim_hi: float,
@@ -93,7 +105,7 @@ def sample_camera_poses_kernel(
         return
     k = draws[w]
     draws[w] = k + 1
-    state = wp.rand_init(wp.randi(wp.rand_init(seed, k)), w)  # keyed on (seed, draw, world), no overflow
+    state = wp.rand_init(wp.randi(wp.rand_init(seed, k)), world_key(keys, w))  # (seed, draw, key), no overflow
     r = wp.randf(state, radius_lo, radius_hi)
     el = wp.randf(state, elev_lo, elev_hi)
     az = wp.randf(state, azim_lo, azim_hi)
@@ -104,7 +116,7 @@ def sample_camera_poses_kernel(
 
 def sample_camera_poses(mask: wp.array, seed: int, draws: wp.array, radius: tuple[float, float],
                         elevation: tuple[float, float], azimuth: tuple[float, float], look_at,
-                        cam_pose: wp.array, spherical: wp.array) -> None:
+                        cam_pose: wp.array, spherical: wp.array, keys: wp.array | None = None) -> None:
     """Re-draw the camera of every world w with ``mask[w] != 0`` (module docstring).
 
     Args:
@@ -114,15 +126,19 @@ def sample_camera_poses(mask: wp.array, seed: int, draws: wp.array, radius: tupl
         look_at: (3,) target point, world frame [m].
         cam_pose: (W,) transform camera -> world (written for masked worlds).
         spherical: (W,) vec3 the drawn (radius, elevation, azimuth) (written for masked worlds).
+        keys: optional (W,) int32 >= 0 key of each world (module docstring; None: its index).
     """
     n = mask.shape[0]
     check_array("mask", mask, wp.int32, (n,))
     check_array("draws", draws, wp.int32, (n,))
+    if keys is not None:
+        check_array("keys", keys, wp.int32, (n,))
     check_array("cam_pose", cam_pose, wp.transform, (n,))
     check_array("spherical", spherical, wp.vec3, (n,))
-    dev = common_device(mask=mask, draws=draws, cam_pose=cam_pose, spherical=spherical)
+    dev = common_device(mask=mask, draws=draws, cam_pose=cam_pose, spherical=spherical,
+                        **({} if keys is None else {"keys": keys}))
     wp.launch(sample_camera_poses_kernel, dim=n, inputs=[
-        mask, int(seed), draws, float(radius[0]), float(radius[1]), float(elevation[0]), float(elevation[1]),
+        mask, int(seed), draws, keys, float(radius[0]), float(radius[1]), float(elevation[0]), float(elevation[1]),
         float(azimuth[0]), float(azimuth[1]), wp.vec3(*(float(x) for x in look_at))],
         outputs=[cam_pose, spherical], device=dev)
 
@@ -137,6 +153,7 @@ def depth_to_points_kernel(
     noise: float,
     seed: int,
     frame: wp.array(dtype=wp.int32),
+    keys: wp.array(dtype=wp.int32),
     # outputs
     cand_points: wp.array(dtype=wp.vec3, ndim=2),
     cand_label: wp.array(dtype=wp.int32, ndim=2),
@@ -157,7 +174,7 @@ def depth_to_points_kernel(
         cand_label[w, p] = int(LABEL_EMPTY)
         return
     ray = wp.vec3((float(u) + 0.5 - cx) / fx, -(float(v) + 0.5 - cy) / fy, -1.0)
-    state = wp.rand_init(wp.randi(wp.rand_init(seed, frame[0])), (w * depth.shape[1] + v) * width + u)
+    state = wp.rand_init(wp.randi(wp.rand_init(seed, frame[0])), (world_key(keys, w) * depth.shape[1] + v) * width + u)
     along = wp.randf(state, 0.0, noise)
     p_cam = d * ray + along * wp.normalize(ray)
     cand_points[w, p] = wp.transform_point(cam_pose[w], p_cam)
@@ -166,7 +183,7 @@ def depth_to_points_kernel(
 
 def depth_to_points(depth: wp.array, shape_index: wp.array, shape_label: wp.array, cam_pose: wp.array,
                     intrinsics: tuple[float, float, float, float], noise: float, seed: int, frame: wp.array,
-                    cand_points: wp.array, cand_label: wp.array) -> None:
+                    cand_points: wp.array, cand_label: wp.array, keys: wp.array | None = None) -> None:
     """Back-project every pixel into the world, keeping only labelled (object/hand) hits.
 
     Args:
@@ -179,6 +196,7 @@ def depth_to_points(depth: wp.array, shape_index: wp.array, shape_label: wp.arra
         seed: noise seed.  frame: (1,) int32 capture counter (keys the noise; advance it per capture).
         cand_points: (W, H * Wd) vec3 world points [m] (zero where the label is empty).
         cand_label: (W, H * Wd) int32 labels per pixel (row-major pixel order).
+        keys: optional (W,) int32 >= 0 key of each world (module docstring; None: its index).
     """
     check_array("depth", depth, wp.float32, (None, None, None))
     n, h, wd = depth.shape
@@ -188,13 +206,16 @@ def depth_to_points(depth: wp.array, shape_index: wp.array, shape_label: wp.arra
     check_array("frame", frame, wp.int32, (1,))
     check_array("cand_points", cand_points, wp.vec3, (n, h * wd))
     check_array("cand_label", cand_label, wp.int32, (n, h * wd))
+    if keys is not None:
+        check_array("keys", keys, wp.int32, (n,))
     if not noise >= 0.0:
         raise ValueError(f"depth_to_points: noise must be >= 0, got {noise}")
     dev = common_device(depth=depth, shape_index=shape_index, shape_label=shape_label, cam_pose=cam_pose,
-                        frame=frame, cand_points=cand_points, cand_label=cand_label)
+                        frame=frame, cand_points=cand_points, cand_label=cand_label,
+                        **({} if keys is None else {"keys": keys}))
     fx, fy, cx, cy = (float(x) for x in intrinsics)
     wp.launch(depth_to_points_kernel, dim=(n, h, wd), inputs=[
-        depth, shape_index, shape_label, cam_pose, fx, fy, cx, cy, float(noise), int(seed), frame],
+        depth, shape_index, shape_label, cam_pose, fx, fy, cx, cy, float(noise), int(seed), frame, keys],
         outputs=[cand_points, cand_label], device=dev)
 
 

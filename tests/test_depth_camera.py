@@ -1,6 +1,6 @@
 """WorldCamera on CPU (2 worlds, small images): analytic depth of a box on the table, back-projected
 surface points, object/hand segmentation, point count and noise, a hidden object, camera poses,
-config errors, torch views; and (GPU only) the capture replayed from a CUDA graph."""
+config errors, torch views, world keys; and (GPU only) the capture replayed from a CUDA graph."""
 
 import math
 
@@ -251,6 +251,28 @@ def test_sim2real_options_off_run_the_plain_pipeline_and_on_corrupt_it(world):
     assert "depth noise" in on.cfg.sim2real_summary() and off.cfg.sim2real_summary() == ""
     with pytest.raises(CameraConfigError, match="pixel_dropout"):
         CameraConfig(pixel_dropout=0.95).validate()
+
+
+def test_worlds_with_one_key_see_the_same_camera_and_noise(world):
+    _place(world, HAND_AWAY)  # both worlds hold the same scene
+    opts = dict(point_noise=0.005, depth_noise=0.003, pixel_dropout=0.1, pose_jitter_pos=0.01, pose_jitter_rot=0.02)
+    own = _camera(world, **opts)
+    assert np.abs(own.cam_pose.numpy()[0] - own.cam_pose.numpy()[1]).max() > 1e-3
+    cfg = CameraConfig(**{"width": 80, "height": 64, "num_points": 64, "frame": "world", **opts})
+    keyed = WorldCamera(world, cfg, seed=3, keys=np.array([1, 1]))
+    for _ in range(2):  # a redraw and a second capture keep them together
+        keyed.capture()
+        for name in ("cam_pose", "cam_pose_est", "depth", "points", "point_label", "valid_count"):
+            a = getattr(keyed, name).numpy()
+            np.testing.assert_array_equal(a[0], a[1], err_msg=name)
+        keyed.redraw(np.ones(N, np.int32))
+    assert keyed.valid_count.numpy()[0] > 0
+    # key 1 is world 1's own draw
+    np.testing.assert_array_equal(WorldCamera(world, cfg, seed=3, keys=np.array([1, 1])).cam_pose.numpy()[0],
+                                  own.cam_pose.numpy()[1])
+    for bad in (np.array([0]), np.array([0.0, 1.0]), np.array([-1, 0])):
+        with pytest.raises(ValueError, match="keys"):
+            WorldCamera(world, cfg, keys=bad)
 
 
 def test_hidden_object_gives_an_empty_flagged_cloud(world):

@@ -6,9 +6,11 @@ with one line naming the problem and writes nothing."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
 
@@ -107,9 +109,33 @@ def test_distill_checkpoint_resume_evaluate(teacher, tmp_path, capsys):
     assert "standard error over 2 prior samples per sequence) over 1 sequences" in said and "palm" not in said
     out = json.loads((tmp_path / "samples/eval/train.json").read_text())
     assert out["overall"]["rollouts"] == 2 and out["overall"]["fingertip_spread_cm"] > 0.0
+    # the two samples of a sequence see one camera (pose, noise) and differ by their latent eps
+    actor = _played_student(run, samples=2)
+    cam = actor.sobs.camera
+    for name in ("cam_pose", "cam_pose_est"):
+        a = getattr(cam, name).numpy()
+        np.testing.assert_array_equal(a[0], a[1], err_msg=name)
+    assert not torch.equal(actor.eps[0], actor.eps[1])
     # a student is no teacher
     _one_line_error(capsys, DISTILL + ["--teacher", str(run), "--run-dir", str(tmp_path / "x")],
                     "not a dexplore-train teacher", tmp_path / "x")
+
+
+def _played_student(run, samples):
+    """A StudentActor of ``run`` after `evaluate` played ``samples`` prior samples of one train
+    sequence, as ``dexplore-eval --latent-samples`` does."""
+    from dexplore.assets import load_hand
+    from dexplore.data.corpus import load_run_corpus
+    from dexplore.eval.rollout import evaluate
+    from dexplore.learn.student_actor import StudentActor, load_student, resolve_student_run
+
+    _, ckpt, cfg = resolve_student_run(run)
+    hand = load_hand(cfg.env.hand)
+    student, ck = load_student(ckpt, "cpu", hand=hand.name)
+    actor = StudentActor(student, ck, seed=0, source=ckpt)
+    evaluate(actor, hand, load_run_corpus(cfg.corpus, cfg.references).subset("train", 1),
+             dataclasses.replace(cfg.env, device="cpu"), cfg.sim, repeats=samples)
+    return actor
 
 
 def test_reconstruction_loss_falls(teacher, tmp_path):

@@ -97,17 +97,18 @@ def goal_columns(obs_layout, horizons) -> dict[str, list[int]]:
 
 class StudentObservation:
     """See the module docstring. ``goals``: None draws the goal mask per episode (training), a
-    tuple of GOAL_GROUPS fixes it (inference). Call :meth:`reset` after the env's reset and
+    tuple of GOAL_GROUPS fixes it (inference). ``camera_keys``: `WorldCamera`'s ``keys`` (None:
+    every world draws its own camera). Call :meth:`reset` after the env's reset and
     :meth:`update` after every ``env.step``."""
 
     def __init__(self, env, cfg: StudentObsConfig = StudentObsConfig(), goals: tuple[str, ...] | None = None,
-                 seed: int = 0):
+                 seed: int = 0, camera_keys=None):
         self.env, self.cfg, self.seed = env, cfg.validate(), int(seed)
         if goals is not None and any(g not in GOAL_GROUPS for g in goals):
             raise EnvConfigError(f"goals {goals}: groups must be among {GOAL_GROUPS}")
         self.fixed_goals = None if goals is None else tuple(goals)
         w, n = env.world, env.num_envs
-        self.camera = WorldCamera(w, cfg.camera, seed=self.seed)
+        self.camera = WorldCamera(w, cfg.camera, seed=self.seed, keys=camera_keys)
         self.layout = dk.student_layout(w.finger_count, w.action_dim, len(w.keypoint_names), cfg.history)
         self.proprio_dim = self.layout[-1][1] + self.layout[-1][2]
         cols = goal_columns(env.obs_layout, env.cfg.horizons)

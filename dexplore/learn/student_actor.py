@@ -56,8 +56,10 @@ def load_student(checkpoint: Path, device: str, hand: str | None = None) -> tupl
 
 class StudentActor:
     """``policy(obs) -> action`` for `dexplore.eval.rollout.evaluate`. ``goals``: the given goal
-    groups; ``seed``: of the cameras and the per-world eps (world w of repeat r draws its own, so
-    repeats of a sequence play different prior samples)."""
+    groups; ``seed``: of the cameras and the per-world eps. Every world draws its own eps, so the
+    repeats of a sequence play different prior samples; the cameras (pose, calibration error,
+    depth and point noise) are keyed on the sequence each world plays when bound, so those
+    repeats see the same camera and differ by their latent alone."""
 
     stochastic_per_world = True
     """Rollouts of the same sequence differ (their eps do), so repeats need no palm offset."""
@@ -71,7 +73,7 @@ class StudentActor:
         from dexplore.learn.dagger import check_dims, student_dims
 
         cfg = _obs_config(self.ck["config"]["student_obs"])
-        self.sobs = StudentObservation(env, cfg, goals=self.goals, seed=self.seed)
+        self.sobs = StudentObservation(env, cfg, goals=self.goals, seed=self.seed, camera_keys=env.seq.numpy())
         check_dims(self.source, self.ck["dims"], student_dims(self.sobs, env))
         self.env = env
         g = torch.Generator(device="cpu")

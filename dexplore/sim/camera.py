@@ -188,15 +188,28 @@ class WorldCamera:
 
     `render_config` (a `SensorCamera.RenderConfig`) may be changed between captures, e.g. its
     `render_order` (`WorldCamera.RenderOrder`); a CUDA graph captured before keeps the old one.
+
+    ``keys`` (W,) ints >= 0 (optional): worlds with the same key draw the same camera poses,
+    calibration errors and depth/point noise (at the same draw and capture counts); without it
+    every world draws its own. An evaluation that plays a stochastic policy's samples from
+    identical starts keys the worlds by their sequence, so the samples of a sequence differ only
+    by the policy's own randomness.
     """
 
     RenderOrder = SensorCamera.RenderOrder
 
-    def __init__(self, world, cfg: CameraConfig, seed: int = 0):
+    def __init__(self, world, cfg: CameraConfig, seed: int = 0, keys=None):
         cfg.validate()
         self.world, self.cfg, self.seed = world, cfg, int(seed)
         self.device = wp.get_device(world.cfg.device)
         n, h, wd, pts = world.cfg.world_count, cfg.height, cfg.width, cfg.num_points
+        if keys is not None:
+            k = np.asarray(keys)
+            if k.shape != (n,) or not np.issubdtype(k.dtype, np.integer) or (n and (k.min() < 0 or k.max() >= 2**31)):
+                raise ValueError(f"WorldCamera: keys must be ({n},) integers in [0, 2^31), got shape {k.shape}, "
+                                 f"dtype {k.dtype}")
+            keys = wp.array(k.astype(np.int32), dtype=wp.int32, device=self.device)
+        self.keys = keys
         self.world_count = n
         self.intrinsics = cfg.intrinsics()
         model = world.model
@@ -251,10 +264,10 @@ class WorldCamera:
         wp.launch(kernel, dim=n, inputs=[m], outputs=[self._mask], device=self.device)
         c = self.cfg
         dkd.sample_camera_poses(self._mask, self.seed, self._draws, c.radius_range, c.elevation_range,
-                                c.azimuth_range, c.look_at, self.cam_pose, self.cam_spherical)
+                                c.azimuth_range, c.look_at, self.cam_pose, self.cam_spherical, keys=self.keys)
         if c.jitters_pose:
             dkn.jitter_camera_poses(self._mask, self.seed, self._draws, c.pose_jitter_pos, c.pose_jitter_rot,
-                                    self.cam_pose, self.cam_pose_est)
+                                    self.cam_pose, self.cam_pose_est, keys=self.keys)
 
     def set_poses(self, poses) -> None:
         """Place the cameras explicitly: ``poses`` (W, 7) camera -> world, pos [m] + quat xyzw
@@ -288,9 +301,10 @@ class WorldCamera:
                                shape_index_image=self.shape_index, render_config=self.render_config,
                                sync_deformables=False)
             if c.corrupts_depth:
-                dkn.corrupt_depth(self.depth, c.depth_noise, c.pixel_dropout, self.seed, self._frame)
+                dkn.corrupt_depth(self.depth, c.depth_noise, c.pixel_dropout, self.seed, self._frame, keys=self.keys)
             dkd.depth_to_points(self.depth, self.shape_index, self.shape_label, self.cam_pose_est, self.intrinsics,
-                                c.point_noise, self.seed, self._frame, self._cand_points, self._cand_label)
+                                c.point_noise, self.seed, self._frame, self._cand_points, self._cand_label,
+                                keys=self.keys)
             dkp.farthest_points(self._cand_points, self._cand_label, self._start, self._dist, self._points_v,
                                 self.point_label, self.valid_count)
             if c.frame != "world":
