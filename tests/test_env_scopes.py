@@ -49,7 +49,7 @@ def test_fold_tightens_each_envelope_by_its_own_ratio(env, rule):
 
 
 def test_two_column_state_loads_under_any_and_is_refused_per_criterion(env):
-    per = ReferenceScopes(env.bank, env.cfg, "cpu")
+    per = ReferenceScopes(env.bank, dataclasses.replace(env.cfg, scope_failure_ratio="per_criterion"), "cpu")
     wp.to_torch(per.rollouts_delta).copy_(torch.from_numpy(_counts(per)))
     per.fold_and_update()
     state = per.state_dict()

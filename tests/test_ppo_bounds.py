@@ -47,7 +47,7 @@ def _saturated_batch(ac: ActorCritic, t: int = 4, n: int = 16) -> RolloutStorage
     return st
 
 
-@pytest.mark.parametrize("coef", [0.0, None])
+@pytest.mark.parametrize("coef", [None, 0.01])
 def test_ppo_update_pulls_a_saturated_mean_back(coef):
     torch.manual_seed(0)
     ac = ActorCritic(3, 2, (16,), (16,), "elu", init_noise_std=0.5)
@@ -60,10 +60,10 @@ def test_ppo_update_pulls_a_saturated_mean_back(coef):
     out = PPO(ac, cfg).update(st, torch.Generator().manual_seed(1))
     after = ac.act_inference(st.obs.flatten(0, 1)).detach()
     assert out["mean_beyond_bound"] == 1.0  # every mean of the batch started past +-1
-    if coef == 0.0:  # without the bounds loss nothing moves the mean (zero advantages)
+    if coef is None:  # the default, without the bounds loss: nothing moves the mean (zero advantages)
         torch.testing.assert_close(after, before)
         assert out["bounds_loss"] > 1.0
-    else:  # the default pulls both channels toward [-1, 1]
+    else:  # the bounds loss pulls both channels toward [-1, 1]
         # (a step of the shared weights may move a few samples out while it pulls the batch in)
         assert (before.abs().mean(0) - after.abs().mean(0) > 0.2).all(), (before.abs().mean(0), after.abs().mean(0))
         assert bounds_loss(after, 1.0) < 0.5 * bounds_loss(before, 1.0)

@@ -55,7 +55,8 @@ def test_value_loss_with_clipping_off_is_the_plain_mse(clipped):
     st.values.sub_(20.0)
     with torch.no_grad():
         mse = float(((st.returns - ac.evaluate(st.obs)) ** 2).mean())
-    cfg = PPOConfig(num_learning_epochs=1, num_mini_batches=1, use_clipped_value_loss=clipped)
+    cfg = PPOConfig(num_learning_epochs=1, num_mini_batches=1, use_clipped_value_loss=clipped,
+                    value_clip_scale="return_rms")
     out = PPO(ac, cfg).update(st)
     if clipped:
         assert out["value_loss"] > mse + 500.0  # (d + 8)^2 - d^2 with d ~ 60
@@ -93,7 +94,7 @@ def test_resume_refuses_an_optimizer_of_the_other_shape(tmp_path: Path):
     old.close()
     same = OnPolicyRunner(PointEnv(num_envs=8, seed=0), PPOConfig(**small, critic_learning_rate=0.0), tmp_path, rc)
     assert same.resume() == 1
-    new = OnPolicyRunner(PointEnv(num_envs=8, seed=0), PPOConfig(**small), tmp_path, rc)
+    new = OnPolicyRunner(PointEnv(num_envs=8, seed=0), PPOConfig(**small, critic_learning_rate=3e-4), tmp_path, rc)
     with pytest.raises(CheckpointError, match="critic_learning_rate"):
         new.resume()
 

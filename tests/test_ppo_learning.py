@@ -76,7 +76,7 @@ def test_the_raw_critic_keeps_up_with_a_scale_aware_clip(tmp_path: Path, clip, c
     env = PointEnv(num_envs=64, seed=0)
     cfg = PPOConfig(num_steps_per_env=20, num_mini_batches=4, actor_hidden_dims=(32, 32), critic_hidden_dims=(32, 32),
                     learning_rate=3e-3, entropy_coef=0.0, use_clipped_value_loss=clip != "off",
-                    critic_learning_rate=critic_lr)
+                    value_clip_scale="return_rms", critic_learning_rate=critic_lr)
     runner = OnPolicyRunner(env, cfg, tmp_path, RunnerConfig(save_interval=100, progress_bar=False, tensorboard=False))
     last = runner.learn(40)
     runner.close()

@@ -106,12 +106,15 @@ class EnvConfig:
     once per PPO rollout (after the runner syncs the counts); with the default rollout of 24
     steps that is one ``scope_decay`` per update, and a rollout of 12 steps decays by
     sqrt(scope_decay) per update, so the counts fade at the same rate per control step."""
-    scope_failure_ratio: Literal["per_criterion", "any"] = "per_criterion"
-    """Which failed rollouts tighten an envelope: "per_criterion", criterion c's envelope from the
-    share of rollouts through the frame that ended by c (the paper: "for each termination criterion
-    kappa ... the ratio of failed rollouts"); "any", every envelope from the share that ended by
-    any criterion, as runs before this field trained, so a frame that fails on contacts kept the
-    object envelopes wide too (issue 31)."""
+    scope_failure_ratio: Literal["per_criterion", "any"] = "any"
+    """Which failed rollouts widen an envelope: "per_criterion", criterion c's envelope from the
+    share of rollouts through the frame that ended by c (a literal reading of the paper: "for each
+    termination criterion kappa ... the ratio of failed rollouts"); "any" (the default), every
+    envelope from the share that ended by any criterion, so a frame that fails on the object
+    keeps the contact and hand envelopes wide too. Why "any": per criterion, the contact
+    envelopes of frames that fail on the object tightened and contact terminations doubled
+    (0.23 against 0.10 of episodes), and RSE seed 1 reached 0.3 % training success by iteration
+    188 against 9.1 % with "any" (H100, ``docs/research/2026-12-21-h100-do-the-new-learner-and-scope-defaults-learn-faster.md``)."""
     contact_patience: int = 10
     """Criterion V fires after this many consecutive control steps of contact mismatch."""
     ref_contact_dist: float = 0.015

@@ -33,24 +33,27 @@ class PPOConfig:
     With the learned std and actions clamped to [-1, 1], the bonus is the one term that raises
     the std on a channel whose mean sits past the clamp, where the noise no longer changes the
     applied action: the 1680-s H100 run's std grew 0.50 -> 0.74 (issue 31)."""
-    bounds_loss_coef: float = 0.01
+    bounds_loss_coef: float = 0.0
     """Weight of the bounds loss on the policy mean (rl_games' ``bound_loss``): the batch mean
-    of sum_a max(|mean_a| - bounds_loss_bound, 0)^2, added to the loss. 0 switches it off, as
-    runs before this field trained. Why: the env clamps actions to [-1, 1], and past the clamp a
-    mean only moves the share of clamped samples, so nothing held it in range: the finger means
-    of the 1680-s H100 run sat beyond +-1 in 33-72 % of steps (issue 31). rl_games' configs use
-    1e-4; 0.01 is chosen so that a mean 0.25 past the bound is pulled back (gradient 2 * coef *
-    0.25) as hard as the entropy bonus (0.005) pushes the log-std up; not tuned on the GPU."""
+    of sum_a max(|mean_a| - bounds_loss_bound, 0)^2, added to the loss; 0 (the default) is off.
+    Why it exists: the env clamps actions to [-1, 1], and past the clamp a mean only moves the
+    share of clamped samples, so nothing holds it in range: the finger means of the 1680-s H100
+    run sat beyond +-1 in 33-72 % of steps (issue 31). rl_games' configs use 1e-4; 0.01 pulls a
+    mean 0.25 past the bound back as hard as the entropy bonus (0.005) pushes the log-std up.
+    Why off: with 0.01, the scale-aware value clip and the critic's own rate together, RSE seed 1
+    reached 4.7 % training success by iteration 188 against 9.1 % with all three off (H100,
+    ``docs/research/2026-12-21-h100-do-the-new-learner-and-scope-defaults-learn-faster.md``)."""
     bounds_loss_bound: float = 1.0
     """|mean| beyond which the bounds loss acts (action units): the env's clamp. rl_games uses 1.1."""
     learning_rate: float = 1e-3
     """Adam learning rate of the actor (the start value under the adaptive schedule); also the
     critic's when ``critic_learning_rate`` is 0."""
-    critic_learning_rate: float = 3e-4
+    critic_learning_rate: float = 0.0
     """Fixed Adam learning rate of the critic, in its own parameter group with its own
-    gradient-norm clip; the adaptive schedule moves the actor's rate only. 0: the critic shares the
-    actor's group (one rate, driven by the policy's KL, and one gradient-norm clip over all
-    parameters), as runs before this field trained. Why: the KL rule held the shared rate near
+    gradient-norm clip; the adaptive schedule moves the actor's rate only. 0 (the default): the
+    critic shares the actor's group (one rate, driven by the policy's KL, and one gradient-norm
+    clip over all parameters); off by default with the bounds loss (see ``bounds_loss_coef``:
+    together they learned more slowly on the GPU). Why it exists: the KL rule held the shared rate near
     4e-5 in the 1680-s H100 run (issue 31), a rate set by the policy's KL that says nothing about
     the value fit, which ended at 0.88 explained variance; and under one clip the value loss's
     gradient (returns ~63) shrank the actor's step. 3e-4 is a common fixed Adam rate for PPO
@@ -107,10 +110,12 @@ class PPOConfig:
     use_clipped_value_loss: bool = True
     """Clip the value update around the rollout's value (PPO2 style) to the range that
     ``value_clip_scale`` sets; False: the plain mean squared error."""
-    value_clip_scale: Literal["return_rms", "absolute"] = "return_rms"
+    value_clip_scale: Literal["return_rms", "absolute"] = "absolute"
     """The value clip's half-width: "return_rms", clip_param times the root mean square of the
     rollout's returns (over all ranks), so the clip means the same at any return scale;
-    "absolute", clip_param in return units, as runs before this field trained. Why: the returns
+    "absolute" (the default), clip_param in return units; the default with the bounds loss and
+    the critic's own rate (see ``bounds_loss_coef``: together they learned more slowly on the
+    GPU). Why "return_rms" exists: the returns
     of the 1680-s H100 run are about 63, where an absolute clip of 0.2 lets a value move 0.3 %
     of its target per update (issue 31). On the 1-D toy task (returns up to ~100) a raw critic
     explains under 0.4 of the return variance after 40 iterations with the absolute clip and the
