@@ -30,7 +30,7 @@ from dexplore.assets.hand_spec import HandSpec
 from dexplore.assets.hand_urdf import keypoint_link, write_urdf_view
 from dexplore.data.processing import CONTROL_FPS, resample
 from dexplore.data.reference import Reference
-from dexplore.data.robot_reference import RobotReference
+from dexplore.data.robot_reference import RobotReference, with_mimic
 from dexplore.data.rotations import quat_mul, quat_rotate
 
 __all__ = ["RetargetSettings", "Retargeter", "retarget_reference", "retarget_targets"]
@@ -142,8 +142,7 @@ class Retargeter:
                 else:
                     keypoints[f, i] = pos[kp_links[k.name]]
             points.append(_segment_points(pos, self._segments))
-        for m in spec.mimic_joints:  # exact in float32 too (the adaptor computed them in float64)
-            q[:, fingers.index(m.joint)] = m.multiplier * q[:, fingers.index(m.driver)].astype(np.float32) + m.offset
+        q, mimic = with_mimic(q, fingers, spec.mimic_joints)  # the adaptor computed them in float64
         names_kp = [k.name for k in tracked]
         tips = [names_kp.index(t.name) for t in spec.fingertips]
         human_tips = ref.keypoints[:, [t.mano_index for t in spec.fingertips]]
@@ -152,8 +151,7 @@ class Retargeter:
         return RobotReference(
             name=ref.name, hand=self.hand, fps=ref.fps, joint_names=fingers, keypoint_names=tuple(names_kp),
             fingertip_names=tuple(t.name for t in spec.fingertips),
-            mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in spec.mimic_joints),
-            root_pose=root, joint_q=q, keypoints=keypoints, object_pos=ref.object_pos, object_quat=ref.object_quat,
+            mimic=mimic, root_pose=root, joint_q=q, keypoints=keypoints, object_pos=ref.object_pos, object_quat=ref.object_quat,
             object_id=absolute_object_id(ref), human_fingertips=human_tips, fingertip_error=tip_err, penetration=pen,
             source=f"retarget:{ref.source or ref.name}",
             meta={"producer": "dexplore-retarget (dex-retargeting position optimizer)",

@@ -32,7 +32,7 @@ import numpy as np
 
 from dexplore.data.npz_fields import earlier_npz_set, read_npz_fields
 
-__all__ = ["ROBOT_FORMAT_VERSION", "MIMIC_TOLERANCE", "RobotReferenceError", "RobotReference",
+__all__ = ["ROBOT_FORMAT_VERSION", "MIMIC_TOLERANCE", "RobotReferenceError", "RobotReference", "with_mimic",
            "save_robot_reference", "load_robot_reference", "load_robot_references"]
 
 ROBOT_FORMAT_VERSION = 1
@@ -40,6 +40,18 @@ KIND = "dexplore-robot-reference"
 MIMIC_TOLERANCE = 1e-4
 """Largest accepted |q_mimic - (multiplier * q_driver + offset)| [rad or m]."""
 QUAT_TOLERANCE = 1e-3
+
+def with_mimic(joint_q: np.ndarray, joint_names, mimic_joints) -> tuple[np.ndarray, tuple]:
+    """``joint_q`` (T, J) [rad or m] in ``joint_names`` order with every mimic joint set to
+    ``multiplier * q[driver] + offset`` from its driver's float32 value (so the relation holds in
+    float32 too, as the format checks it), and the ``mimic`` tuple of (joint, driver, multiplier,
+    offset). ``mimic_joints``: a hand spec's ``mimic_joints`` (objects with those four fields)."""
+    q = np.array(joint_q, np.float64)
+    names = list(joint_names)
+    for m in mimic_joints:
+        q[:, names.index(m.joint)] = m.multiplier * q[:, names.index(m.driver)].astype(np.float32) + m.offset
+    return q, tuple((m.joint, m.driver, m.multiplier, m.offset) for m in mimic_joints)
+
 
 _STR_KEYS = ("kind", "name", "hand", "object_id", "source", "meta", "mimic")
 _NAME_LISTS = ("joint_names", "keypoint_names", "fingertip_names")

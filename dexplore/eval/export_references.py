@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dexplore.data.robot_reference import RobotReference
+from dexplore.data.robot_reference import RobotReference, with_mimic
 
 __all__ = ["rollouts_as_robot_references"]
 
@@ -43,9 +43,7 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
             continue
         ref = refs[roll["name"]]
         repeat = int(row.get("repeat", 0))
-        q = np.array(roll["joint_q"], np.float64)
-        for m in hand.mimic_joints:
-            q[:, fingers.index(m.joint)] = m.multiplier * q[:, fingers.index(m.driver)].astype(np.float32) + m.offset
+        q, mimic = with_mimic(roll["joint_q"], fingers, hand.mimic_joints)
         obj = np.array(roll["object_pose_from_0"], np.float64)
         origin = np.asarray(roll.get("object_file_origin", (0.0, 0.0, 0.0)), np.float64)
         obj[:, :3] += quat_rotate(obj[:, 3:], np.broadcast_to(origin, obj[:, :3].shape))  # about the file's origin
@@ -57,8 +55,7 @@ def rollouts_as_robot_references(result: dict, hand, hand_name: str, corpus, sou
         out.append(RobotReference(
             name=ref.name if repeat == 0 else f"{ref.name}-r{repeat}", hand=hand_name, fps=result.get("fps", 30.0), joint_names=tuple(fingers),
             keypoint_names=tuple(names), fingertip_names=tuple(t.name for t in hand.fingertips),
-            mimic=tuple((m.joint, m.driver, m.multiplier, m.offset) for m in hand.mimic_joints),
-            root_pose=roll["root_pose"], joint_q=q, keypoints=kp, object_pos=obj[:, :3], object_quat=obj[:, 3:],
+            mimic=mimic, root_pose=roll["root_pose"], joint_q=q, keypoints=kp, object_pos=obj[:, :3], object_quat=obj[:, 3:],
             object_id=absolute_object_id(ref), human_fingertips=roll["human_fingertips"], fingertip_error=err, penetration=pen, source=f"rollout:{source}",
             meta={"producer": "dexplore-eval rollout export", "split": splits.get(ref.name),
                   "success": bool(row["success"]), "ended_by": str(row.get("ended_by", "")), "repeat": repeat}))
