@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 
-from dexplore.learn.train_config import TrainConfig, config_from_json, config_to_json
+from dexplore.learn.train_config import _ADDED_FIELDS, TrainConfig, config_from_json, config_to_json
 
 OLD = {("ppo", "bounds_loss_coef"): 0.0, ("ppo", "critic_learning_rate"): 0.0, ("ppo", "value_clip_scale"): "absolute",
        ("env", "scope_failure_ratio"): "any"}
@@ -28,3 +28,6 @@ def test_an_older_run_reads_back_with_the_old_recipe():
     old = config_from_json(json.dumps(data))
     for (section, name), was in OLD.items():
         assert getattr(getattr(old, section), name) == was, name
+    # the old values are the read-back rule's own, not only today's defaults
+    for key, was in OLD.items():
+        assert _ADDED_FIELDS[key] == was, key

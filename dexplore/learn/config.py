@@ -80,7 +80,8 @@ class PPOConfig:
     """Upper bound of the learned action std (action units), enforced by projecting the log-std
     parameter after every optimizer step (so the std can still fall from the bound); 0: no bound.
     An option against the std growth of issue 31 (0.50 -> 0.74), off by default: the bounds loss
-    and ``entropy_coef`` 0 act on its causes, the bound only on the symptom."""
+    (``bounds_loss_coef``) and ``entropy_coef`` 0, also options, act on its causes, the bound
+    only on the symptom."""
     learn_noise_std: bool = True
     """Learn the action std (rsl_rl's default). False holds it at ``init_noise_std`` for the
     whole run (a fixed exploration noise, as in DeepMimic-style motion imitation); the entropy

@@ -189,7 +189,7 @@ class WorldCamera:
     `render_config` (a `SensorCamera.RenderConfig`) may be changed between captures, e.g. its
     `render_order` (`WorldCamera.RenderOrder`); a CUDA graph captured before keeps the old one.
 
-    ``keys`` (W,) ints >= 0 (optional): worlds with the same key draw the same camera poses,
+    ``keys`` (W,) ints in [0, 2^31 / (H * Wd)) (optional): worlds with the same key draw the same camera poses,
     calibration errors and depth/point noise (at the same draw and capture counts); without it
     every world draws its own. An evaluation that plays a stochastic policy's samples from
     identical starts keys the worlds by their sequence, so the samples of a sequence differ only
@@ -205,8 +205,9 @@ class WorldCamera:
         n, h, wd, pts = world.cfg.world_count, cfg.height, cfg.width, cfg.num_points
         if keys is not None:
             k = np.asarray(keys)
-            if k.shape != (n,) or not np.issubdtype(k.dtype, np.integer) or (n and (k.min() < 0 or k.max() >= 2**31)):
-                raise ValueError(f"WorldCamera: keys must be ({n},) integers in [0, 2^31), got shape {k.shape}, "
+            top = 2**31 // (h * wd)  # the pixel noise keys (key * H + v) * Wd + u stay in int32
+            if k.shape != (n,) or not np.issubdtype(k.dtype, np.integer) or (n and (k.min() < 0 or k.max() >= top)):
+                raise ValueError(f"WorldCamera: keys must be ({n},) integers in [0, {top}), got shape {k.shape}, "
                                  f"dtype {k.dtype}")
             keys = wp.array(k.astype(np.int32), dtype=wp.int32, device=self.device)
         self.keys = keys
