@@ -19,6 +19,13 @@ def _i32(a):
     return wp.array(np.asarray(a, np.int32), dtype=wp.int32, device=DEV)
 
 
+def _keyed_like_own(own, keyed):
+    """Unkeyed worlds 0 and 2 differ; keyed, 2 and 3 repeat 0 and 1, which draw as unkeyed."""
+    assert np.abs(own[0] - own[2]).max() > 1e-4
+    np.testing.assert_array_equal(keyed[2:], keyed[:2])
+    np.testing.assert_array_equal(keyed[:2], own[:2])
+
+
 def _poses(keys, draws=(0, 0, 0, 0)):
     pose, sph = wp.zeros(N, dtype=wp.transform, device=DEV), wp.zeros(N, dtype=wp.vec3, device=DEV)
     dkd.sample_camera_poses(_i32(np.ones(N)), 3, _i32(draws), (0.5, 0.8), (0.5, 1.2), (-np.pi, np.pi),
@@ -50,9 +57,7 @@ def test_pose_jitter_follows_the_world_keys():
         return out.numpy()
 
     own, keyed = est(None), est(KEYS)
-    assert np.abs(own[0] - own[2]).max() > 1e-4
-    np.testing.assert_array_equal(keyed[2:], keyed[:2])
-    np.testing.assert_array_equal(keyed[:2], own[:2])
+    _keyed_like_own(own, keyed)
 
 
 def test_depth_and_point_noise_follow_the_world_keys():
@@ -65,9 +70,7 @@ def test_depth_and_point_noise_follow_the_world_keys():
         return d.numpy()
 
     own, keyed = corrupted(None), corrupted(KEYS)
-    assert np.abs(own[0] - own[2]).max() > 1e-4
-    np.testing.assert_array_equal(keyed[2:], keyed[:2])
-    np.testing.assert_array_equal(keyed[:2], own[:2])
+    _keyed_like_own(own, keyed)
 
     fx = fy = 10.0
     shape = np.ones((N, h, wd), np.uint32)  # every pixel sees the object
@@ -84,9 +87,7 @@ def test_depth_and_point_noise_follow_the_world_keys():
         return cp.numpy()
 
     own, keyed = points(None), points(KEYS)
-    assert np.abs(own[0] - own[2]).max() > 1e-4
-    np.testing.assert_array_equal(keyed[2:], keyed[:2])
-    np.testing.assert_array_equal(keyed[:2], own[:2])
+    _keyed_like_own(own, keyed)
 
 
 def test_keys_of_the_wrong_shape_or_type_are_refused():
