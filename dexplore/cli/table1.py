@@ -228,6 +228,7 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> tuple[Path 
     train = (TOY_TRAIN if a.toy else ["--iterations", "100000000"]) + [
         "--hand", hand, "--time-budget-s", f"{a.budget_s:g}", "--run-dir", str(run), "--overwrite"]
     corpus = ["--corpus", str(a.corpus)] if a.corpus else []
+    coverage = None
     if row == "dexplore":
         argv = train + corpus
     elif row == "norse":
@@ -249,10 +250,8 @@ def _run_row(out: Path, hand: str, row: str, a, extra: list[str]) -> tuple[Path 
         if not coverage.get("train", [0, 0])[0]:
             return None, coverage
         argv = train + ["--task", "strict", "--corpus", str(refs)]
-        _check(train_cli.main(argv + extra), f"{hand} {row}: dexplore-train")
-        return run, coverage
     _check(train_cli.main(argv + extra), f"{hand} {row}: dexplore-train")
-    return run, None
+    return run, coverage
 
 
 def _coverage(refs: Path, export: Path) -> dict[str, list[int]]:

@@ -41,6 +41,7 @@ MIMIC_TOLERANCE = 1e-4
 """Largest accepted |q_mimic - (multiplier * q_driver + offset)| [rad or m]."""
 QUAT_TOLERANCE = 1e-3
 
+
 def with_mimic(joint_q: np.ndarray, joint_names, mimic_joints) -> tuple[np.ndarray, tuple]:
     """``joint_q`` (T, J) [rad or m] in ``joint_names`` order with every mimic joint set to
     ``multiplier * q[driver] + offset`` from its driver's float32 value (so the relation holds in
