@@ -30,17 +30,16 @@ __all__ = ["surface_vectors", "surface_vectors_frames"]
 def _nearest(mesh: wp.uint64, p_world: wp.vec3, pose: wp.transform, scale: float, max_dist: float, use_sign: int):
     p_mesh = wp.transform_point(wp.transform_inverse(pose), p_world) / scale
     r = max_dist / scale
-    to_origin = wp.transform_get_translation(pose) - p_world
     vec = wp.vec3(0.0)
-    if wp.length(to_origin) > 0.0:
-        vec = wp.normalize(to_origin) * max_dist
     dist = max_dist
+    hit = int(0)
     if use_sign != 0:
         q = wp.mesh_query_point_sign_normal(mesh, p_mesh, r)
         if q.result:
             v_obj = (wp.mesh_eval_position(mesh, q.face, q.u, q.v) - p_mesh) * scale
             vec = wp.quat_rotate(wp.transform_get_rotation(pose), v_obj)
             dist = wp.length(v_obj)
+            hit = 1
             if q.sign < 0.0:
                 dist = -dist
     else:
@@ -49,6 +48,11 @@ def _nearest(mesh: wp.uint64, p_world: wp.vec3, pose: wp.transform, scale: float
             v_obj = (wp.mesh_eval_position(mesh, q.face, q.u, q.v) - p_mesh) * scale
             vec = wp.quat_rotate(wp.transform_get_rotation(pose), v_obj)
             dist = wp.length(v_obj)
+            hit = 1
+    if hit == 0:  # no surface within max_dist: max_dist toward the object's origin
+        to_origin = wp.transform_get_translation(pose) - p_world
+        if wp.length(to_origin) > 0.0:
+            vec = wp.normalize(to_origin) * max_dist
     return vec, dist
 
 
