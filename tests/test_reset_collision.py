@@ -50,3 +50,69 @@ def test_observed_contacts_are_the_judged_ones_and_reset_worlds_are_collided_afr
     assert resets > 0
     # the two rules differ on this rollout, so the check above tells them apart
     assert fresh_differs > 0
+
+
+def test_park_unmasked_geoms_matches_numpy():
+    import warp as wp
+
+    from dexplore.sim.reset import park_unmasked_geoms
+
+    rng = np.random.default_rng(0)
+    n, g = 3, 7
+    xpos = rng.normal(size=(n, g, 3)).astype(np.float32)
+    body = np.array([0, 1, 1, 2, 0, 3, 4], np.int32)
+    mask = np.array([1, 0, 0], np.int32)
+    xa = wp.array(xpos, dtype=wp.vec3, device="cpu")
+    wp.launch(park_unmasked_geoms, dim=(n, g), inputs=[wp.array(mask, dtype=wp.int32, device="cpu"),
+              wp.array(body, dtype=wp.int32, device="cpu"), 5.0, 2.5], outputs=[xa], device="cpu")
+    want = xpos.copy()
+    for w in range(n):
+        for k in range(g):
+            if mask[w] == 0 and body[k] != 0:
+                want[w, k] = (0.0, 0.0, 5.0 + 2.5 * k)
+    np.testing.assert_array_equal(xa.numpy(), want)
+
+
+def _env(reset_collision: str):
+    c = load_corpus()
+    return DexploreEnv(load_hand("inspire"), Corpus((c.get("box_000"), c.get("cylinder_000"))),
+                       EnvConfig(world_count=N, device="cpu"),
+                       SimConfig(world_count=N, substeps=2, iterations=8, ls_iterations=4, randomize=False,
+                                 reset_collision=reset_collision))
+
+
+def test_colliding_only_the_reset_worlds_changes_no_observation_and_pools_only_their_contacts():
+    """The same actions in two envs, one colliding every world after a reset and one only the
+    reset worlds: bitwise the same observations, contacts and states at every step, while the
+    second's pass leaves contacts of the reset worlds alone in MuJoCo Warp's pool."""
+    every, only = _env("every_world"), _env("reset_worlds")
+    pools = {}
+    for name, env in (("every", every), ("only", only)):
+        collide = env.world._collide
+
+        def collide_and_count(mask=None, env=env, collide=collide, name=name):
+            collide(mask)
+            d = env.world.solver.mjw_data
+            k = int(d.nacon.numpy()[0])
+            pools[name] = np.unique(d.contact.worldid.numpy()[:k])
+
+        env.world._collide = collide_and_count
+    g = torch.Generator().manual_seed(0)
+    resets, others_pooled = 0, 0
+    for _ in range(STEPS):
+        a = 0.5 * (2.0 * torch.rand(N, every.num_actions, generator=g) - 1.0)
+        pools.clear()
+        obs_e = every.step(a)[0].clone()
+        obs_o = only.step(a)[0].clone()
+        torch.testing.assert_close(obs_o, obs_e, rtol=0, atol=0)
+        np.testing.assert_array_equal(only.world.contacts.numpy(), every.world.contacts.numpy())
+        np.testing.assert_array_equal(only.world.state.joint_q.numpy(), every.world.state.joint_q.numpy())
+        np.testing.assert_array_equal(only.world.state.joint_qd.numpy(), every.world.state.joint_qd.numpy())
+        done = np.flatnonzero(only._t_done.numpy())
+        if "only" in pools:
+            assert set(pools["only"]) <= set(done), (pools["only"], done)
+            others_pooled += len(set(pools["every"]) - set(done))
+            resets += len(done)
+    assert resets > 0
+    # the every-world pass pooled contacts of worlds that were not reset, so the check can fail
+    assert others_pooled > 0

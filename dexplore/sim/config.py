@@ -9,6 +9,8 @@ COLLISION_FILTERS = ("none", "palm_table", "hand_table")
 """The values of `SimConfig.collision_filter` (`dexplore.sim.collision_filter` says what each removes)."""
 HULL_RULES = ("pinned", "shape")
 """The values of `SimConfig.hull_rule` (`dexplore.assets.hull_rule` says what "shape" picks)."""
+RESET_COLLISIONS = ("reset_worlds", "every_world")
+"""The values of `SimConfig.reset_collision`."""
 
 
 class SimConfigError(ValueError):
@@ -85,6 +87,13 @@ class SimConfig:
     (the palm's shapes against the table) or "hand_table" (every hand shape against the
     table). Each is a task change (every hand shape can reach the table), to be checked with
     ``dexplore-eval --sim collision_filter=...`` before use."""
+
+    reset_collision: str = "reset_worlds"
+    """Which worlds the collision pass after a reset collides (`HandObjectWorld.reset`):
+    "reset_worlds" (default) moves the other worlds' moving geoms out of every broad-phase pair
+    for the pass, so MuJoCo Warp's narrow phase runs for the reset worlds alone; "every_world"
+    collides all. The reset worlds' contacts are the same either way and the others keep their
+    last substep's, so the choice changes no observation, only the pass's cost."""
 
     wrist_armature: float = 0.01
     """Armature [kg m^2] added to the three wrist hinges (at least this much). The rx-ry-rz
@@ -210,6 +219,8 @@ class SimConfig:
              "contact_timeconst must be >= 2 physics dt (MuJoCo rule)")
         need(self.collision_filter in COLLISION_FILTERS,
              f"collision_filter {self.collision_filter!r} is not one of {', '.join(COLLISION_FILTERS)}")
+        need(self.reset_collision in RESET_COLLISIONS,
+             f"reset_collision {self.reset_collision!r} is not one of {', '.join(RESET_COLLISIONS)}")
         need(self.hull_rule in HULL_RULES, f"hull_rule {self.hull_rule!r} is not one of {', '.join(HULL_RULES)}")
         need(0.0 < self.hull_convex_solidity <= 1.0, "hull_convex_solidity must be in (0, 1]")
         need(self.hull_tolerance >= 0.0 and self.hull_max >= 1, "hull_tolerance must be >= 0 and hull_max >= 1")

@@ -1,5 +1,5 @@
-"""Warp kernels of a reset: the new state of the masked worlds (the env's resets), and the
-contact read-out of the others kept."""
+"""Warp kernels of a reset: the new state of the masked worlds (the env's resets), the other
+worlds' geoms moved out of the collision pass that follows, and their contact read-out kept."""
 
 from __future__ import annotations
 
@@ -92,3 +92,20 @@ def keep_unmasked_rows(mask: wp.array(dtype=wp.int32), kept: wp.array(dtype=floa
     w, j = wp.tid()
     if mask[w] == 0:
         out[w, j] = kept[w, j]
+
+
+@wp.kernel(enable_backward=False)
+def park_unmasked_geoms(mask: wp.array[wp.int32], geom_bodyid: wp.array[int], park_z0: float,
+                        park_spacing: float,
+                        # outputs
+                        geom_xpos: wp.array2d[wp.vec3]):
+    """One thread = (world, geom) of MuJoCo Warp's data (``geom_xpos`` (N, G) [m]): where
+    ``mask[w] == 0`` and the geom moves with a body (``geom_bodyid[g] != 0``), puts it at
+    ``(0, 0, park_z0 + park_spacing * g)``. With ``park_spacing`` above twice the largest bounding
+    radius plus margins and ``park_z0`` beyond the world body's geoms, no broad-phase test pairs a
+    moved geom with anything, so a collision pass finds contacts in the masked worlds only. The
+    world body's geoms are left alone (MuJoCo Warp's kinematics never rewrites them); the next
+    kinematics rewrites every moved one."""
+    w, g = wp.tid()
+    if mask[w] == 0 and geom_bodyid[g] != 0:
+        geom_xpos[w, g] = wp.vec3(0.0, 0.0, park_z0 + park_spacing * float(g))

@@ -30,7 +30,7 @@ from .config import SimConfig
 from .peak_counts import read_peaks, sizes_from_peaks
 from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
                         scale_hand_drives)
-from .reset import keep_unmasked_rows, write_reset_state
+from .reset import keep_unmasked_rows, park_unmasked_geoms, write_reset_state
 
 _log = logging.getLogger(__name__)  # progress lines (dexplore.sim.progress)
 
@@ -103,6 +103,7 @@ class HandObjectWorld:
             # iteration limits are expected to bind during contact-rich exploration, so the
             # overflow bits (solver.observables) are the way to watch them, not the console.
             self.solver.mjw_model.opt.warn_overflow = 0
+            self._park_z0, self._park_spacing = _park_parameters(self.solver)
             self.drive_scale = sample_drive_scales(cfg)
             """(PD-gain scale, effort-limit scale) of the hand per world, float64 (N,) each."""
             if not (np.all(self.drive_scale[0] == 1.0) and np.all(self.drive_scale[1] == 1.0)):
@@ -300,26 +301,32 @@ class HandObjectWorld:
         dk.world_flags_to_global_mask(self._reset_flag, self._smask)
         self.solver.reset(self.state, world_mask=self._smask, flags=0)
         wp.copy(self._kept_contacts, self.contacts)
-        self._collide()
+        self._collide(self._reset_flag if self.cfg.reset_collision == "reset_worlds" else None)
         self._readouts()
         wp.launch(keep_unmasked_rows, dim=self.contacts.shape, inputs=[self._reset_flag, self._kept_contacts],
                   outputs=[self.contacts])
 
-    def _collide(self) -> None:
-        """MuJoCo's collision detection for the current state of every world, so that `contacts`
-        describes it: a step leaves the contacts its last substep found, and a reset moves the
-        bodies without colliding them. Kinematics and collision only (no dynamics, no allocation
-        beyond what `solver.step` does, so it stays inside a captured graph); the next step
-        recomputes both from its own input state. It collides every world (`reset` keeps the
-        substep's contacts of the worlds it did not reset). Costs one collision pass of every
-        world per call."""
+    def _collide(self, only: wp.array | None = None) -> None:
+        """MuJoCo's collision detection for the current state, so that `contacts` describes it: a
+        step leaves the contacts its last substep found, and a reset moves the bodies without
+        colliding them. Kinematics and collision only (no dynamics, no allocation beyond what
+        `solver.step` does, so it stays inside a captured graph); the next step recomputes both
+        from its own input state.
+
+        ``only`` (N,) int32, 1 = collide: the other worlds' moving geoms are parked out of every
+        broad-phase pair first (`park_unmasked_geoms`), so the narrow phase, the pass's cost, runs
+        for those worlds alone and the contact pool holds only theirs. None: every world."""
         s = self.solver
+        m, d = s.mjw_model, s.mjw_data
         # SolverMuJoCo has no public "collide the current state": the same push (state -> qpos)
         # and the same scoped execution its `step` uses (newton 1.8, pinned in pyproject.toml)
         with s._scoped_mujoco_warp_execution():
-            s._update_mjc_data(s.mjw_data, self.model, self.state)
-            mujoco_warp.kinematics(s.mjw_model, s.mjw_data)
-            mujoco_warp.collision(s.mjw_model, s.mjw_data)
+            s._update_mjc_data(d, self.model, self.state)
+            mujoco_warp.kinematics(m, d)
+            if only is not None:
+                wp.launch(park_unmasked_geoms, dim=d.geom_xpos.shape, inputs=[
+                    only, m.geom_bodyid, self._park_z0, self._park_spacing], outputs=[d.geom_xpos])
+            mujoco_warp.collision(m, d)
 
     def _launch_hold_actions(self) -> None:
         L = self.layout
@@ -381,6 +388,22 @@ class HandObjectWorld:
                 v["targets"] = tq[:, hand_cols[0]:hand_cols[0] + len(hand_cols)]
             self._torch = v
         return self._torch
+
+
+def _park_parameters(solver) -> tuple[float, float]:
+    """(z0, spacing) [m] for `park_unmasked_geoms` from the built solver: spacing is twice the
+    largest geom reach (bounding radius + margin + gap) plus 1 m, so no two parked geoms pass a
+    broad-phase test; z0 puts the lowest parked geom that far beyond every world-body geom
+    (their positions are fixed at build; a plane there counts by its position, the sphere test
+    skipping it, so parked geoms sit on the +z side of a floor or table plane)."""
+    m, d = solver.mjw_model, solver.mjw_data
+    reach = float(m.geom_rbound.numpy().max() + m.geom_margin.numpy().max() + m.geom_gap.numpy().max())
+    spacing = 2.0 * reach + 1.0
+    static = m.geom_bodyid.numpy() == 0
+    far = 0.0
+    if static.any():
+        far = float(np.abs(d.geom_xpos.numpy()[:, static]).max() + m.geom_rbound.numpy()[:, static].max())
+    return far + spacing, spacing
 
 
 @wp.kernel(enable_backward=False)
