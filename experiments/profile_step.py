@@ -34,6 +34,14 @@ Phases (seconds per env step; ``calls`` per env step beside them):
 - ``python_overhead``: the profiled loop's wall time outside every phase (on CUDA also the
   device idle while the host launches).
 
+Without the graph the step is bound by kernel launches on a GPU (the phases' event times include
+the device's idle gaps), so the profile orders the phases rather than measuring their shares of
+the graphed step. For those, ``graphed`` times three parts alone, each captured in its own CUDA
+graph and replayed (eager on the CPU), after the profile: ``physics_advance`` (every substep,
+the divergence guard and the read-outs: ``HandObjectWorld._advance``), ``collision_every_world``
+(kinematics and collision of every world) and ``collision_reset_worlds`` (the same for the
+worlds the last profiled step reset, ``reset_worlds`` of them: the pass a reset runs).
+
     python experiments/profile_step.py --device cuda:0 --worlds 4096 --out profile.json
     python experiments/profile_step.py --device cuda:0 --worlds 4096 --policy RUN --out profile_late.json
 """
@@ -234,15 +242,51 @@ def profile(env, act, steps: int) -> dict:
             "total_s": total / steps, "uninstrumented_s": plain}
 
 
+GRAPHED = ("physics_advance", "collision_every_world", "collision_reset_worlds")
+"""The parts `graphed_parts` times alone (the module docstring says what each holds)."""
+
+
+def graphed_parts(env, repeats: int) -> dict:
+    """Seconds per call of each part of :data:`GRAPHED`, captured alone in a CUDA graph and
+    replayed ``repeats`` times (called eagerly on the CPU), and ``reset_worlds``, how many worlds
+    the reset pass collides. Advances the physics without the task (no resets, no rewards), so
+    it runs after the profile."""
+    w = env.world
+    flags = wp.clone(w._reset_flag)
+    parts = {"physics_advance": w._advance, "collision_every_world": w._collide,
+             "collision_reset_worlds": lambda: w._collide(flags)}
+    out = {}
+    with wp.ScopedDevice(env.device):
+        for name in GRAPHED:
+            fn = parts[name]
+            if wp.get_device(env.device).is_cuda:
+                fn()  # first launches outside the capture
+                with wp.ScopedCapture() as cap:
+                    fn()
+                run = functools.partial(wp.capture_launch, cap.graph)
+            else:
+                run = fn
+            run()
+            _sync(env.device)
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                run()
+            _sync(env.device)
+            out[name] = (time.perf_counter() - t0) / repeats
+    out["reset_worlds"] = int(flags.numpy().sum())
+    return out
+
+
 def main(argv=None) -> None:
     p = CliParser(description=__doc__.splitlines()[0])
     add_env_arguments(p)
     p.add_argument("--worlds", type=int, default=4096)
     p.add_argument("--steps", type=int, default=20, help="profiled env steps")
+    p.add_argument("--graph-repeats", type=int, default=10, help="replays of each part timed alone")
     p.add_argument("--out", default="profile_step.json")
     a = p.parse_args(argv)
-    if a.steps < 1:
-        fail("profile_step.py", f"--steps must be >= 1, got {a.steps}")
+    if a.steps < 1 or a.graph_repeats < 1:
+        fail("profile_step.py", f"--steps and --graph-repeats must be >= 1, got {a.steps} and {a.graph_repeats}")
     overrides, trained = read_env_arguments(a, "profile_step.py")
     env = build_env(load_hand(a.hand), a, a.worlds, overrides)
     env.reset()
@@ -252,6 +296,7 @@ def main(argv=None) -> None:
         ac = ActorCritic(env.num_obs, env.num_actions).to(a.device)
         act = lambda: ac.act(obs)[0]  # noqa: E731  (the sampled actions of a fresh policy)
     res = profile(env, act, a.steps)
+    res["graphed"] = graphed_parts(env, a.graph_repeats)
     res.update({"device": wp.get_device(a.device).name, "hand": a.hand, "worlds": a.worlds, "substeps": a.substeps,
                 "steps": a.steps, "sim_overrides": overrides,
                 "policy": policy_record(trained, a.policy_warmup)})
@@ -266,7 +311,13 @@ def main(argv=None) -> None:
               f"{'' if calls is None else f'{calls:>6.1f}'}")
     print(f"{'profiled total (graph off)':<34} {1e3 * total:>9.3f}  -> {a.worlds / total:,.0f} env-steps/s")
     print(f"{'as trained (graph on CUDA)':<34} {1e3 * res['uninstrumented_s']:>9.3f}  -> "
-          f"{a.worlds / res['uninstrumented_s']:,.0f} env-steps/s   ({a.out})")
+          f"{a.worlds / res['uninstrumented_s']:,.0f} env-steps/s")
+    g, trained_s = res["graphed"], res["uninstrumented_s"]
+    print("alone, one graph each (share of the step as trained):")
+    for name in GRAPHED:
+        label = name + (f" ({g['reset_worlds']} worlds)" if name == "collision_reset_worlds" else "")
+        print(f"  {label:<32} {1e3 * g[name]:>9.3f} {100 * g[name] / trained_s:>6.1f}%")
+    print(f"({a.out})")
 
 
 if __name__ == "__main__":

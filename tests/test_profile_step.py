@@ -65,3 +65,8 @@ def test_a_two_world_cpu_profile_has_every_phase(tmp_path):
     assert sum(res["phases"].values()) == pytest.approx(res["total_s"], rel=1e-6)
     assert res["uninstrumented_s"] > 0 and res["worlds"] == 2 and res["policy"] is None
     assert profile_step.mjw_solver.solve is solve_before  # MuJoCo Warp's functions are put back
+    g = res["graphed"]
+    assert all(g[name] > 0 for name in profile_step.GRAPHED)
+    assert 0 <= g["reset_worlds"] <= 2
+    # four substeps hold four collision passes and more: the physics costs more than one pass
+    assert g["physics_advance"] > g["collision_every_world"]
