@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import mujoco_warp
 import numpy as np
 import pytest
 import warp as wp
@@ -14,7 +15,8 @@ import warp as wp
 from dexplore.assets.hands import load_hand
 from dexplore.assets.objects import load_object
 from dexplore.sim.config import SimConfig, SimConfigError
-from dexplore.sim.peak_counts import PeakCounter, count_world_contacts, fold_peaks, sizes_from_peaks
+from dexplore.sim.peak_counts import (CAPACITY_OVERFLOWS, PeakCounter, count_world_contacts, fold_overflow, fold_peaks,
+                                      sizes_from_peaks)
 from dexplore.sim.world import HandObjectWorld
 
 REPO = Path(__file__).resolve().parents[1]
@@ -58,10 +60,12 @@ def _rollout(cfg: SimConfig) -> dict:
     obj = np.stack([[0, 0, ri, 0, 0, 0, 1.0] for ri in r])
     w.reset(np.ones(n, bool), wrist, fq, obj)
     rng = np.random.default_rng(1)
+    flags = np.zeros(n, np.int64)
     for _ in range(8):
         w.actions.assign(rng.uniform(-1, 1, (n, w.action_dim)).astype(np.float32))
         w.step()
-    return counter.summary()
+        flags |= w.overflow.numpy()  # the world's own flags: what training logs
+    return {**counter.summary(), "world_overflow": flags.tolist()}
 
 
 def test_a_rollout_fits_buffers_sized_from_its_own_peaks(tmp_path):
@@ -71,7 +75,7 @@ def test_a_rollout_fits_buffers_sized_from_its_own_peaks(tmp_path):
     # hulls on the table and the palm on the object: several contacts per world, 3 rows each
     assert min(peaks["contacts_per_world"]) >= 2 and peaks["peak_constraints_per_world"] >= 6
     assert peaks["peak_contacts_total"] < peaks["naconmax"] and peaks["peak_constraints_per_world"] < peaks["njmax"]
-    assert not peaks["overflow"]
+    assert not peaks["overflow"] and peaks["world_overflow"] == [0, 0]
     f = tmp_path / "peaks.json"
     f.write_text(json.dumps(peaks))
     nconmax, njmax = sizes_from_peaks(peaks, 0.25)
@@ -83,6 +87,44 @@ def test_a_rollout_fits_buffers_sized_from_its_own_peaks(tmp_path):
     # a pool of one contact per world is too small for the same rollout, and the counter says so
     tiny = _rollout(SimConfig(world_count=2, substeps=2, randomize=False, nconmax=1))
     assert tiny["overflow"] and tiny["peak_contacts_total"] > tiny["naconmax"]
+    # ... and so do the world's flags: a pool overflow is every world's (MuJoCo Warp's NARROWPHASE bit)
+    assert all(f & int(mujoco_warp.OverflowType.NARROWPHASE) for f in tiny["world_overflow"])
+    # too few constraint rows for the contacts: NEFC in the worlds that lack them
+    rows = _rollout(SimConfig(world_count=2, substeps=2, randomize=False, njmax=4))
+    assert rows["peak_constraints_per_world"] > 4
+    want = [int(mujoco_warp.OverflowType.NEFC) if c > 4 else 0 for c in rows["constraints_per_world"]]
+    assert [f & int(mujoco_warp.OverflowType.NEFC) for f in rows["world_overflow"]] == want
+
+
+def test_fold_overflow_keeps_the_capacity_bits_like_numpy():
+    rng = np.random.default_rng(2)
+    flags = wp.zeros(4, dtype=wp.int32)
+    want = np.zeros(4, np.int64)
+    for _ in range(3):
+        bits = rng.integers(0, 4096, 4)
+        wp.launch(fold_overflow, dim=4, inputs=[wp.array(bits, dtype=int), CAPACITY_OVERFLOWS], outputs=[flags])
+        want |= bits & CAPACITY_OVERFLOWS
+    assert flags.numpy().tolist() == want.tolist()
+    T = mujoco_warp.OverflowType
+    assert CAPACITY_OVERFLOWS & T.NEFC and CAPACITY_OVERFLOWS & T.NARROWPHASE
+    assert not CAPACITY_OVERFLOWS & (T.ITERATIONS | T.LS_ITERATIONS)  # iteration limits bind by design
+
+
+def test_training_logs_the_worlds_that_overflowed():
+    import torch
+
+    from dexplore.data.corpus import Corpus, load_corpus
+    from dexplore.env import DexploreEnv, EnvConfig
+
+    c = load_corpus()
+    env = DexploreEnv(load_hand("inspire"), Corpus((c.get("box_000"),)), EnvConfig(world_count=2, device="cpu"),
+                      SimConfig(world_count=2, substeps=2, iterations=8, ls_iterations=4, randomize=False, njmax=4))
+    logged = []
+    for _ in range(4):
+        log = env.step(torch.zeros(2, env.num_actions))[3]["log"]
+        assert float(log["overflow_worlds"]) == float((env.world.overflow.numpy() != 0).sum())
+        logged.append(float(log["overflow_worlds"]))
+    assert max(logged) > 0  # 4 rows cannot hold a grasp's contacts
 
 
 def test_a_bad_capacity_file_is_refused_in_one_line(tmp_path):

@@ -7,7 +7,8 @@ rsl_rl's ``VecEnv`` contract: ``step(actions) -> (obs, reward, done, extras)`` w
 ``extras["time_outs"]`` and ``extras["log"]`` (per-term rewards ``Episode_Reward/<term>``,
 per-criterion termination rates ``Episode_Termination/<criterion>``, ``success_rate``,
 ``success_from_frame_0`` (the same among episodes that started at frame 0, as evaluation's
-do), ``diverged_worlds``, ``mean_frame``, ``start_from_cache``).
+do), ``diverged_worlds``, ``overflow_worlds`` (worlds whose contacts or constraint rows MuJoCo
+Warp dropped in the step), ``mean_frame``, ``start_from_cache``).
 
 One step, all on the device and (on CUDA) one captured graph: the world's control step
 (actions -> PD targets, substeps, read-outs), the frame advance, D and C, the fused reward,
@@ -268,6 +269,7 @@ class DexploreEnv:
         self._t_from_cache = tv(self.from_cache)
         self._t_ended_start = tv(self.ended_start_frame)
         self._t_joint_error = tv(self.joint_error)
+        self._t_overflow = w.torch_views()["overflow"]
         self.steps = 0
 
     def _setup_adr(self, sim_cfg: SimConfig) -> None:
@@ -518,6 +520,8 @@ class DexploreEnv:
         log["success_from_frame_0"] = share_of_ended(self._t_time_out,
                                                      among=done * (self._t_ended_start == 0).to(torch.float32))
         log["diverged_worlds"] = crit[:, dk.TERMINATION_CRITERIA.index("diverged")].sum()
+        # worlds whose contacts or constraint rows MuJoCo Warp dropped in this step's substeps
+        log["overflow_worlds"] = (self._t_overflow != 0).sum().to(torch.float32)
         log["mean_frame"] = self._t_frame.to(torch.float32).mean()
         # resets of this step that started from a cached rollout state
         log["start_from_cache"] = share_of_ended(self._t_from_cache)

@@ -17,6 +17,7 @@ import json
 import math
 from pathlib import Path
 
+import mujoco_warp
 import warp as wp
 
 
@@ -41,6 +42,23 @@ def fold_peaks(counts: wp.array[int], nefc: wp.array[int], nacon: wp.array[int],
     if w == 0:
         peak_totals[0] = wp.max(peak_totals[0], nacon[0])
         peak_totals[1] = wp.max(peak_totals[1], ncollision[0])
+
+
+_O = mujoco_warp.OverflowType
+CAPACITY_OVERFLOWS = int(_O.NEFC | _O.NJMAX_NNZ | _O.BROADPHASE | _O.NARROWPHASE | _O.CCD | _O.HFIELD | _O.EPA_HORIZON)
+"""The bits of MuJoCo Warp's per-world ``Data.overflow`` (`mujoco_warp.OverflowType`) that mean a
+buffer was too small and something was dropped: NEFC (constraint rows beyond ``njmax``),
+NJMAX_NNZ, BROADPHASE and NARROWPHASE (the contact pool shared by all worlds: set in every world),
+CCD, HFIELD and EPA_HORIZON. The iteration limits (ITERATIONS, LS_ITERATIONS) are left out: they
+bind by design during contact-rich exploration."""
+
+
+@wp.kernel(enable_backward=False)
+def fold_overflow(overflow: wp.array[int], bits: int, flags: wp.array[wp.int32]):
+    """One thread = one world: ``flags[w] |= overflow[w] & bits`` (after every physics substep;
+    Newton clears ``overflow`` at the start of each substep)."""
+    w = wp.tid()
+    flags[w] = flags[w] | (overflow[w] & bits)
 
 
 class PeakCounter:

@@ -27,7 +27,7 @@ from . import control as ck
 from . import readout as rk
 from .builder import apply_material, build_model
 from .config import SimConfig
-from .peak_counts import read_peaks, sizes_from_peaks
+from .peak_counts import CAPACITY_OVERFLOWS, fold_overflow, read_peaks, sizes_from_peaks
 from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
                         scale_hand_drives)
 from .reset import keep_unmasked_rows, park_unmasked_geoms, write_reset_state
@@ -174,6 +174,10 @@ class HandObjectWorld:
         self.contacts = wp.zeros((n, B), dtype=float)
         self._kept_contacts = wp.zeros((n, B), dtype=float)  # the worlds a reset leaves alone
         self.diverged = wp.zeros(n, dtype=wp.int32)
+        self.overflow = wp.zeros(n, dtype=wp.int32)
+        """(N,) int32: MuJoCo Warp's capacity-overflow bits (`peak_counts.CAPACITY_OVERFLOWS`) of
+        each world over the substeps of the last step; nonzero means contacts or constraint rows
+        were dropped (raise `SimConfig.nconmax` / `njmax`, or size them with `capacity_file`)."""
         self.object_scale = f32(self.randomization.shape_scale)
         self._reset_flag = wp.zeros(n, dtype=wp.int32)
         self._amask = wp.zeros(m.articulation_count, dtype=wp.bool)
@@ -232,8 +236,11 @@ class HandObjectWorld:
         """The substeps toward the current PD targets, the divergence guard and the read-outs."""
         cfg = self.cfg
         s0, s1 = self.state, self._state_1
+        self.overflow.zero_()
         for _ in range(cfg.substeps):
             self.solver.step(s0, s1, self.control, None, cfg.physics_dt)
+            wp.launch(fold_overflow, dim=cfg.world_count, inputs=[self.solver.mjw_data.overflow, CAPACITY_OVERFLOWS],
+                      outputs=[self.overflow])
             if self.substep_probe is not None:
                 self.substep_probe()
             s0, s1 = s1, s0
@@ -381,7 +388,7 @@ class HandObjectWorld:
             n, L = self.cfg.world_count, self.layout
             v = {name: wp.to_torch(getattr(self, name)) for name in (
                 "actions", "wrist_pose", "wrist_vel", "joint_q", "joint_qd", "keypoints", "body_pose", "object_pose",
-                "object_vel", "contacts", "diverged", "object_scale")}
+                "object_vel", "contacts", "diverged", "overflow", "object_scale")}
             tq = wp.to_torch(self.control.joint_target_q).view(n, L.coords_per_world)
             hand_cols = [L.wrist_q + i for i in range(6)] + list(L.finger_q)
             if hand_cols == list(range(hand_cols[0], hand_cols[0] + len(hand_cols))):
