@@ -157,3 +157,30 @@ def test_solver_tolerances_reach_mujoco_warp():
         assert (float(opt.tolerance.numpy()[0]), float(opt.ls_tolerance.numpy()[0])) == pytest.approx(want)
     with pytest.raises(SimConfigError, match="tolerance and ls_tolerance must be >= 0"):
         SimConfig(world_count=1, tolerance=-1.0).validate()
+
+
+def test_evaluation_marks_the_rollouts_that_overflowed():
+    import torch
+
+    from dexplore.data.corpus import Corpus, load_corpus
+    from dexplore.data.processing import trim
+    from dexplore.env import EnvConfig
+    from dexplore.eval.rollout import evaluate
+
+    c = load_corpus()
+    corpus = Corpus((trim(c.get("box_000"), 20, 32), trim(c.get("cylinder_000"), 20, 32)))  # frames in contact
+
+    class Hold:
+        def bind(self, env):
+            self.actions = env.num_actions
+
+        def __call__(self, obs):
+            return torch.zeros(obs.shape[0], self.actions)
+
+    counts = {}
+    for njmax in (400, 4):
+        out = evaluate(Hold(), load_hand("inspire"), corpus, EnvConfig(device="cpu"),
+                       SimConfig(world_count=2, substeps=2, iterations=8, ls_iterations=4, njmax=njmax))
+        counts[njmax] = out["overall"]["overflowed_rollouts"]
+        assert counts[njmax] == sum(r["overflowed"] for r in out["sequences"])
+    assert counts[400] == 0 and counts[4] > 0

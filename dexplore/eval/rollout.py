@@ -43,6 +43,10 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     plays different rollouts from identical starts, so its repeats may go without a palm offset:
     they are then its latent samples.
 
+    A rollout in which MuJoCo Warp dropped contacts or constraint rows for want of buffer space
+    (`HandObjectWorld.overflow`) is marked ``overflowed``, and the overall row counts them as
+    ``overflowed_rollouts``: its physics was not the task's (raise `SimConfig.nconmax` / `njmax`).
+
     Every rollout also gets the vision metrics of :mod:`dexplore.eval.vision` (``contact_ratio``
     [%], ``vision_success``), pooled in the overall row as ``contact_ratio`` and
     ``vision_success_rate`` [%].
@@ -101,6 +105,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     obj_speed = np.zeros((steps, n), np.float32)
     start_z = obj_pose[:, 2].cpu().numpy().copy()
     diverged = np.zeros(n, bool)  # within each world's own sequence: later steps are not judged
+    overflowed = np.zeros(n, bool)  # MuJoCo Warp dropped contacts or rows of the world (same window)
     judged_steps = lengths[seqs] - 1
     if record:  # the robot's own state per step (frame 0: the start), for the robot-reference export
         J, K = views["joint_q"].shape[1], views["keypoints"].shape[1]
@@ -117,6 +122,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         touch[t] = (views["contacts"] > 0).any(dim=1).cpu().numpy()
         obj_speed[t] = views["object_vel"][:, :3].norm(dim=1).cpu().numpy()
         diverged |= views["diverged"].cpu().numpy().astype(bool) & (t < judged_steps)
+        overflowed |= (views["overflow"] != 0).cpu().numpy() & (t < judged_steps)
         if record:
             root_q[t + 1], joint_q[t + 1] = views["wrist_pose"].cpu().numpy(), views["joint_q"].cpu().numpy()
             kp_all[t + 1] = kps.cpu().numpy()
@@ -143,7 +149,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
         row = {**asdict(r), "object": ref.object_id, "rotation_err_rad": r.rotation_err,
                "translation_err_cm": 100 * r.translation_err, "finger_err_cm": 100 * r.finger_err,
                "contact_ratio": 100 * v.contact_ratio, "contact_hold_s": v.longest_hold_s,
-               "vision_success": v.success}
+               "vision_success": v.success, "overflowed": bool(overflowed[col])}
         if repeats > 1:
             row["repeat"] = rep
         rows.append(row)
@@ -162,6 +168,7 @@ def evaluate(policy, hand, corpus, env_cfg, sim_cfg, criteria: SuccessCriteria =
     overall = aggregate(results, errs)
     overall.update(vision_summary(visions))
     overall["sequences"] = m
+    overall["overflowed_rollouts"] = int(overflowed.sum())
     if repeats > 1:
         per = [100.0 * float(np.mean([r.success for r in results[k * m:(k + 1) * m]])) for k in range(repeats)]
         overall.update({"rollouts": n, "repeats": repeats, "perturb_m": perturb, "success_rate_per_repeat": per,

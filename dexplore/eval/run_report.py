@@ -78,6 +78,9 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
             print(f"dexplore-eval: {split}: failed rollouts ended by "
                   + ", ".join(f"{k} {v}" for k, v in ended.most_common()), flush=True)
         print(format_failure_phases(f"dexplore-eval: {split}", stops).splitlines()[0], flush=True)
+        if result["overall"]["overflowed_rollouts"]:
+            print(f"dexplore-eval: {split}: {result['overall']['overflowed_rollouts']} rollouts lost contacts or "
+                  f"constraint rows to full MuJoCo Warp buffers (raise --sim nconmax=... / njmax=...)", flush=True)
     if not summary["splits"]:  # else the empty tables below would replace the run's earlier ones
         from .errors import EvalInputError
 
