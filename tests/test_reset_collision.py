@@ -60,15 +60,15 @@ def test_park_unmasked_geoms_matches_numpy():
     rng = np.random.default_rng(0)
     n, g = 3, 7
     xpos = rng.normal(size=(n, g, 3)).astype(np.float32)
-    body = np.array([0, 1, 1, 2, 0, 3, 4], np.int32)
+    moves = np.array([0, 1, 1, 1, 0, 1, 1], np.int32)
     mask = np.array([1, 0, 0], np.int32)
     xa = wp.array(xpos, dtype=wp.vec3, device="cpu")
     wp.launch(park_unmasked_geoms, dim=(n, g), inputs=[wp.array(mask, dtype=wp.int32, device="cpu"),
-              wp.array(body, dtype=wp.int32, device="cpu"), 5.0, 2.5], outputs=[xa], device="cpu")
+              wp.array(moves, dtype=wp.int32, device="cpu"), 5.0, 2.5], outputs=[xa], device="cpu")
     want = xpos.copy()
     for w in range(n):
         for k in range(g):
-            if mask[w] == 0 and body[k] != 0:
+            if mask[w] == 0 and moves[k] != 0:
                 want[w, k] = (0.0, 0.0, 5.0 + 2.5 * k)
     np.testing.assert_array_equal(xa.numpy(), want)
 
@@ -116,3 +116,26 @@ def test_colliding_only_the_reset_worlds_changes_no_observation_and_pools_only_t
     assert resets > 0
     # the every-world pass pooled contacts of worlds that were not reset, so the check can fail
     assert others_pooled > 0
+
+
+def test_parked_geoms_are_the_ones_kinematics_rewrites():
+    """Parking every world moves each geom the build marks as moving, and MuJoCo Warp's next
+    kinematics puts every one of them back bit for bit (a static geom parked would stay parked)."""
+    import mujoco_warp
+    import warp as wp
+
+    w = _env("reset_worlds").world
+    s = w.solver
+    m, d = s.mjw_model, s.mjw_data
+    moves = w._geom_moves.numpy().astype(bool)
+    assert moves.sum() == len(moves) - 1  # the bundled table is the only static geom
+    w._collide()
+    before = d.geom_xpos.numpy().copy()
+    w._collide(wp.zeros(N, dtype=wp.int32))  # no world collided: every moving geom parked
+    parked = d.geom_xpos.numpy()
+    assert (parked[:, moves] != before[:, moves]).any(axis=2).all()
+    np.testing.assert_array_equal(parked[:, ~moves], before[:, ~moves])
+    assert int(d.nacon.numpy()[0]) == 0  # nothing left to collide
+    with s._scoped_mujoco_warp_execution():
+        mujoco_warp.kinematics(m, d)
+    np.testing.assert_array_equal(d.geom_xpos.numpy(), before)

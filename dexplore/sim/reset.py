@@ -95,17 +95,17 @@ def keep_unmasked_rows(mask: wp.array(dtype=wp.int32), kept: wp.array(dtype=floa
 
 
 @wp.kernel(enable_backward=False)
-def park_unmasked_geoms(mask: wp.array[wp.int32], geom_bodyid: wp.array[int], park_z0: float,
+def park_unmasked_geoms(mask: wp.array[wp.int32], geom_moves: wp.array[wp.int32], park_z0: float,
                         park_spacing: float,
                         # outputs
                         geom_xpos: wp.array2d[wp.vec3]):
     """One thread = (world, geom) of MuJoCo Warp's data (``geom_xpos`` (N, G) [m]): where
-    ``mask[w] == 0`` and the geom moves with a body (``geom_bodyid[g] != 0``), puts it at
-    ``(0, 0, park_z0 + park_spacing * g)``. With ``park_spacing`` above twice the largest bounding
-    radius plus margins and ``park_z0`` beyond the world body's geoms, no broad-phase test pairs a
-    moved geom with anything, so a collision pass finds contacts in the masked worlds only. The
-    world body's geoms are left alone (MuJoCo Warp's kinematics never rewrites them); the next
-    kinematics rewrites every moved one."""
+    ``mask[w] == 0`` and the geom is one MuJoCo Warp's kinematics rewrites (``geom_moves[g]``,
+    `HandObjectWorld`'s build marks them), puts it at ``(0, 0, park_z0 + park_spacing * g)``. With
+    ``park_spacing`` above twice the largest bounding radius plus margins and ``park_z0`` beyond
+    the static geoms, no broad-phase test pairs a moved geom with anything, so a collision pass
+    finds contacts in the masked worlds only. Static geoms (welded to the world body, positions
+    computed once at build) are left alone; the next kinematics rewrites every moved one."""
     w, g = wp.tid()
-    if mask[w] == 0 and geom_bodyid[g] != 0:
+    if mask[w] == 0 and geom_moves[g] != 0:
         geom_xpos[w, g] = wp.vec3(0.0, 0.0, park_z0 + park_spacing * float(g))

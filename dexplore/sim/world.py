@@ -103,7 +103,7 @@ class HandObjectWorld:
             # iteration limits are expected to bind during contact-rich exploration, so the
             # overflow bits (solver.observables) are the way to watch them, not the console.
             self.solver.mjw_model.opt.warn_overflow = 0
-            self._park_z0, self._park_spacing = _park_parameters(self.solver)
+            self._park_z0, self._park_spacing, self._geom_moves = _park_parameters(self.solver)
             self.drive_scale = sample_drive_scales(cfg)
             """(PD-gain scale, effort-limit scale) of the hand per world, float64 (N,) each."""
             if not (np.all(self.drive_scale[0] == 1.0) and np.all(self.drive_scale[1] == 1.0)):
@@ -332,7 +332,7 @@ class HandObjectWorld:
             mujoco_warp.kinematics(m, d)
             if only is not None:
                 wp.launch(park_unmasked_geoms, dim=d.geom_xpos.shape, inputs=[
-                    only, m.geom_bodyid, self._park_z0, self._park_spacing], outputs=[d.geom_xpos])
+                    only, self._geom_moves, self._park_z0, self._park_spacing], outputs=[d.geom_xpos])
             mujoco_warp.collision(m, d)
 
     def _launch_hold_actions(self) -> None:
@@ -397,20 +397,24 @@ class HandObjectWorld:
         return self._torch
 
 
-def _park_parameters(solver) -> tuple[float, float]:
-    """(z0, spacing) [m] for `park_unmasked_geoms` from the built solver: spacing is twice the
-    largest geom reach (bounding radius + margin + gap) plus 1 m, so no two parked geoms pass a
-    broad-phase test; z0 puts the lowest parked geom that far beyond every world-body geom
-    (their positions are fixed at build; a plane there counts by its position, the sphere test
-    skipping it, so parked geoms sit on the +z side of a floor or table plane)."""
+def _park_parameters(solver) -> tuple[float, float, wp.array]:
+    """(z0, spacing [m], moves (G,) int32) for `park_unmasked_geoms` from the built solver.
+    ``moves`` marks the geoms MuJoCo Warp's kinematics rewrites: all but the static ones, whose
+    body is welded to the world and not under a mocap body (MuJoCo Warp's own rule; their
+    positions are computed once at build). Spacing is twice the largest geom reach (bounding
+    radius + margin + gap) plus 1 m, so no two parked geoms pass a broad-phase test; z0 puts the
+    lowest parked geom that far beyond every static geom (a static plane counts by its
+    position, so parked geoms sit on the +z side of a floor or table plane)."""
     m, d = solver.mjw_model, solver.mjw_data
     reach = float(m.geom_rbound.numpy().max() + m.geom_margin.numpy().max() + m.geom_gap.numpy().max())
     spacing = 2.0 * reach + 1.0
-    static = m.geom_bodyid.numpy() == 0
+    body = m.geom_bodyid.numpy()
+    static = (m.body_weldid.numpy()[body] == 0) & (m.body_mocapid.numpy()[m.body_rootid.numpy()[body]] == -1)
     far = 0.0
     if static.any():
         far = float(np.abs(d.geom_xpos.numpy()[:, static]).max() + m.geom_rbound.numpy()[:, static].max())
-    return far + spacing, spacing
+    moves = wp.array((~static).astype(np.int32), dtype=wp.int32, device=d.geom_xpos.device)
+    return far + spacing, spacing, moves
 
 
 @wp.kernel(enable_backward=False)
