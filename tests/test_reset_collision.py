@@ -18,10 +18,7 @@ N, STEPS = 4, 24
 
 
 def test_observed_contacts_are_the_judged_ones_and_reset_worlds_are_collided_afresh():
-    c = load_corpus()
-    env = DexploreEnv(load_hand("inspire"), Corpus((c.get("box_000"), c.get("cylinder_000"))),
-                      EnvConfig(world_count=N, device="cpu"),
-                      SimConfig(world_count=N, substeps=2, iterations=8, ls_iterations=4, randomize=False))
+    env = _env("reset_worlds")  # the default
     w = env.world
     after_substeps = {}
     advance = w._advance

@@ -101,7 +101,8 @@ class HandObjectWorld:
                 nconmax=cfg.nconmax, use_mujoco_contacts=True, enable_multiccd=cfg.multiccd)
             # MuJoCo Warp prints a line per overflowing world and step from inside its kernels;
             # iteration limits are expected to bind during contact-rich exploration, so the
-            # overflow bits (solver.observables) are the way to watch them, not the console.
+            # overflow bits are the way to watch them, not the console: `_advance` folds the
+            # capacity ones into `overflow` after every substep.
             self.solver.mjw_model.opt.warn_overflow = 0
             self._park_z0, self._park_spacing, self._geom_moves = _park_parameters(self.solver)
             self.drive_scale = sample_drive_scales(cfg)
