@@ -16,7 +16,7 @@ from dexplore.assets.hands import load_hand
 from dexplore.assets.objects import load_object
 from dexplore.sim.config import SimConfig, SimConfigError
 from dexplore.sim.peak_counts import (CAPACITY_OVERFLOWS, PeakCounter, count_world_contacts, fold_overflow, fold_peaks,
-                                      sizes_from_peaks)
+                                      fold_pool_overflow, sizes_from_peaks)
 from dexplore.sim.world import HandObjectWorld
 
 REPO = Path(__file__).resolve().parents[1]
@@ -96,6 +96,30 @@ def test_a_rollout_fits_buffers_sized_from_its_own_peaks(tmp_path):
     assert [f & int(mujoco_warp.OverflowType.NEFC) for f in rows["world_overflow"]] == want
 
 
+def _pressed_reset(cfg: SimConfig) -> HandObjectWorld:
+    """Both worlds reset with the palm pressed on their object (box, sphere), no step taken."""
+    w = HandObjectWorld.build(load_hand("inspire"), [load_object("box"), load_object("sphere")], np.array([0, 1]), cfg)
+    r = np.array([o.rest_height for o in w.objects])
+    wrist = np.stack([[-0.12, 0.0, ri + 0.061 - 0.024, *PALM_DOWN] for ri in r])
+    fq = np.tile(np.clip(0.0, w.layout.finger_lower, w.layout.finger_upper), (2, 1))
+    w.reset(np.ones(2, bool), wrist, fq, np.stack([[0, 0, ri, 0, 0, 0, 1.0] for ri in r]))
+    return w
+
+
+@pytest.mark.parametrize("reset_collision", ["reset_worlds", "every_world"])
+def test_a_reset_whose_collision_pass_overflows_flags_its_worlds(reset_collision):
+    narrow = int(mujoco_warp.OverflowType.NARROWPHASE)
+    fits = _pressed_reset(SimConfig(world_count=2, substeps=2, randomize=False, reset_collision=reset_collision))
+    assert fits.overflow.numpy().tolist() == [0, 0] and fits.contacts.numpy().sum() > 0
+    # one contact per world cannot hold the pressed palm's and the hulls' contacts: the reset's
+    # own pass drops some, before any step, and both worlds say so (the pool is shared)
+    tiny = _pressed_reset(SimConfig(world_count=2, substeps=2, randomize=False, nconmax=1,
+                                    reset_collision=reset_collision))
+    assert all(int(f) & narrow for f in tiny.overflow.numpy())
+    tiny.step()  # a step starts its flags afresh: the substeps' own overflow only
+    assert all(int(f) & narrow for f in tiny.overflow.numpy())
+
+
 def test_fold_overflow_keeps_the_capacity_bits_like_numpy():
     rng = np.random.default_rng(2)
     flags = wp.zeros(4, dtype=wp.int32)
@@ -108,6 +132,18 @@ def test_fold_overflow_keeps_the_capacity_bits_like_numpy():
     T = mujoco_warp.OverflowType
     assert CAPACITY_OVERFLOWS & T.NEFC and CAPACITY_OVERFLOWS & T.NARROWPHASE
     assert not CAPACITY_OVERFLOWS & (T.ITERATIONS | T.LS_ITERATIONS)  # iteration limits bind by design
+
+
+def test_fold_pool_overflow_sets_the_pool_bits_like_numpy():
+    T = mujoco_warp.OverflowType
+    rng = np.random.default_rng(3)
+    for nacon, ncollision in ((3, 3), (9, 3), (3, 9), (9, 9), (8, 8)):  # naconmax 8: 9 is one too many
+        start = rng.integers(0, 4096, 3)
+        flags = wp.array(start.astype(np.int32), dtype=wp.int32)
+        wp.launch(fold_pool_overflow, dim=3, inputs=[wp.array([nacon], dtype=int), wp.array([ncollision], dtype=int), 8],
+                  outputs=[flags])
+        want = start | (int(T.NARROWPHASE) if nacon > 8 else 0) | (int(T.BROADPHASE) if ncollision > 8 else 0)
+        assert flags.numpy().tolist() == want.tolist()
 
 
 def test_training_logs_the_worlds_that_overflowed():

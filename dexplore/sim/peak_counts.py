@@ -61,6 +61,24 @@ def fold_overflow(overflow: wp.array[int], bits: int, flags: wp.array[wp.int32])
     flags[w] = flags[w] | (overflow[w] & bits)
 
 
+_POOL_BROADPHASE, _POOL_NARROWPHASE = int(_O.BROADPHASE), int(_O.NARROWPHASE)
+
+
+@wp.kernel(enable_backward=False)
+def fold_pool_overflow(nacon: wp.array[int], ncollision: wp.array[int], naconmax: int, flags: wp.array[wp.int32]):
+    """One thread = one world: the contact-pool bits of a collision pass run outside a physics
+    step (`mujoco_warp.collision` alone; MuJoCo Warp sets them at the end of its step):
+    ``flags[w] |= BROADPHASE`` if more candidate pairs than ``naconmax`` were wanted,
+    ``| NARROWPHASE`` if more contacts were. The pool is shared, so every world gets them."""
+    w = wp.tid()
+    f = flags[w]
+    if ncollision[0] > naconmax:
+        f = f | _POOL_BROADPHASE
+    if nacon[0] > naconmax:
+        f = f | _POOL_NARROWPHASE
+    flags[w] = f
+
+
 class PeakCounter:
     """Running maxima over the substeps it is called after (``counter()``; kernels only, so it
     can sit inside a captured graph). ``solver`` is a `newton.solvers.SolverMuJoCo`."""

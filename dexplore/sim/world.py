@@ -27,7 +27,7 @@ from . import control as ck
 from . import readout as rk
 from .builder import apply_material, build_model
 from .config import SimConfig
-from .peak_counts import CAPACITY_OVERFLOWS, fold_overflow, read_peaks, sizes_from_peaks
+from .peak_counts import CAPACITY_OVERFLOWS, fold_overflow, fold_pool_overflow, read_peaks, sizes_from_peaks
 from .randomize import (Randomization, group_shape_bins, sample_drive_scales, sample_material, sample_randomization,
                         scale_hand_drives)
 from .reset import keep_unmasked_rows, park_unmasked_geoms, write_reset_state
@@ -177,8 +177,9 @@ class HandObjectWorld:
         self.diverged = wp.zeros(n, dtype=wp.int32)
         self.overflow = wp.zeros(n, dtype=wp.int32)
         """(N,) int32: MuJoCo Warp's capacity-overflow bits (`peak_counts.CAPACITY_OVERFLOWS`) of
-        each world over the substeps of the last step; nonzero means contacts or constraint rows
-        were dropped (raise `SimConfig.nconmax` / `njmax`, or size them with `capacity_file`)."""
+        each world over the substeps of the last step and the collision pass of any reset since
+        (cleared when a step starts); nonzero means contacts or constraint rows were dropped
+        (raise `SimConfig.nconmax` / `njmax`, or size them with `capacity_file`)."""
         self.object_scale = f32(self.randomization.shape_scale)
         self._reset_flag = wp.zeros(n, dtype=wp.int32)
         self._amask = wp.zeros(m.articulation_count, dtype=wp.bool)
@@ -319,7 +320,8 @@ class HandObjectWorld:
         step leaves the contacts its last substep found, and a reset moves the bodies without
         colliding them. Kinematics and collision only (no dynamics, no allocation beyond what
         `solver.step` does, so it stays inside a captured graph); the next step recomputes both
-        from its own input state.
+        from its own input state. Capacity overflows of the pass (a contact pool too small for
+        the reset worlds' contacts) are added to `overflow`.
 
         ``only`` (N,) int32, 1 = collide: the other worlds' moving geoms are parked out of every
         broad-phase pair first (`park_unmasked_geoms`), so the narrow phase, the pass's cost, runs
@@ -334,7 +336,11 @@ class HandObjectWorld:
             if only is not None:
                 wp.launch(park_unmasked_geoms, dim=d.geom_xpos.shape, inputs=[
                     only, self._geom_moves, self._park_z0, self._park_spacing], outputs=[d.geom_xpos])
+            d.overflow.zero_()  # the pass's own CCD / EPA bits (the next substep clears it again)
             mujoco_warp.collision(m, d)
+        n = self.cfg.world_count
+        wp.launch(fold_overflow, dim=n, inputs=[d.overflow, CAPACITY_OVERFLOWS], outputs=[self.overflow])
+        wp.launch(fold_pool_overflow, dim=n, inputs=[d.nacon, d.ncollision, int(d.naconmax)], outputs=[self.overflow])
 
     def _launch_hold_actions(self) -> None:
         L = self.layout
