@@ -6,6 +6,9 @@
 # adds --no-rse by itself: another w/o-RSE label needs the flag in EXTRA. RESUME=1 (below) goes on
 # with an earlier call's run of the same MODE for BUDGET more seconds.
 out=${OUT:-out}; mode=${MODE:-rse}; budget=${BUDGET:-400}; hand=${HAND:-inspire}; runs=${RUNS:-/root/runs}
+# every call starts on a bare interpreter: without setup.sh's PYTHONPATH nothing below can run
+python3 -c "import tyro, warp, newton, mujoco_warp, dexplore_assets, dexplore_kernels" 2>/dev/null || {
+  echo "training.sh: python3 cannot import dexplore's dependencies; begin every call with 'source experiments/gpu/setup.sh > /tmp/setup.log 2>&1;'" >&2; exit 2; }
 mkdir -p "$out/$mode" "$runs"
 flag=""; [ "$mode" = norse ] && flag="--no-rse"
 # RESUME=1 continues $runs/$mode (an earlier call's run on the same warm machine) for
