@@ -165,7 +165,7 @@ def run_distill(cfg, rest: list[str]) -> Path:
     task = distill_task(tcfg, cfg, device)
     run_dir = Path(cfg.run_dir or Path("runs") / f"distill-{teacher_dir.resolve().name}-seed{cfg.seed}")
     corpus = load_run_corpus(task.corpus, task.references)
-    train = corpus.subset(task.split, task.max_sequences)
+    train = corpus.subset(task.split, task.max_sequences, task.sequences)
     if cfg.resume is None:
         from dexplore.learn.run_folder import claim_run_folder
 

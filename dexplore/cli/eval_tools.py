@@ -107,7 +107,7 @@ def _train_replay(argv: list[str]) -> int:
     env_cfg = dataclasses.replace(cfg.env, device=device, world_count=a.worlds or cfg.env.world_count, seed=a.seed)
     sim_cfg = dataclasses.replace(cfg.sim, randomize=cfg.sim.randomize and not a.no_randomize)
     print(f"dexplore-eval train-replay: building the training env ({env_cfg.world_count} worlds)", flush=True)
-    corpus = load_run_corpus(cfg.corpus, cfg.references).subset(cfg.split, cfg.max_sequences)
+    corpus = load_run_corpus(cfg.corpus, cfg.references).subset(cfg.split, cfg.max_sequences, cfg.sequences)
     env = training_env(load_hand(cfg.env.hand), corpus, env_cfg, sim_cfg, state)
     sampled = SampledPolicy(policy_module(policy), 0.0 * std if a.mean else std, a.seed)
     res = {"checkpoint": str(ckpt), "mean_action": a.mean, "learned_std": std.tolist(),

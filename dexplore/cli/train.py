@@ -57,11 +57,15 @@ def parse_args(argv: list[str] | None = None):
     return cfg, preset
 
 
-def sequences_phrase(used: int, available: int, split: str) -> str:
-    """The run's first line names how many of the split's sequences it trains on, and says so
-    when ``--max-sequences`` (set by a preset, e.g. quickstart's 4) leaves some out."""
+def sequences_phrase(used: int, available: int, split: str, named: tuple[str, ...] = ()) -> str:
+    """The run's first line names how many of the split's sequences it trains on, and says why
+    when some are left out: ``--sequences`` (``named``) or ``--max-sequences`` (set by a preset,
+    e.g. quickstart's 4)."""
     if used >= available:
         return f"{used} {split} sequences"
+    if named:
+        shown = ", ".join(named[:4]) + (", ..." if len(named) > 4 else "")
+        return f"{used} of {available} {split} sequences (--sequences {shown})"
     return f"{used} of {available} {split} sequences (--max-sequences {used}; 0 takes all)"
 
 
@@ -213,7 +217,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         corpus = load_robot_corpus(cfg.corpus, hand)
     else:
         corpus = load_run_corpus(cfg.corpus, cfg.references)
-    train = corpus.subset(cfg.split, cfg.max_sequences)
+    train = corpus.subset(cfg.split, cfg.max_sequences, cfg.sequences)
     available = len(corpus.split(cfg.split))
     from dexplore.learn.run_folder import claim_run_folder
 
@@ -223,7 +227,7 @@ def run_training(cfg, preset: str | None = None, argv: list[str] | None = None) 
         # the fresh run's own files and refuses it)
         distributed.barrier()
     if rank == 0:
-        print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split)}, {cfg.env.world_count} worlds on {device} "
+        print(f"dexplore-train: {hand.name}, {sequences_phrase(len(train), available, cfg.split, cfg.sequences)}, {cfg.env.world_count} worlds on {device} "
               f"({wp.get_device(device).name}), {task_phrase(cfg.env)} -> {run_dir}", flush=True)
     t0 = time.time()
     # built before the folder is touched: an input refused only here (a user mesh, say) leaves

@@ -91,20 +91,35 @@ class Corpus:
         keep = [i for i, s in enumerate(self.splits) if s == name]
         return Corpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info)
 
-    def subset(self, split: str, max_sequences: int = 0) -> "Corpus":
-        """The first ``max_sequences`` sequences (0: all) of the split ``split``.
+    def subset(self, split: str, max_sequences: int = 0, names: Sequence[str] = ()) -> "Corpus":
+        """The sequences of the split ``split``: those called ``names`` only (kept in corpus
+        order; empty: all of them), then the first ``max_sequences`` of these (0: all).
 
         Raises:
-            ReferenceError: the split holds no sequence.
+            ReferenceError: the split holds no sequence, or a name is not one of its sequences.
         """
         if max_sequences < 0:  # a slice [:-1] would silently drop the last sequence
             raise ValueError(f"max_sequences must be >= 0 (0: all), got {max_sequences}")
         c = self.split(split)
+        if names:
+            have = set(c.names)
+            missing = [n for n in names if n not in have]
+            if missing:
+                others = [n for n in missing if n in set(self.names)]
+                where = f" ({', '.join(others)} in another split)" if others else ""
+                raise ReferenceError(f"no sequence {', '.join(map(repr, missing))} in the {split!r} split{where}; "
+                                     f"its sequences: {', '.join(c.names) or 'none'}")
+            wanted = set(names)
+            c = c._take([i for i, n in enumerate(c.names) if n in wanted])
         if max_sequences and len(c) > max_sequences:
-            c = Corpus(c.references[:max_sequences], c.splits[:max_sequences], c.info)
+            c = c._take(list(range(max_sequences)))
         if len(c) == 0:
             raise ReferenceError(f"the corpus has no {split!r} sequences")
         return c
+
+    def _take(self, keep: list[int]) -> "Corpus":
+        """The sequences at the indices ``keep``, in that order."""
+        return Corpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info)
 
     def object_names(self) -> list[str]:
         """Distinct object ids used, sorted."""

@@ -25,7 +25,7 @@ def _goals(cfg) -> dict:
     from dexplore.data.corpus import load_run_corpus
 
     corpus = load_run_corpus(cfg.corpus, cfg.references)
-    trained = set(corpus.subset(cfg.split, cfg.max_sequences).names)
+    trained = set(corpus.subset(cfg.split, cfg.max_sequences, cfg.sequences).names)
     seqs = [{"name": r.name, "object": r.object_id, "frames": int(r.num_frames), "fps": float(r.fps),
              "split": split, "trained_on": r.name in trained}
             for r, split in zip(corpus.references, corpus.splits)]

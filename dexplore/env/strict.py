@@ -29,7 +29,7 @@ import numpy as np
 import warp as wp
 
 from dexplore.data.corpus import Corpus, SEQUENCE_SPLITS, SPLITS, _hash_split
-from dexplore.data.reference import Reference, ReferenceError
+from dexplore.data.reference import Reference
 from dexplore.data.robot_reference import RobotReference, RobotReferenceError, load_robot_references
 from dexplore.data.rotations import quat_conj, quat_mul, quat_rotate
 
@@ -63,14 +63,6 @@ class RobotCorpus(Corpus):
             raise ValueError(f"unknown split {name!r}; expected one of {SPLITS}")
         keep = [i for i, s in enumerate(self.splits) if name in ("all", s)]
         return self._take(keep)
-
-    def subset(self, split: str, max_sequences: int = 0) -> "RobotCorpus":
-        c = self.split(split)
-        if max_sequences and len(c) > max_sequences:
-            c = c._take(list(range(max_sequences)))
-        if len(c) == 0:
-            raise ReferenceError(f"the robot corpus has no {split!r} sequences")
-        return c
 
     def _take(self, keep: list[int]) -> "RobotCorpus":
         return RobotCorpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info,

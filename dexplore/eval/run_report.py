@@ -19,6 +19,14 @@ from .tracking import hand_tracking, write_tracking
 __all__ = ["evaluate_noisy_run", "evaluate_run", "split_summary_line"]
 
 
+def trained_names(cfg, split: str) -> tuple[str, ...]:
+    """The sequences of ``split`` a run's evaluation is restricted to: for a run trained on named
+    sequences (`TrainConfig.sequences`), its training split is evaluated on those; every other
+    split, and any split of a run trained on a whole split, whole (empty)."""
+    names = tuple(getattr(cfg, "sequences", ()))
+    return names if names and split == cfg.split else ()
+
+
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
                  repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
                  tracking: bool = False, export_references: Path | None = None, source: str = "",
@@ -46,7 +54,7 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
               + ", ".join(f"{k} {getattr(cfg.sim, k)} -> {v}" for k, v in sim_overrides.items()), flush=True)
     for split in splits:
         try:
-            sub = corpus.subset(split, max_sequences)
+            sub = corpus.subset(split, max_sequences, trained_names(cfg, split))
         except ReferenceError as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
@@ -129,7 +137,7 @@ def evaluate_noisy_run(run_dir: Path, inference, learned_std, cfg, hand, corpus,
     results = {}
     for split in splits or cfg.eval_splits:
         try:
-            sub = corpus.subset(split, max_sequences)
+            sub = corpus.subset(split, max_sequences, trained_names(cfg, split))
         except ReferenceError as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue

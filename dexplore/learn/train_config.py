@@ -45,6 +45,9 @@ class TrainConfig:
     """Reference .npz files to train on instead of a corpus folder."""
     split: str = "train"
     """Corpus split to train on: train, test or all."""
+    sequences: tuple[str, ...] = ()
+    """Train on these sequences of the split only, by name (empty: all); --max-sequences then
+    takes the first N of them. The final evaluation of the split covers the same sequences."""
     max_sequences: int = 0
     """Train on the first N sequences of the split only (0: all)."""
     iterations: int = 1500
@@ -88,6 +91,8 @@ class TrainConfig:
         if bad:  # here, not after training, where the final evaluation would first read them
             raise LearnConfigError(f"--eval-splits: unknown split(s) {', '.join(map(repr, bad))} "
                                    f"(known: {', '.join(SPLITS)})")
+        if len(set(self.sequences)) != len(self.sequences) or not all(self.sequences):
+            raise LearnConfigError(f"--sequences names each sequence once, got {list(self.sequences)}")
         if self.iterations < 0 or self.max_sequences < 0 or self.eval_max_sequences < 0:
             raise LearnConfigError("--iterations, --max-sequences and --eval-max-sequences must be >= 0")
         if not 0 <= self.viewer_port <= 65535 or self.viewer_worlds < 1:
