@@ -81,3 +81,25 @@ def test_an_unknown_name_fails_in_one_line_before_any_run_folder(tmp_path):
     assert res.returncode == 2
     assert user_error(res.stderr, "dexplore-train").startswith("no sequence 'apple_009' in the 'train' split")
     assert not run.exists()
+
+
+def test_eval_plays_the_named_sequences_of_each_split(tmp_path):
+    """`dexplore-eval RUN --sequences`: each split that holds some of the names plays those, a
+    split holding none is skipped saying so, and a name in no evaluated split fails in one line
+    before any rollout."""
+    run = tmp_path / "run"
+    assert train_cli.main(TINY_TRAIN + ["--iterations", "1", "--no-evaluate", "--run-dir", str(run)]) == 0
+    c = load_corpus()
+    train_name, test_name = c.split("train").names[2], c.split("test").names[1]
+    res = subprocess.run([sys.executable, "-m", "dexplore.cli.evaluate", str(run), "--split", "train", "test",
+                          "--sequences", test_name, train_name, "--device", "cpu"],
+                         capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    for split, name in (("train", train_name), ("test", test_name)):
+        with open(run / "eval" / f"{split}.csv") as f:
+            assert [row["name"] for row in csv.DictReader(f)] == [name]
+    res = subprocess.run([sys.executable, "-m", "dexplore.cli.evaluate", str(run), "--split", "train",
+                          "--sequences", test_name, "--device", "cpu"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 2
+    assert user_error(res.stderr, "dexplore-eval") == (
+        f"--sequences: '{test_name}' not in the evaluated split(s) train of the corpus")

@@ -84,6 +84,9 @@ def _main(argv: list[str]) -> int:
                         "checkpoint file kept outside its run)")
     p.add_argument("--device", default="auto")
     p.add_argument("--max-sequences", type=int, default=0, help="first N sequences of each split (0: all)")
+    p.add_argument("--sequences", nargs="+", default=[], metavar="NAME",
+                   help="only these sequences, in each split that holds some of them (default: all; a run "
+                        "trained with --sequences: those, on its training split)")
     p.add_argument("--out", type=Path, default=None, help="output run folder (default: the run's)")
     p.add_argument("--repeats", type=int, default=1,
                    help="rollouts per sequence (1: the deterministic evaluation); more in one batch, all but "
@@ -117,6 +120,10 @@ def _main(argv: list[str]) -> int:
     a = p.parse_args(argv)
     if a.max_sequences < 0:
         p.error(f"--max-sequences must be >= 0 (0: all), got {a.max_sequences}")
+    if len(set(a.sequences)) != len(a.sequences):
+        p.error(f"--sequences names each sequence once, got {a.sequences}")
+    if a.sequences and a.noise_std is not None:
+        p.error("--sequences goes without --noise-std")
     from dexplore.learn.student_actor import student_run
 
     if student_run(a.run) is not None:
@@ -146,8 +153,8 @@ def _main(argv: list[str]) -> int:
         except SimConfigError as e:
             raise SimConfigError(f"--sim {' '.join(a.sim)}: {e}") from None
     out = a.out or (run_dir / ("sim-" + "-".join(f"{k}={v}" for k, v in overrides.items())) if overrides else run_dir)
-    if a.corpus:
-        cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
+    if a.corpus:  # another corpus: the run's own sequence names do not apply to it
+        cfg = dataclasses.replace(cfg, corpus=a.corpus, references=(), sequences=())
     device = resolve_device(a.device)
     policy, ck = load_policy(ckpt, device)
     hand = load_hand(cfg.env.hand)
@@ -168,7 +175,8 @@ def _main(argv: list[str]) -> int:
         return 0
     evaluate_run(out, policy, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
                  repeats=a.repeats, perturb=perturb, sim_overrides=overrides, seed=a.seed, tracking=a.tracking,
-                 export_references=a.export_references, source=str(ckpt), export_failed=a.export_failed)
+                 export_references=a.export_references, source=str(ckpt), export_failed=a.export_failed,
+                 names=tuple(a.sequences))
     return 0
 
 
@@ -187,8 +195,8 @@ def _evaluate_student(a, p) -> int:
         p.error("a student takes --latent-samples K instead of --repeats, and no --sim, --noise-std or --tracking")
     goals = parse_goals(a.goal)  # a bad group fails here, before anything is built
     run_dir, ckpt, cfg = resolve_student_run(a.run)
-    if a.corpus:
-        cfg = dataclasses.replace(cfg, corpus=a.corpus, references=())
+    if a.corpus:  # another corpus: the run's own sequence names do not apply to it
+        cfg = dataclasses.replace(cfg, corpus=a.corpus, references=(), sequences=())
     device = resolve_device(a.device)
     hand = load_hand(cfg.env.hand)
     student, ck = load_student(ckpt, device, hand=hand.name)
@@ -197,7 +205,7 @@ def _evaluate_student(a, p) -> int:
     out = a.out or run_dir
     evaluate_run(out, actor, cfg, hand, corpus, device, splits=a.split, max_sequences=a.max_sequences,
                  repeats=a.latent_samples, perturb=0.0, seed=a.seed, method=f"Dexplore (vision, goals {a.goal})",
-                 latent_samples=True)
+                 latent_samples=True, names=tuple(a.sequences))
     return 0
 
 

@@ -27,10 +27,24 @@ def trained_names(cfg, split: str) -> tuple[str, ...]:
     return names if names and split == cfg.split else ()
 
 
+def split_names(corpus, splits, names: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+    """Split -> those of ``names`` its sequences hold (corpus order is kept by
+    `Corpus.subset`). EvalInputError naming every name that none of ``splits`` holds."""
+    from .errors import EvalInputError
+
+    held = {s: set(corpus.split(s).names) for s in splits}
+    missing = [n for n in names if not any(n in h for h in held.values())]
+    if missing:
+        raise EvalInputError(f"--sequences: {', '.join(map(repr, missing))} not in the evaluated split(s) "
+                             f"{', '.join(splits)} of the corpus")
+    return {s: tuple(n for n in names if n in held[s]) for s in splits}
+
+
 def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=None, max_sequences=None,
                  repeats: int = 1, perturb: float = 0.0, sim_overrides: dict | None = None, seed: int = 0,
                  tracking: bool = False, export_references: Path | None = None, source: str = "",
-                 method: str | None = None, latent_samples: bool = False, export_failed: bool = False) -> dict:
+                 method: str | None = None, latent_samples: bool = False, export_failed: bool = False,
+                 names: tuple[str, ...] = ()) -> dict:
     """Evaluate ``policy`` on the splits of ``corpus``; writes RUN/eval/. Returns the summary.
     ``cfg``: the run's `TrainConfig` (its env, sim and evaluation settings). ``repeats`` /
     ``perturb`` / ``seed``: see `dexplore.eval.rollout.evaluate`. ``sim_overrides``: `SimConfig` fields
@@ -41,9 +55,13 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
     the successful rollouts are written to as robot references, the failed ones too with
     ``export_failed`` (`dexplore.eval.export_references`; ``source`` names the policy). ``method``: the tables' method name (default: from ``cfg.env.rse`` and
     ``cfg.env.task``). ``latent_samples``: the ``repeats`` are a student's prior samples of its
-    latent (no palm offset), which the printed summary line says (:func:`split_summary_line`)."""
+    latent (no palm offset), which the printed summary line says (:func:`split_summary_line`).
+    ``names``: evaluate only the sequences of these names, in each split that holds some of them
+    (a split holding none is skipped, saying so); EvalInputError before any rollout when a name
+    is in none of ``splits``. Empty: :func:`trained_names`."""
     out = Path(run_dir) / "eval"
     splits = splits or cfg.eval_splits
+    picked = split_names(corpus, splits, names)
     max_sequences = cfg.eval_max_sequences if max_sequences is None else max_sequences
     env_cfg = dataclasses.replace(cfg.env, device=device)
     sim_cfg = dataclasses.replace(cfg.sim, **(sim_overrides or {})).validate()
@@ -54,7 +72,9 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
               + ", ".join(f"{k} {getattr(cfg.sim, k)} -> {v}" for k, v in sim_overrides.items()), flush=True)
     for split in splits:
         try:
-            sub = corpus.subset(split, max_sequences, trained_names(cfg, split))
+            if names and not picked[split]:
+                raise ReferenceError(f"none of --sequences {', '.join(names)} is in it")
+            sub = corpus.subset(split, max_sequences, picked[split] if names else trained_names(cfg, split))
         except ReferenceError as e:
             print(f"dexplore-eval: skipped {split}: {e}")
             continue
