@@ -88,8 +88,7 @@ class Corpus:
             raise ValueError(f"unknown split {name!r}; expected one of {SPLITS}")
         if name == "all":
             return self
-        keep = [i for i, s in enumerate(self.splits) if s == name]
-        return Corpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info)
+        return self._take([i for i, s in enumerate(self.splits) if s == name])
 
     def subset(self, split: str, max_sequences: int = 0, names: Sequence[str] = ()) -> "Corpus":
         """The sequences of the split ``split``: those called ``names`` only (kept in corpus
@@ -105,7 +104,8 @@ class Corpus:
             have = set(c.names)
             missing = [n for n in names if n not in have]
             if missing:
-                others = [n for n in missing if n in set(self.names)]
+                everywhere = set(self.names)
+                others = [n for n in missing if n in everywhere]
                 where = f" ({', '.join(others)} in another split)" if others else ""
                 raise ReferenceError(f"no sequence {', '.join(map(repr, missing))} in the {split!r} split{where}; "
                                      f"its sequences: {', '.join(c.names) or 'none'}")
@@ -118,7 +118,8 @@ class Corpus:
         return c
 
     def _take(self, keep: list[int]) -> "Corpus":
-        """The sequences at the indices ``keep``, in that order."""
+        """The sequences at the indices ``keep``, in that order (a subclass keeps its own
+        per-sequence fields by overriding it)."""
         return Corpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info)
 
     def object_names(self) -> list[str]:

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from dexplore.data.corpus import Corpus, SEQUENCE_SPLITS, SPLITS, _hash_split
+from dexplore.data.corpus import Corpus, SEQUENCE_SPLITS, _hash_split
 from dexplore.data.reference import Reference
 from dexplore.data.robot_reference import RobotReference, RobotReferenceError, load_robot_references
 from dexplore.data.rotations import quat_conj, quat_mul, quat_rotate
@@ -57,12 +57,6 @@ class RobotCorpus(Corpus):
     """A corpus of robot references: ``robot`` parallel to the stand-in ``references``."""
 
     robot: tuple[RobotReference, ...] = ()
-
-    def split(self, name: str) -> "RobotCorpus":
-        if name not in SPLITS:
-            raise ValueError(f"unknown split {name!r}; expected one of {SPLITS}")
-        keep = [i for i, s in enumerate(self.splits) if name in ("all", s)]
-        return self._take(keep)
 
     def _take(self, keep: list[int]) -> "RobotCorpus":
         return RobotCorpus(tuple(self.references[i] for i in keep), tuple(self.splits[i] for i in keep), self.info,

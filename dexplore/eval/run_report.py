@@ -71,9 +71,10 @@ def evaluate_run(run_dir: Path, policy, cfg, hand, corpus, device: str, splits=N
         print("dexplore-eval: physics changed from the run's: "
               + ", ".join(f"{k} {getattr(cfg.sim, k)} -> {v}" for k, v in sim_overrides.items()), flush=True)
     for split in splits:
+        if names and not picked[split]:
+            print(f"dexplore-eval: skipped {split}: none of --sequences {', '.join(names)} is in it")
+            continue
         try:
-            if names and not picked[split]:
-                raise ReferenceError(f"none of --sequences {', '.join(names)} is in it")
             sub = corpus.subset(split, max_sequences, picked[split] if names else trained_names(cfg, split))
         except ReferenceError as e:
             print(f"dexplore-eval: skipped {split}: {e}")
